@@ -34,6 +34,7 @@ from pamcore.plant import (
     plant_derivative,
     plant_measure,
     update_ripple,
+    update_setpoints,
 )
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import VELOCITY_FILTER_S, draw_noise, estimate_velocity
@@ -59,9 +60,9 @@ def ivp_wall(controller: Controller, plant: PlantConfig, duration_s: float, dt_s
     velocity = np.zeros(N_FINGERS)
     deriv = np.zeros((N_FINGERS, N_CONTINUOUS))
 
-    def rhs(_t: float, y: np.ndarray, pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         state[:, :N_CONTINUOUS] = y.reshape(N_FINGERS, N_CONTINUOUS)
-        plant_derivative(params, state, pa, pb, deriv)
+        plant_derivative(params, state, deriv)
         return deriv.ravel().copy()
 
     controller.reset()
@@ -74,9 +75,10 @@ def ivp_wall(controller: Controller, plant: PlantConfig, duration_s: float, dt_s
         pa, pb = controller.step(angle, velocity, yd[k], yd_dot[k], yd_ddot[k], dt_s)
         step = dt_s + jitter[k]
         update_ripple(params, state, ripple[k], step)
+        update_setpoints(params, state, pa, pb)
 
         sol = solve_ivp(rhs, (0.0, step), state[:, :N_CONTINUOUS].ravel().copy(),
-                        args=(pa, pb), method="RK45", rtol=1e-6, atol=1e-9)  # fmt: skip
+                        method="RK45", rtol=1e-6, atol=1e-9)  # fmt: skip
         state[:, :N_CONTINUOUS] = sol.y[:, -1].reshape(N_FINGERS, N_CONTINUOUS)
     return time.perf_counter() - start
 

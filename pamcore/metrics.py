@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.signal import butter, sosfiltfilt
 
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS
@@ -79,3 +80,50 @@ def tracking_statistics(
         name: FingerStatistics(whole[i], initial[i], stable[i])
         for i, name in enumerate(FINGERS[: err.shape[1]])
     }
+
+
+OSCILLATION_CUTOFF_HZ = 1.0
+"""Above this a tracking error or a chamber command is oscillation, not tracking: the
+passive protocol's fastest content is a 25 s cycle and the paper sine's 0.5 Hz."""
+
+
+def high_passed_rms(
+    signal_: FloatArray, dt_s: float, cutoff_hz: float = OSCILLATION_CUTOFF_HZ
+) -> FloatArray:
+    """RMS per column of ``signal_`` ``(n, k)`` above ``cutoff_hz``.
+
+    Zero-phase (forward-backward) second-order Butterworth high-pass: what is
+    left is what a limit cycle or jitter puts there, the tracking itself is gone.
+    """
+    sos = butter(2, cutoff_hz, "highpass", fs=1.0 / dt_s, output="sos")
+    x = np.asarray(signal_, dtype=np.float64)
+    return np.asarray(np.sqrt(np.mean(sosfiltfilt(sos, x, axis=0) ** 2, axis=0)))
+
+
+def reversal_error_ratio(
+    t_s: FloatArray,
+    desired_rad: FloatArray,
+    measured_rad: FloatArray,
+    half_width_s: float = 1.5,
+) -> FloatArray:
+    """Mean |e| within ±``half_width_s`` of the desired direction's reversals over the mean
+    elsewhere, per column.
+
+    A reversal is a sign change of the desired velocity (held through its zeros), the
+    "inflation–deflation transition" where Section 4.3 finds the largest errors.
+    """
+    t = np.asarray(t_s, dtype=np.float64)
+    yd = np.asarray(desired_rad, dtype=np.float64)
+    err = np.abs(yd - np.asarray(measured_rad, dtype=np.float64))
+    ratios = np.empty(yd.shape[1])
+    for i in range(yd.shape[1]):
+        step = np.diff(yd[:, i])
+        moving = np.flatnonzero(np.abs(step) > 1e-12)
+        direction = np.sign(step[moving])
+        flips = moving[1:][direction[1:] != direction[:-1]]
+        near = np.zeros(t.shape[0], dtype=bool)
+        for k in flips:
+            near |= np.abs(t - t[k]) <= half_width_s
+        far = ~near
+        ratios[i] = err[near, i].mean() / err[far, i].mean() if near.any() and far.any() else 0.0
+    return ratios

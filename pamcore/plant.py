@@ -59,7 +59,8 @@ SENSOR_NOISE = 20
 SENSOR_RES = 21
 PRESSURE_RES = 22
 FINGER_DAMPING = 23
-N_PARAMS = 24
+VALVE_DEADBAND = 24
+N_PARAMS = 25
 
 # State layout, shape (5, N_STATE).
 THETA = 0
@@ -71,8 +72,10 @@ VALVE_B = 5
 CHAMBER_B = 6
 RIPPLE_A = 7
 RIPPLE_B = 8
-N_STATE = 9
-N_CONTINUOUS = 7  # θ, ω, z and the four pressures are integrated; ripple is stepped.
+SETPOINT_A = 9
+SETPOINT_B = 10
+N_STATE = 11
+N_CONTINUOUS = 7  # θ, ω, z and the four pressures are integrated; ripple and setpoints are stepped.
 
 
 def _geometry_of(f: FingerPlantConfig) -> PamGeometry:
@@ -140,18 +143,19 @@ def pack_parameters(config: PlantConfig) -> FloatArray:
     p[:, SENSOR_RES] = col("sensor_resolution_rad")
     p[:, PRESSURE_RES] = col("pressure_resolution_kpa")
     p[:, FINGER_DAMPING] = col("finger_damping_n_m_s_rad")
+    p[:, VALVE_DEADBAND] = col("valve_deadband_kpa")
     return p
 
 
 @njit(cache=True)
 def _derivative(p: FloatArray, x: FloatArray, ripple_a: float, ripple_b: float,
-                cmd_a: float, cmd_b: float, dx: FloatArray) -> None:  # fmt: skip
+                set_a: float, set_b: float, dx: FloatArray) -> None:  # fmt: skip
     th = x[THETA]
     om = x[OMEGA]
     z = x[HYST_Z]
-    # Valve: first-order lag towards the commanded pressure.
-    dx[VALVE_A] = (cmd_a - x[VALVE_A]) / p[TAU_VALVE]
-    dx[VALVE_B] = (cmd_b - x[VALVE_B]) / p[TAU_VALVE]
+    # Valve: first-order lag towards its setpoint (the command through its dead band).
+    dx[VALVE_A] = (set_a - x[VALVE_A]) / p[TAU_VALVE]
+    dx[VALVE_B] = (set_b - x[VALVE_B]) / p[TAU_VALVE]
     # Tube and chamber: fill and vent at different rates, with choked-flow limits.
     for valve, chamber in ((VALVE_A, CHAMBER_A), (VALVE_B, CHAMBER_B)):
         diff = x[valve] - x[chamber]
@@ -188,6 +192,29 @@ def update_ripple(params: FloatArray, state: FloatArray, ripple_noise: FloatArra
 
 
 @njit(cache=True)
+def _play(previous: float, command: float, half_width: float) -> float:
+    """Play (backlash) operator: follows ``command`` only once it leaves ±``half_width``."""
+    if command > previous + half_width:
+        return command - half_width
+    if command < previous - half_width:
+        return command + half_width
+    return previous
+
+
+@njit(cache=True)
+def update_setpoints(params: FloatArray, state: FloatArray, cmd_a: FloatArray,
+                     cmd_b: FloatArray) -> None:  # fmt: skip
+    """The pressure each valve regulates to: the command through the valve's dead band.
+
+    A vented command (0 kPa) always vents: the exhaust opens fully whatever the band.
+    """
+    for i in range(state.shape[0]):
+        half = 0.5 * params[i, VALVE_DEADBAND]
+        for col, cmd in ((SETPOINT_A, cmd_a[i]), (SETPOINT_B, cmd_b[i])):
+            state[i, col] = 0.0 if cmd <= 0.0 else max(_play(state[i, col], cmd, half), 0.0)
+
+
+@njit(cache=True)
 def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
                ripple_noise: FloatArray, dt: float, substeps: int) -> None:  # fmt: skip
     """Advance every finger by ``dt`` seconds (RK4, ``substeps`` sub-steps).
@@ -195,6 +222,7 @@ def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: 
     ``ripple_noise`` is ``(5, 2)`` standard normals for this step's ripple.
     """
     update_ripple(params, state, ripple_noise, dt)
+    update_setpoints(params, state, cmd_a, cmd_b)
     h = dt / substeps
     k1 = np.empty(N_CONTINUOUS)
     k2 = np.empty(N_CONTINUOUS)
@@ -206,32 +234,34 @@ def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: 
         x = state[i]
         ra = x[RIPPLE_A]
         rb = x[RIPPLE_B]
+        sa = x[SETPOINT_A]
+        sb = x[SETPOINT_B]
         for _ in range(substeps):
-            _derivative(p, x, ra, rb, cmd_a[i], cmd_b[i], k1)
+            _derivative(p, x, ra, rb, sa, sb, k1)
             for j in range(N_CONTINUOUS):
                 tmp[j] = x[j] + 0.5 * h * k1[j]
-            _derivative(p, tmp, ra, rb, cmd_a[i], cmd_b[i], k2)
+            _derivative(p, tmp, ra, rb, sa, sb, k2)
             for j in range(N_CONTINUOUS):
                 tmp[j] = x[j] + 0.5 * h * k2[j]
-            _derivative(p, tmp, ra, rb, cmd_a[i], cmd_b[i], k3)
+            _derivative(p, tmp, ra, rb, sa, sb, k3)
             for j in range(N_CONTINUOUS):
                 tmp[j] = x[j] + h * k3[j]
-            _derivative(p, tmp, ra, rb, cmd_a[i], cmd_b[i], k4)
+            _derivative(p, tmp, ra, rb, sa, sb, k4)
             for j in range(N_CONTINUOUS):
                 x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
 
 @njit(cache=True)
-def plant_derivative(params: FloatArray, state: FloatArray, cmd_a: FloatArray,
-                     cmd_b: FloatArray, out: FloatArray) -> None:  # fmt: skip
+def plant_derivative(params: FloatArray, state: FloatArray, out: FloatArray) -> None:
     """Time derivative of the continuous state, ``(5, N_CONTINUOUS)``, for general integrators.
 
-    The ripple is held at its current value, as :func:`plant_step` holds it
-    over a step.
+    The ripple and the valves' setpoints are held at their current values, as
+    :func:`plant_step` holds them over a step: call :func:`update_ripple` and
+    :func:`update_setpoints` once per control period first.
     """
     for i in range(state.shape[0]):
         x = state[i]
-        _derivative(params[i], x, x[RIPPLE_A], x[RIPPLE_B], cmd_a[i], cmd_b[i], out[i])
+        _derivative(params[i], x, x[RIPPLE_A], x[RIPPLE_B], x[SETPOINT_A], x[SETPOINT_B], out[i])
 
 
 @njit(cache=True)

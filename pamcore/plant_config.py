@@ -66,6 +66,7 @@ class FingerPlantConfig(BaseModel):
     damping_n_m_s_rad: Annotated[float, Field(ge=0.0, le=10.0)]
     # Pressure path.
     valve_time_constant_s: Annotated[float, Field(gt=0.0, le=5.0)]
+    valve_deadband_kpa: Annotated[float, Field(ge=0.0, le=50.0)]
     fill_time_constant_s: Annotated[float, Field(gt=0.0, le=10.0)]
     vent_time_constant_s: Annotated[float, Field(gt=0.0, le=10.0)]
     max_fill_rate_kpa_s: Annotated[float, Field(gt=0.0, le=1e5)]

@@ -9,7 +9,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from pamcore.calibration import calibrate_finger_load
-from pamcore.model import calibrate_free_pam, derive_coefficients, static_angle
+from pamcore.model import calibrate_free_pam, derive_coefficients, solve_static_angle, static_angle
 from pamcore.parameters import (
     DRAGON_SKIN_30,
     FINGERS,
@@ -42,11 +42,24 @@ def test_free_pam_reaches_section_4_2_targets(paper_twin: PlantConfig) -> None:
     assert abs(ext - (-50.0)) <= TOLERANCE_DEG
 
 
-def test_worn_pams_reach_table2(paper_twin: PlantConfig) -> None:
+def test_worn_pams_reach_table2_on_the_inflating_branch(paper_twin: PlantConfig) -> None:
+    """At full pressure the finger settles where the moment, less the hysteresis torque
+    that opposes the motion and half the valve's dead band, meets PAM and finger."""
     model = pam_model(paper_twin)
-    flex = static_angle(model, 180.0, 0.0, paper_twin.column("finger_flexion_stiffness_n_m_rad"))
-    stiff_ext = paper_twin.column("finger_extension_stiffness_n_m_rad")
-    ext = static_angle(model, 0.0, 60.0, stiff_ext)
+    hyst = paper_twin.column("hysteresis_torque_n_m")
+    band = 0.5 * paper_twin.column("valve_deadband_kpa")
+    k_flex = paper_twin.column("finger_flexion_stiffness_n_m_rad")
+    k_ext = paper_twin.column("finger_extension_stiffness_n_m_rad")
+    flex = solve_static_angle(
+        model.linear_stiffness_n_m_rad + k_flex,
+        model.cubic_stiffness_n_m_rad2,
+        model.torque_a_n_m_per_kpa * (180.0 - band) - hyst,
+    )
+    ext = solve_static_angle(
+        model.linear_stiffness_n_m_rad + k_ext,
+        model.cubic_stiffness_n_m_rad2,
+        -model.torque_b_n_m_per_kpa * (60.0 - band) + hyst,
+    )
     t2_flex, t2_ext = table2_arrays()
     np.testing.assert_allclose(np.degrees(flex), np.degrees(t2_flex), atol=TOLERANCE_DEG)
     np.testing.assert_allclose(np.degrees(-ext), np.degrees(t2_ext), atol=TOLERANCE_DEG)
@@ -58,7 +71,11 @@ def test_paper_twin_file_holds_the_calibrated_numbers(paper_twin: PlantConfig) -
     np.testing.assert_allclose(paper_twin.column("pressure_gain"), cal.pressure_gain, rtol=1e-5)
     np.testing.assert_allclose(paper_twin.column("stiffness_scale"), cal.stiffness_scale, rtol=1e-5)
     np.testing.assert_allclose(paper_twin.column("extension_gain"), cal.extension_gain, rtol=1e-5)
-    load = calibrate_finger_load(pam_model(paper_twin))
+    load = calibrate_finger_load(
+        pam_model(paper_twin),
+        hysteresis_n_m=paper_twin.column("hysteresis_torque_n_m"),
+        valve_deadband_kpa=paper_twin.column("valve_deadband_kpa"),
+    )
     np.testing.assert_allclose(
         paper_twin.column("finger_flexion_stiffness_n_m_rad"),
         load.flexion_stiffness_n_m_rad,

@@ -1,16 +1,19 @@
-"""The digital twin: determinism, hysteresis centred on the static model, rig effects."""
+"""The digital twin: determinism, the statics the paper measured (Table 2, the hysteresis loop),
+rig effects."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from pamcore.controllers import make_controller
 from pamcore.controllers.setup import ControllerSetup
 from pamcore.model import static_angle
-from pamcore.parameters import N_FINGERS
-from pamcore.plant import DigitalTwin, pam_model
+from pamcore.parameters import FINGERS, N_FINGERS, table2_arrays
+from pamcore.plant import SETPOINT_A, DigitalTwin, pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import simulate
+from pamcore.sweep import SweepResult, quasi_static_sweep
 from pamcore.trajectories import PaperSine
 
 
@@ -39,13 +42,13 @@ def test_digital_twin_stepping_is_seeded(paper_twin: PlantConfig) -> None:
 
 
 def _quasi_static(plant: PlantConfig, pressures: np.ndarray, chamber: int) -> np.ndarray:
-    """True angle after holding each pressure in turn for 3 s (noise-free twin)."""
+    """True angle after holding each pressure in turn for 5 s (noise-free twin)."""
     twin = DigitalTwin(plant, 0)
     out = []
     for p in pressures:
         cmd = [np.zeros(N_FINGERS), np.zeros(N_FINGERS)]
         cmd[chamber][:] = p
-        for _ in range(300):
+        for _ in range(500):
             twin.step(cmd[0], cmd[1], 0.01)
         out.append(twin.true_angle_rad)
     return np.array(out)
@@ -56,7 +59,7 @@ def _quiet(plant: PlantConfig) -> PlantConfig:
 
 
 def test_twin_without_hysteresis_settles_on_the_static_model(paper_twin: PlantConfig) -> None:
-    plant = _quiet(paper_twin).with_fingers(hysteresis_torque_n_m=0.0)
+    plant = _quiet(paper_twin).with_fingers(hysteresis_torque_n_m=0.0, valve_deadband_kpa=0.0)
     model = pam_model(plant)
     angles = _quasi_static(plant, np.array([60.0, 120.0, 180.0]), 0)
     expected = static_angle(model, np.array([60.0, 120.0, 180.0])[:, None], 0.0,
@@ -64,22 +67,49 @@ def test_twin_without_hysteresis_settles_on_the_static_model(paper_twin: PlantCo
     np.testing.assert_allclose(angles, expected, atol=np.radians(0.5))
 
 
-def test_hysteresis_band_is_centred_on_the_static_model(paper_twin: PlantConfig) -> None:
-    """Up and down the same pressures, the two branches straddle the backbone.
-
-    Checked on the 120 mm PAMs; the short PAMs' band is so wide (docs/plant.md) that
-    their falling branch holds near the peak until the pressure is far down.
-    """
+def test_hysteresis_band_straddles_the_static_model(paper_twin: PlantConfig) -> None:
+    """Up and down the same pressures, the two branches straddle the backbone, every finger."""
     plant = _quiet(paper_twin)
     up = np.linspace(0.0, 180.0, 10)
     path = _quasi_static(plant, np.concatenate([up, up[::-1]]), 0)
-    long_pams = [1, 2, 3]
-    rising, falling = path[:10, long_pams], path[10:, long_pams][::-1]
+    rising, falling = path[:10], path[10:][::-1]
     mid = slice(3, 7)
     assert np.all(falling[mid] > rising[mid])  # deflation lags inflation
     stiffness = plant.column("finger_flexion_stiffness_n_m_rad")
-    backbone = static_angle(pam_model(plant), up[mid, None], 0.0, stiffness)[:, long_pams]
+    backbone = static_angle(pam_model(plant), up[mid, None], 0.0, stiffness)
     assert np.all(rising[mid] < backbone) and np.all(falling[mid] > backbone)
+
+
+@pytest.fixture(scope="module")
+def sweep(paper_twin: PlantConfig) -> SweepResult:
+    return quasi_static_sweep(paper_twin)
+
+
+def test_quasi_static_sweep_reaches_table2(sweep: SweepResult) -> None:
+    """Chamber A at 180 kPa and chamber B at 60 kPa, quasi-statically, as Table 2 was read:
+    each finger's flexion and extension within ±5° (docs/plant.md)."""
+    flex, ext = table2_arrays()
+    np.testing.assert_allclose(np.degrees(sweep.flexion_at_max_rad), np.degrees(flex), atol=5.0)
+    np.testing.assert_allclose(np.degrees(sweep.extension_at_max_rad), np.degrees(ext), atol=5.0)
+
+
+def test_thumb_hysteresis_loop_is_narrower_than_the_index_fingers(sweep: SweepResult) -> None:
+    """Section 4.4: "the hysteresis effect of the thumb is slightly smaller than that of the
+    index finger"; read as the loop's width at 90 kPa."""
+    gap = dict(zip(FINGERS, sweep.hysteresis_gap_rad, strict=True))
+    assert 0.0 < gap["thumb"] < gap["index"]
+
+
+def test_valve_dead_band_holds_small_reversals(paper_twin: PlantConfig) -> None:
+    """A command that turns back by less than the valve's dead band does not move the valve;
+    one that turns back by more does, and a vented command always vents."""
+    twin = DigitalTwin(_quiet(paper_twin), 0)
+    band = paper_twin.fingers[0].valve_deadband_kpa
+    zeros = np.zeros(N_FINGERS)
+    for cmd, expected in ((100.0, 100.0 - band / 2), (100.0 - 0.8 * band, 100.0 - band / 2),
+                          (100.0 - 2 * band, 100.0 - 1.5 * band), (0.0, 0.0)):  # fmt: skip
+        twin.step(np.full(N_FINGERS, cmd), zeros, 0.01)
+        np.testing.assert_allclose(twin.state[:, SETPOINT_A], expected)
 
 
 def test_sensor_is_noisy_and_quantised(paper_twin: PlantConfig) -> None:
