@@ -21,10 +21,11 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import SQLAlchemyError
 
 from backend.storage.database import DatabaseNotMigratedError
-from pamcore.controllers import CONTROLLERS
+from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from pamcore.exceptions import PamcoreError
 from pamcore.parameters import FINGERS
 from pamcore.plant_config import PlantConfig
+from pamcore.robustness import robustness
 from pamcore.tracking import TRAJECTORIES, TrackingExperiment, statistics_dict
 
 EXIT_USAGE = 2
@@ -65,7 +66,12 @@ def build_parser() -> argparse.ArgumentParser:
     bench_cmds = bench.add_subparsers(dest="bench_command", required=True, parser_class=_Parser)
 
     tracking = bench_cmds.add_parser("tracking", help="one tracking run, per-finger statistics")
-    tracking.add_argument("--controller", required=True, choices=list(CONTROLLERS))
+    tracking.add_argument(
+        "--controller",
+        required=True,
+        choices=[*CONTROLLERS, "default"],
+        help=f"a controller, or default ({DEFAULT_CONTROLLER})",
+    )
     tracking.add_argument("--nodes", type=_number(int, 1, 1000), default=10)
     tracking.add_argument("--finger", choices=[*FINGERS, "all"], default="all")
     tracking.add_argument("--trajectory", choices=list(TRAJECTORIES), default="paper-sine")
@@ -77,6 +83,15 @@ def build_parser() -> argparse.ArgumentParser:
                           help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
     tracking.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     tracking.add_argument("--json", action="store_true", help="print one JSON object")
+
+    robust = bench_cmds.add_parser(
+        "robustness", help="a seeded Monte-Carlo family of plants, passive protocol"
+    )
+    robust.add_argument("--controller", required=True, choices=[*CONTROLLERS, "default"])
+    robust.add_argument("--plants", type=_number(int, 1, 100_000), default=200)
+    robust.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
+    robust.add_argument("--plant", type=Path, default=None, help="base plant TOML file")
+    robust.add_argument("--json", action="store_true", help="print one JSON object")
 
     reproduce = bench_cmds.add_parser("reproduce", help="regenerate Figures 15-18 and Table 3")
     reproduce.add_argument("--out", type=Path, required=True, help="output directory")
@@ -151,6 +166,35 @@ def _tracking(args: argparse.Namespace) -> int:
             assert isinstance(values, dict)
             print(f"{name:<8}{window:<9}{values['max_error_rad']:>10.4f}"
                   f"{values['mean_error_rad']:>10.4f}{values['rmse_rad']:>10.4f}")  # fmt: skip
+    return 0
+
+
+def _robustness(args: argparse.Namespace) -> int:
+    from tqdm import tqdm  # noqa: PLC0415 - only this command draws a bar
+
+    base = PlantConfig.paper_twin() if args.plant is None else PlantConfig.load(args.plant)
+    name = args.controller
+    with tqdm(total=args.plants, unit="plant", file=sys.stderr, disable=None) as bar:
+
+        def advance(_done: int, _total: int) -> None:
+            bar.update(1)
+
+        result = robustness(name, args.plants, args.seed, base, advance)
+    if args.json:
+        print(json.dumps(result))
+        return 0
+    print(
+        f"{name} on {args.plants} plants (seed {args.seed}), passive protocol "
+        f"{result['duration_s']:g} s, stable window the last {result['stable_window_s']:g} s"
+    )
+    print(f"{'finger':<8}{'rmse p50':>10}{'rmse p95':>10}{'ringing':>9}{'overshoot':>11}")
+    fingers = result["fingers"]
+    assert isinstance(fingers, dict)
+    for finger, v in fingers.items():
+        print(
+            f"{finger:<8}{v['rmse_p50_rad']:>10.4f}{v['rmse_p95_rad']:>10.4f}"
+            f"{v['limit_cycle_fraction']:>9.1%}{v['max_overshoot_rad']:>11.4f}"
+        )
     return 0
 
 
@@ -247,9 +291,13 @@ def _users_create(args: argparse.Namespace) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``pamdash`` console script."""
     args = build_parser().parse_args(argv)
+    if getattr(args, "controller", None) == "default":
+        args.controller = DEFAULT_CONTROLLER
     try:
         if args.command == "bench" and args.bench_command == "tracking":
             return _tracking(args)
+        if args.command == "bench" and args.bench_command == "robustness":
+            return _robustness(args)
         if args.command == "glove":
             return _glove_emulate(args)
         if args.command == "db":

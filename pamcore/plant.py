@@ -60,7 +60,8 @@ SENSOR_RES = 21
 PRESSURE_RES = 22
 FINGER_DAMPING = 23
 VALVE_DEADBAND = 24
-N_PARAMS = 25
+FASTEST_RATE = 25
+N_PARAMS = 26
 
 # State layout, shape (5, N_STATE).
 THETA = 0
@@ -75,6 +76,8 @@ RIPPLE_B = 8
 SETPOINT_A = 9
 SETPOINT_B = 10
 N_STATE = 11
+RK4_RATE_STEP = 2.0
+"""Largest h·rate a sub-step may take (see :func:`plant_step`)."""
 N_CONTINUOUS = 7  # θ, ω, z and the four pressures are integrated; ripple and setpoints are stepped.
 
 
@@ -144,6 +147,19 @@ def pack_parameters(config: PlantConfig) -> FloatArray:
     p[:, PRESSURE_RES] = col("pressure_resolution_kpa")
     p[:, FINGER_DAMPING] = col("finger_damping_n_m_s_rad")
     p[:, VALVE_DEADBAND] = col("valve_deadband_kpa")
+    # The fastest decay rate of the continuous state, 1/s: the damping over the smallest
+    # inertia Eq. (21) reaches within ±π, and the pressure path's time constants.
+    least_inertia = (1.0 / 20.0 - math.pi**2 / 504.0) * m.mass_length2_kg_m2 + col(
+        "finger_inertia_kg_m2"
+    )
+    p[:, FASTEST_RATE] = np.maximum.reduce(
+        [
+            (m.damping_n_m_s_rad + col("finger_damping_n_m_s_rad")) / least_inertia,
+            1.0 / col("valve_time_constant_s"),
+            1.0 / col("fill_time_constant_s"),
+            1.0 / col("vent_time_constant_s"),
+        ]
+    )
     return p
 
 
@@ -217,13 +233,15 @@ def update_setpoints(params: FloatArray, state: FloatArray, cmd_a: FloatArray,
 @njit(cache=True)
 def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
                ripple_noise: FloatArray, dt: float, substeps: int) -> None:  # fmt: skip
-    """Advance every finger by ``dt`` seconds (RK4, ``substeps`` sub-steps).
+    """Advance every finger by ``dt`` seconds (RK4, at least ``substeps`` sub-steps).
 
-    ``ripple_noise`` is ``(5, 2)`` standard normals for this step's ripple.
+    A finger whose damping or pressure path is faster than ``substeps`` can follow gets
+    more sub-steps, so that each sub-step h keeps h·rate ≤ :data:`RK4_RATE_STEP` (RK4 is
+    stable to 2.78 on the negative real axis): a stiff hand slows the twin, it does not
+    make it diverge. ``ripple_noise`` is ``(5, 2)`` standard normals for this step's ripple.
     """
     update_ripple(params, state, ripple_noise, dt)
     update_setpoints(params, state, cmd_a, cmd_b)
-    h = dt / substeps
     k1 = np.empty(N_CONTINUOUS)
     k2 = np.empty(N_CONTINUOUS)
     k3 = np.empty(N_CONTINUOUS)
@@ -236,7 +254,9 @@ def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: 
         rb = x[RIPPLE_B]
         sa = x[SETPOINT_A]
         sb = x[SETPOINT_B]
-        for _ in range(substeps):
+        n = max(substeps, math.ceil(dt * p[FASTEST_RATE] / RK4_RATE_STEP))
+        h = dt / n
+        for _ in range(n):
             _derivative(p, x, ra, rb, sa, sb, k1)
             for j in range(N_CONTINUOUS):
                 tmp[j] = x[j] + 0.5 * h * k1[j]

@@ -7,13 +7,13 @@ from typing import Annotated, Any, Literal, cast
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from pamcore.controllers import CONTROLLERS
+from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from pamcore.parameters import FINGERS
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 Finger = Literal["thumb", "index", "middle", "ring", "little"]
-ControllerName = Literal["rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff"]
+ControllerName = Literal["pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff"]
 assert set(ControllerName.__args__) == set(CONTROLLERS)  # type: ignore[attr-defined]
 assert Finger.__args__ == FINGERS  # type: ignore[attr-defined]
 
@@ -21,11 +21,12 @@ RunStatus = Literal["running", "paused", "completed", "aborted", "faulted"]
 
 
 class ControllerSettings(BaseModel):
-    """The controller and its settings; the paper's RBFNNO with 10 nodes by default."""
+    """The controller and its settings: pamdash's own by default (``docs/control.md``); the
+    paper's RBFNNO and the others are research controllers. ``nodes`` is for RBF networks."""
 
     model_config = _IN
 
-    name: ControllerName = "rbfnno"
+    name: ControllerName = cast(ControllerName, DEFAULT_CONTROLLER)
     nodes: Annotated[int, Field(ge=2, le=50, description="RBF hidden nodes")] = 10
     seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
 

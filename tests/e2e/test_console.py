@@ -23,7 +23,7 @@ def _start_passive(page: Page, code: str, *, reps: int = 2, peak_deg: str = "40"
     form.get_by_label("Peak flexion (°)").fill(peak_deg)
     form.get_by_label("Cycle period (s)").fill("4")
     form.get_by_label("Repetitions").fill(str(reps))
-    expect(form.get_by_label("Controller")).to_have_value("rbfnno")  # the default
+    expect(form.get_by_label("Controller")).to_have_value("pamdash")  # the default
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
 

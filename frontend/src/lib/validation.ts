@@ -252,7 +252,7 @@ export interface ControllerForm {
   seed: string;
 }
 
-export const CONTROLLER_NAMES = ["rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff"] as const;
+export const CONTROLLER_NAMES = ["pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff"] as const;
 export type ControllerName = (typeof CONTROLLER_NAMES)[number];
 
 export interface ControllerBody {

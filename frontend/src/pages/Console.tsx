@@ -31,7 +31,8 @@ import type { LiveSession } from "../live/session";
 import { dismiss, follow, followed, refreshStations, stations as stationsStore } from "../state/live";
 
 const CONTROLLER_LABEL: Record<string, string> = {
-  rbfnno: "RBFNNO (the paper's, default)",
+  pamdash: "pamdash (default)",
+  rbfnno: "RBFNNO (the paper's research controller)",
   rbfnn: "RBFNN (unoptimised)",
   pid: "PID",
   "fuzzy-pid": "Fuzzy PID",
@@ -100,7 +101,7 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
   const [mode, setMode] = useState<"passive" | "mirror">("passive");
   const [passive, setPassive] = useState<PassiveForm>(DEFAULT_PASSIVE);
   const [mirror, setMirror] = useState<MirrorForm>(DEFAULT_MIRROR);
-  const [controller, setController] = useState<ControllerForm>({ name: "rbfnno", nodes: "10", seed: "0" });
+  const [controller, setController] = useState<ControllerForm>({ name: "pamdash", nodes: "10", seed: "0" });
   const [errors, setErrors] = useState<FieldErrors>({});
   const [message, setMessage] = useState("");
   const [rest, setRest] = useState<string[]>([]);
