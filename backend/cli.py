@@ -23,9 +23,16 @@ from sqlalchemy.exc import SQLAlchemyError
 from backend.storage.database import DatabaseNotMigratedError
 from pamcore.controllers import CONTROLLERS
 from pamcore.exceptions import PamcoreError
+from pamcore.metrics import OSCILLATION_CUTOFF_HZ, WINDOW_S
 from pamcore.parameters import FINGERS
 from pamcore.plant_config import PlantConfig
-from pamcore.tracking import TRAJECTORIES, TrackingExperiment, statistics_dict
+from pamcore.tracking import (
+    TRAJECTORIES,
+    TrackingExperiment,
+    stable_window_s,
+    statistics_dict,
+    trajectory_named,
+)
 
 EXIT_USAGE = 2
 
@@ -77,6 +84,8 @@ def build_parser() -> argparse.ArgumentParser:
                           help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
     tracking.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     tracking.add_argument("--json", action="store_true", help="print one JSON object")
+    tracking.add_argument("--samples", type=Path, default=None, metavar="FILE.csv",
+                          help="also write every step as the session samples CSV")  # fmt: skip
 
     reproduce = bench_cmds.add_parser("reproduce", help="regenerate Figures 15-18 and Table 3")
     reproduce.add_argument("--out", type=Path, required=True, help="output directory")
@@ -127,9 +136,24 @@ def _tracking(args: argparse.Namespace) -> int:
         seed=args.seed,
     )
     run = experiment.run()
-    stats = statistics_dict(run.statistics())
+    if args.samples is not None:
+        from backend.reports.exports import tracking_block, write_sample_csv  # noqa: PLC0415
+
+        write_sample_csv(args.samples, tracking_block(run))
+    stable_s = min(stable_window_s(trajectory_named(args.trajectory)), args.duration)
+    stats = statistics_dict(run.statistics(WINDOW_S, stable_s))
+    oscillation = run.oscillation(stable_s)
+    for name, finger in stats.items():
+        finger["oscillation"] = None if oscillation is None else oscillation[name].as_dict()
     if args.finger != "all":
         stats = {args.finger: stats[args.finger]}
+    end_s = float(run.t_s[-1] + args.dt)
+    windows = {
+        "initial_s": [0.0, min(WINDOW_S, end_s)],
+        "stable_s": [max(end_s - stable_s, 0.0), end_s],
+        "oscillation": f"stable window, error and chamber-A command high-passed at "
+                       f"{OSCILLATION_CUTOFF_HZ:g} Hz (zero-phase Butterworth)",
+    }  # fmt: skip
     if args.json:
         print(json.dumps({
             "controller": args.controller,
@@ -140,17 +164,28 @@ def _tracking(args: argparse.Namespace) -> int:
             "dt": args.dt,
             "duration_s": args.duration,
             "wall_s": run.wall_s,
+            "windows": windows,
             "fingers": stats,
         }))  # fmt: skip
         return 0
     print(f"{args.controller} on {plant.source}, {args.trajectory}, {args.duration:g} s at "
-          f"dt {args.dt:g} s, seed {args.seed}: {run.wall_s:.2f} s wall")  # fmt: skip
+          f"dt {args.dt:g} s, seed {args.seed}: {run.wall_s:.2f} s wall; stable window "
+          f"{windows['stable_s'][0]:g}-{end_s:g} s")  # fmt: skip
     print(f"{'finger':<8}{'window':<9}{'max/rad':>10}{'mean/rad':>10}{'rmse/rad':>10}")
     for name, s in stats.items():
         for window, values in (("whole", s), ("initial", s["initial"]), ("stable", s["stable"])):
             assert isinstance(values, dict)
             print(f"{name:<8}{window:<9}{values['max_error_rad']:>10.4f}"
                   f"{values['mean_error_rad']:>10.4f}{values['rmse_rad']:>10.4f}")  # fmt: skip
+    print(f"above {OSCILLATION_CUTOFF_HZ:g} Hz, stable window:")
+    print(f"{'finger':<8}{'error rms/rad':>14}{'cmd A rms/kPa':>15}{'dominant/Hz':>13}")
+    for name, s in stats.items():
+        osc = s["oscillation"]
+        if isinstance(osc, dict):
+            print(f"{name:<8}{osc['hf_rms_rad']:>14.4f}{osc['hf_command_rms_kpa']:>15.2f}"
+                  f"{osc['dominant_hz']:>13.2f}")  # fmt: skip
+        else:
+            print(f"{name:<8}  (window too short)")
     return 0
 
 

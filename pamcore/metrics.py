@@ -11,13 +11,25 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy import signal
 from scipy.signal import butter, sosfiltfilt
 
+from pamcore.exceptions import ParameterError, require_finite_in_range
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS
 
 WINDOW_S = 20.0
 """Section 4.3: the first 20 s (initial) and the last 20 s (stable tracking)."""
+
+OSCILLATION_CUTOFF_HZ = 1.0
+"""Above this the twin issue calls tracking error and command a limit cycle, not tracking:
+the prescribed motions (a 2 s sine, a 25 s passive cycle) have next to nothing there."""
+
+MIN_CUTOFF_PERIODS = 2.0
+"""The oscillation measure needs at least this many periods of the cut-off."""
+
+SPECTRUM_SEGMENT_S = 10.0
+"""Welch segments for the dominant frequency: 0.1 Hz resolution."""
 
 
 @dataclass(frozen=True)
@@ -64,27 +76,30 @@ class FingerStatistics:
         }
 
 
+def last_window(t_s: FloatArray, window_s: float) -> np.ndarray:
+    """Mask of the samples in the last ``window_s`` of ``t_s`` (all of them if shorter)."""
+    t = np.asarray(t_s)
+    return np.asarray(t > t[-1] - window_s)
+
+
 def tracking_statistics(
     t_s: FloatArray,
     desired_rad: FloatArray,
     measured_rad: FloatArray,
     window_s: float = WINDOW_S,
+    stable_window_s: float | None = None,
 ) -> dict[str, FingerStatistics]:
-    """Statistics per finger name for the whole run and its first and last ``window_s``."""
+    """Statistics per finger name for the whole run, its first ``window_s`` and its last
+    ``stable_window_s`` (``window_s`` unless given)."""
     t = np.asarray(t_s)
     err = np.asarray(desired_rad) - np.asarray(measured_rad)
     first = t < t[0] + window_s
-    last = t > t[-1] - window_s
+    last = last_window(t, window_s if stable_window_s is None else stable_window_s)
     whole, initial, stable = (error_statistics(err[mask]) for mask in (slice(None), first, last))
     return {
         name: FingerStatistics(whole[i], initial[i], stable[i])
         for i, name in enumerate(FINGERS[: err.shape[1]])
     }
-
-
-OSCILLATION_CUTOFF_HZ = 1.0
-"""Above this a tracking error or a chamber command is oscillation, not tracking: the
-passive protocol's fastest content is a 25 s cycle and the paper sine's 0.5 Hz."""
 
 
 def high_passed_rms(
@@ -127,3 +142,74 @@ def reversal_error_ratio(
         far = ~near
         ratios[i] = err[near, i].mean() / err[far, i].mean() if near.any() and far.any() else 0.0
     return ratios
+
+
+@dataclass(frozen=True)
+class OscillationStatistics:
+    """What lies above :data:`OSCILLATION_CUTOFF_HZ` in one finger's tracking.
+
+    Attributes:
+        hf_rms_rad: RMS of the tracking error, high-passed, rad.
+        hf_command_rms_kpa: RMS of the chamber-A command, high-passed, kPa.
+        dominant_hz: the frequency above the cut-off where the high-passed
+            error's spectrum peaks, Hz.
+    """
+
+    hf_rms_rad: float
+    hf_command_rms_kpa: float
+    dominant_hz: float
+
+    def as_dict(self) -> dict[str, float]:
+        return {
+            "hf_rms_rad": self.hf_rms_rad,
+            "hf_command_rms_kpa": self.hf_command_rms_kpa,
+            "dominant_hz": self.dominant_hz,
+        }
+
+
+def oscillation_samples_needed(dt_s: float, cutoff_hz: float = OSCILLATION_CUTOFF_HZ) -> int:
+    """Fewest samples :func:`oscillation_statistics` accepts: :data:`MIN_CUTOFF_PERIODS`
+    periods of the cut-off."""
+    return max(round(MIN_CUTOFF_PERIODS / (cutoff_hz * dt_s)), 16)
+
+
+def oscillation_statistics(
+    dt_s: float,
+    error_rad: FloatArray,
+    command_a_kpa: FloatArray,
+    cutoff_hz: float = OSCILLATION_CUTOFF_HZ,
+) -> list[OscillationStatistics]:
+    """The twin issue's limit-cycle measure per column of ``(n, fingers)`` samples.
+
+    Error and chamber-A command are high-passed at ``cutoff_hz`` (second-order
+    Butterworth run forwards and backwards, so zero-phase, as
+    :func:`scipy.signal.sosfiltfilt` does) and their RMS taken; the dominant
+    frequency is the peak of the high-passed error's Welch spectrum above the
+    cut-off. Give it the stable window only: the start-up transient is not an
+    oscillation.
+
+    Raises:
+        ParameterError: for a bad period or cut-off, or fewer samples than the
+            filter needs (a few periods of the cut-off).
+    """
+    require_finite_in_range("dt_s", dt_s, 0.0, 1.0, low_inclusive=False)
+    fs = 1.0 / dt_s
+    require_finite_in_range("cutoff_hz", cutoff_hz, 0.0, fs / 2.0, low_inclusive=False,
+                            high_inclusive=False)  # fmt: skip
+    e = np.asarray(error_rad, dtype=np.float64)
+    u = np.asarray(command_a_kpa, dtype=np.float64)
+    sos = signal.butter(2, cutoff_hz, btype="highpass", fs=fs, output="sos")
+    need = oscillation_samples_needed(dt_s, cutoff_hz)
+    if e.ndim != 2 or u.shape != e.shape or e.shape[0] < need:
+        raise ParameterError("error_rad", f"must be (n >= {need}, fingers), as command_a_kpa")
+    e_hf = signal.sosfiltfilt(sos, e, axis=0)
+    freq, power = signal.welch(e_hf, fs=fs, nperseg=min(e.shape[0], round(SPECTRUM_SEGMENT_S * fs)),
+                               axis=0)  # fmt: skip
+    above = freq >= cutoff_hz
+    dominant = freq[above][np.argmax(power[above], axis=0)]
+    rms_e = np.sqrt(np.mean(e_hf * e_hf, axis=0))
+    rms_u = high_passed_rms(u, dt_s, cutoff_hz)
+    return [
+        OscillationStatistics(float(a), float(b), float(c))
+        for a, b, c in zip(rms_e, rms_u, dominant, strict=True)
+    ]

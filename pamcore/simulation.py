@@ -19,9 +19,17 @@ from numba import njit
 
 from pamcore.controllers.base import Controller, Kernel, finite_inputs, split_command
 from pamcore.exceptions import ParameterError, require_finite_in_range
-from pamcore.metrics import FingerStatistics, tracking_statistics
+from pamcore.metrics import (
+    WINDOW_S,
+    FingerStatistics,
+    OscillationStatistics,
+    last_window,
+    oscillation_samples_needed,
+    oscillation_statistics,
+    tracking_statistics,
+)
 from pamcore.model import FloatArray
-from pamcore.parameters import N_FINGERS
+from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant import N_STATE, THETA, pack_parameters, plant_measure, plant_step
 from pamcore.plant_config import PlantConfig
 from pamcore.trajectories import Trajectory
@@ -91,9 +99,30 @@ class TrackingRun:
     wall_s: float
     """Wall time of the closed loop itself, compilation excluded, s."""
 
-    def statistics(self, window_s: float = 20.0) -> dict[str, FingerStatistics]:
-        """Per-finger error statistics of the measured angle (what the rig sees)."""
-        return tracking_statistics(self.t_s, self.desired_rad, self.measured_rad, window_s)
+    def statistics(
+        self, window_s: float = WINDOW_S, stable_window_s: float | None = None
+    ) -> dict[str, FingerStatistics]:
+        """Per-finger error statistics of the measured angle (what the rig sees): whole run,
+        first ``window_s``, last ``stable_window_s`` (``window_s`` unless given)."""
+        return tracking_statistics(self.t_s, self.desired_rad, self.measured_rad, window_s,
+                                   stable_window_s)  # fmt: skip
+
+    def oscillation(
+        self, stable_window_s: float = WINDOW_S
+    ) -> dict[str, OscillationStatistics] | None:
+        """Per-finger limit-cycle measure (:func:`~pamcore.metrics.oscillation_statistics`)
+        over the last ``stable_window_s``; ``None`` if that holds fewer than
+        :data:`~pamcore.metrics.MIN_CUTOFF_PERIODS` periods of the cut-off."""
+        last = last_window(self.t_s, stable_window_s)
+        dt = float(self.t_s[1] - self.t_s[0]) if len(self.t_s) > 1 else 0.0
+        if dt <= 0.0 or int(np.sum(last)) < oscillation_samples_needed(dt):
+            return None
+        stats = oscillation_statistics(
+            dt,
+            self.desired_rad[last] - self.measured_rad[last],
+            self.pressure_cmd_kpa[last, :, 0],
+        )
+        return dict(zip(FINGERS, stats, strict=True))
 
 
 def draw_noise(n: int, seed: int, timing_jitter_s: float, dt_s: float) -> tuple[FloatArray, ...]:

@@ -9,7 +9,7 @@ import numpy as np
 from pamcore.calibration import calibrate_finger_load, identify_hysteresis
 from pamcore.controllers import ControllerSetup, make_controller
 from pamcore.exceptions import ParameterError
-from pamcore.metrics import FingerStatistics
+from pamcore.metrics import WINDOW_S, FingerStatistics
 from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
 from pamcore.plant import DigitalTwin, pam_model
@@ -30,6 +30,19 @@ def trajectory_named(name: str) -> Trajectory:
     if name == "passive":
         return PassiveTrajectory()
     raise ParameterError("trajectory", f"unknown {name!r}; allowed: {', '.join(TRAJECTORIES)}")
+
+
+STABLE_CYCLES = 10
+"""Cycles of a passive protocol that make its stable window (Table 3, as the twin issue
+reads "when the angle signal is tracked stably")."""
+
+
+def stable_window_s(trajectory: Trajectory) -> float:
+    """The stable window, s: a passive protocol's last :data:`STABLE_CYCLES` cycles, else
+    the last 20 s (Section 4.3). A shorter run's stable window is the whole run."""
+    if isinstance(trajectory, PassiveTrajectory):
+        return STABLE_CYCLES * trajectory.period_s
+    return WINDOW_S
 
 
 def desired_samples(

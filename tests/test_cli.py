@@ -7,7 +7,12 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
+
+from backend.reports.exports import SAMPLE_COLUMNS, sample_csv_header
+from pamcore.metrics import oscillation_statistics
+from pamcore.parameters import FINGERS
 
 TWIN = Path(__file__).resolve().parents[1] / "examples" / "plants" / "paper-twin.toml"
 
@@ -34,6 +39,56 @@ def test_tracking_json_has_the_documented_keys() -> None:
         for window in (stats, stats["initial"], stats["stable"]):
             assert set(window) >= {"max_error_rad", "mean_error_rad", "rmse_rad"}
             assert window["max_error_rad"] >= window["rmse_rad"] >= window["mean_error_rad"] > 0
+
+
+def test_tracking_samples_csv_is_the_session_export_and_the_json_states_its_windows(
+    tmp_path: Path,
+) -> None:
+    """One analysis serves both: the bench's CSV has the server's columns and formatting,
+    and the oscillation measure computed from it is the JSON's."""
+    csv_path = tmp_path / "run.csv"
+    out = pamdash("bench", "tracking", "--controller", "rbfnno", "--trajectory", "passive",
+                  "--duration", "60", "--samples", str(csv_path), "--json")  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    data = json.loads(out.stdout)
+    assert data["windows"]["initial_s"] == [0.0, 20.0]
+    assert data["windows"]["stable_s"] == [0.0, 60.0]  # shorter than 10 cycles: all of it
+    lines = csv_path.read_text(encoding="utf-8").splitlines()
+    assert lines[0] + "\n" == sample_csv_header() and lines[0].split(",") == list(SAMPLE_COLUMNS)
+    assert len(lines) == 1 + 6000  # every step
+    table = np.loadtxt(csv_path, delimiter=",", skiprows=1)
+    col = {name: i for i, name in enumerate(SAMPLE_COLUMNS)}
+    np.testing.assert_allclose(table[:3, 0], [0.0, 0.01, 0.02])
+    error = np.column_stack([table[:, col[f"{f}_desired_rad"]] - table[:, col[f"{f}_measured_rad"]]
+                             for f in FINGERS])  # fmt: skip
+    command = np.column_stack([table[:, col[f"{f}_command_a_kpa"]] for f in FINGERS])
+    from_csv = oscillation_statistics(0.01, error, command)
+    for name, ours in zip(FINGERS, from_csv, strict=True):
+        osc = data["fingers"][name]["oscillation"]
+        assert set(osc) == {"hf_rms_rad", "hf_command_rms_kpa", "dominant_hz"}
+        # the CSV holds the stored resolution (0.001 rad, 0.1 kPa): equal to within it
+        np.testing.assert_allclose(osc["hf_rms_rad"], ours.hf_rms_rad, atol=1e-3)
+        np.testing.assert_allclose(osc["hf_command_rms_kpa"], ours.hf_command_rms_kpa, atol=0.1)
+    # the paper's RBFNNO rings on the 120 mm PAMs of this twin (issue 11), near 2.4 Hz
+    index = data["fingers"]["index"]["oscillation"]
+    assert index["hf_rms_rad"] > 0.05 and 1.5 < index["dominant_hz"] < 3.5
+
+
+def test_tracking_stable_window_of_a_long_passive_run_is_its_last_10_cycles() -> None:
+    out = pamdash("bench", "tracking", "--controller", "pid", "--trajectory", "passive",
+                  "--duration", "300", "--json")  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    assert json.loads(out.stdout)["windows"]["stable_s"] == [50.0, 300.0]
+
+
+def test_samples_file_that_cannot_be_written_is_one_line(tmp_path: Path) -> None:
+    target = tmp_path / "missing" / "run.csv"
+    out = pamdash("bench", "tracking", "--controller", "pid", "--duration", "3",
+                  "--samples", str(target))  # fmt: skip
+    assert out.returncode == 2 and out.stdout == ""
+    assert out.stderr.strip().startswith(f"pamdash: error: cannot write {target}")
+    assert len(out.stderr.strip().splitlines()) == 1
+    assert not target.parent.exists()
 
 
 def test_tracking_one_finger_as_text() -> None:

@@ -13,6 +13,7 @@ import io
 import json
 import math
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,6 +22,7 @@ from sqlalchemy import Engine
 from backend.reports.history import SessionRecord, TherapyHistory, stored_blocks
 from backend.storage.codec import CHANNELS, TIME_RESOLUTION_S, SampleBlock
 from pamcore.parameters import FINGERS
+from pamcore.simulation import TrackingRun
 
 # -- a session's samples ---------------------------------------------------------------------
 
@@ -64,6 +66,47 @@ def sample_csv(engine: Engine, run_id: int) -> Iterator[str]:
     yield sample_csv_header()
     for block in stored_blocks(engine, run_id):
         yield sample_csv_text(block)
+
+
+def tracking_block(run: TrackingRun) -> SampleBlock:
+    """A bench run's every step as the session's samples: one analysis serves both."""
+    return SampleBlock(
+        t_s=run.t_s,
+        channels={
+            "desired_rad": run.desired_rad,
+            "measured_rad": run.measured_rad,
+            "command_a_kpa": run.pressure_cmd_kpa[:, :, 0],
+            "command_b_kpa": run.pressure_cmd_kpa[:, :, 1],
+            "pressure_a_kpa": run.pressure_kpa[:, :, 0],
+            "pressure_b_kpa": run.pressure_kpa[:, :, 1],
+        },
+    )
+
+
+CSV_ROWS_PER_WRITE = 10_000
+
+
+def write_sample_csv(path: Path, block: SampleBlock) -> None:
+    """``block`` as the session samples CSV (:func:`sample_csv`'s text) in ``path``.
+
+    Written beside it and renamed into place, so ``path`` is either the whole file or
+    untouched.
+
+    Raises:
+        ValueError: naming the file, when it cannot be written.
+    """
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        with tmp.open("w", encoding="utf-8", newline="") as out:
+            out.write(sample_csv_header())
+            for start in range(0, len(block.t_s), CSV_ROWS_PER_WRITE):
+                rows = slice(start, start + CSV_ROWS_PER_WRITE)
+                part = SampleBlock(block.t_s[rows], {k: v[rows] for k, v in block.channels.items()})
+                out.write(sample_csv_text(part))
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ValueError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
 def sample_json(run_id: int, block: SampleBlock, points: int | None) -> Iterator[str]:
