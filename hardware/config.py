@@ -22,7 +22,14 @@ if TYPE_CHECKING:
 _STRICT = ConfigDict(extra="forbid", allow_inf_nan=False, frozen=True)
 
 FaultKind = Literal[
-    "sensor_dropout", "stuck_sensor", "noise_spike", "stuck_valve", "leaking_valve", "disconnect"
+    "sensor_dropout",
+    "stuck_sensor",
+    "noise_spike",
+    "stuck_valve",
+    "leaking_valve",
+    "disconnect",
+    "angle_oscillation",
+    "pressure_oscillation",
 ]
 
 
@@ -35,6 +42,10 @@ class FaultSpec(BaseModel):
     * ``stuck_valve``: the finger's chamber-A valve stays at the pressure it had.
     * ``leaking_valve``: the finger's chamber A loses ``magnitude`` (0-1) of its pressure.
     * ``disconnect``: the glove stops answering (every read fails).
+    * ``angle_oscillation``: ``magnitude`` rad at ``frequency_hz`` is added to the finger's
+      angle reading (a tremor, or what a ringing controller would show).
+    * ``pressure_oscillation``: the finger's chamber-A valve swings ``magnitude`` kPa about
+      its command at ``frequency_hz`` (a hunting regulator, a ringing controller).
     """
 
     model_config = _STRICT
@@ -44,6 +55,7 @@ class FaultSpec(BaseModel):
     duration_s: Annotated[float, Field(gt=0.0)] | None = None
     finger: Annotated[int, Field(ge=0, le=4)] = 1
     magnitude: float = 0.5
+    frequency_hz: Annotated[float, Field(gt=0.0, le=100.0)] = 2.0
 
     def active(self, t_s: float) -> bool:
         end = float("inf") if self.duration_s is None else self.start_s + self.duration_s

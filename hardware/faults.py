@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -32,6 +33,8 @@ class FaultInjector:
             a[f.finger] = self._stuck_valve.setdefault(f.finger, float(a[f.finger]))
         for f in self._active("leaking_valve", t_s):
             a[f.finger] *= 1.0 - min(max(f.magnitude, 0.0), 1.0)
+        for f in self._active("pressure_oscillation", t_s):
+            a[f.finger] = max(a[f.finger] + _swing(f, t_s), 0.0)
         return a
 
     def angles(self, t_s: float, angles_rad: FloatArray) -> FloatArray:
@@ -43,4 +46,11 @@ class FaultInjector:
             out[f.finger] = self._stuck_angle.setdefault(f.finger, float(out[f.finger]))
         for f in self._active("noise_spike", t_s):
             out[f.finger] += f.magnitude
+        for f in self._active("angle_oscillation", t_s):
+            out[f.finger] += _swing(f, t_s)
         return out
+
+
+def _swing(fault: FaultSpec, t_s: float) -> float:
+    """A sine of the fault's magnitude and frequency, from zero at its start."""
+    return fault.magnitude * math.sin(2.0 * math.pi * fault.frequency_hz * (t_s - fault.start_s))

@@ -108,6 +108,8 @@ class ControlLoop:
         self.controller = controller
         self.trajectory = trajectory
         self.supervisor = supervisor
+        bounds = trajectory.bounds()
+        supervisor.prescribe(*(bounds or (None, None)))
         self.period_s = period_s
         self.clock = clock or MonotonicClock()
         self.samples: Broadcast[LoopSample] = Broadcast()
@@ -247,7 +249,7 @@ class ControlLoop:
             sup.link_lost(str(exc))
             return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
                                  None, late_s)  # fmt: skip
-        sup.check_frame(frame)
+        sup.check_frame(frame, desired)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
         if not self._have_previous:
             self._previous[:] = np.nan_to_num(angles)
@@ -270,7 +272,7 @@ class ControlLoop:
             sup.link_lost(str(exc))
             return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
                                  None, late_s)  # fmt: skip
-        sup.check_frame(frame)
+        sup.check_frame(frame, desired)
         sup.vent()
         self.controller.reset()
         self._have_previous = False

@@ -26,6 +26,7 @@ from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
 from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
 from hardware.errors import HardwareError
+from hardware.oscillation import BLOCK_S, WINDOW_BLOCKS, OscillationDetector
 from pamcore.exceptions import ParameterError, require_finite_in_range
 from pamcore.model import FloatArray
 from pamcore.parameters import (
@@ -62,11 +63,14 @@ class Alarm(StrEnum):
     DEVICE_UNHEALTHY = "device_unhealthy"
     LINK_LOST = "link_lost"
     ANGLE_HARD_LIMIT = "angle_hard_limit"
+    OSCILLATION = "oscillation"
+    OVERSHOOT = "overshoot"
     PRESSURE_MISMATCH = "pressure_mismatch"
     COMMAND_NOT_FINITE = "command_not_finite"
     DEADLINE_MISSED = "deadline_missed"
     LOOP_STALLED = "loop_stalled"
     ANGLE_SOFT_LIMIT = "angle_soft_limit"
+    OVERSHOOT_HOLD = "overshoot_hold"
     PRESSURE_CAPPED = "pressure_capped"
     RESET = "reset"
     SOURCE_HOLD = "source_hold"
@@ -92,11 +96,14 @@ ALARMS: dict[Alarm, AlarmSpec] = {
     Alarm.DEVICE_UNHEALTHY: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.LINK_LOST: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.ANGLE_HARD_LIMIT: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
+    Alarm.OSCILLATION: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
+    Alarm.OVERSHOOT: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.PRESSURE_MISMATCH: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.COMMAND_NOT_FINITE: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.DEADLINE_MISSED: AlarmSpec(Priority.HIGH, True, "vent all, latch"),
     Alarm.LOOP_STALLED: AlarmSpec(Priority.HIGH, True, "vent all from the watchdog, latch"),
     Alarm.ANGLE_SOFT_LIMIT: AlarmSpec(Priority.MEDIUM, False, "hold pressure in that direction"),
+    Alarm.OVERSHOOT_HOLD: AlarmSpec(Priority.MEDIUM, False, "hold pressure in that direction"),
     Alarm.PRESSURE_CAPPED: AlarmSpec(Priority.LOW, False, "clip to the cap"),
     Alarm.RESET: AlarmSpec(Priority.LOW, False, "resume from vented"),
     # Mirror mode: the healthy hand's source went quiet, step by step (docs/mirror.md).
@@ -143,6 +150,12 @@ class SafetyLimits:
             for this long is a stuck or leaking valve.
         missed_deadlines: this many consecutive missed deadlines trip the watchdog.
         stall_periods: the watchdog vents if the loop has not ticked for this many periods.
+        oscillation_error_rad, oscillation_pressure_kpa: RMS above 1 Hz of a finger's
+            tracking error, or of a chamber's pressure, that trips ``oscillation`` when
+            sustained (:mod:`hardware.oscillation`; the reasoning is in docs/safety.md).
+        overshoot_margin_rad: a finger this far past its prescribed peak, or below its
+            prescribed rest, is held (``overshoot_hold``) ...
+        overshoot_hold_s: ... and if it stays there this long, vented (``overshoot``).
     """
 
     max_a_kpa: float = CHAMBER_A_MAX_KPA
@@ -162,6 +175,10 @@ class SafetyLimits:
     mismatch_s: float = 1.0
     missed_deadlines: int = 3
     stall_periods: int = 5
+    oscillation_error_rad: float = 0.03
+    oscillation_pressure_kpa: float = 5.0
+    overshoot_margin_rad: float = 0.05
+    overshoot_hold_s: float = 0.5
 
     def __post_init__(self) -> None:
         require_finite_in_range("max_a_kpa", self.max_a_kpa, 0.0, CHAMBER_A_MAX_KPA,
@@ -176,8 +193,10 @@ class SafetyLimits:
                 raise ParameterError(name, f"must be {N_FINGERS} finite angles >= 0 rad")
             object.__setattr__(self, name, arr)
         require_finite_in_range("angle_margin_rad", self.angle_margin_rad, 0.0, 0.5)
+        require_finite_in_range("overshoot_margin_rad", self.overshoot_margin_rad, 0.0, 0.5)
         positive = ("max_angle_rate_rad_s", "jump_tolerance_rad", "stuck_s", "stuck_command_kpa",
-                    "stale_s", "mismatch_kpa", "mismatch_s")  # fmt: skip
+                    "stale_s", "mismatch_kpa", "mismatch_s", "oscillation_error_rad",
+                    "oscillation_pressure_kpa", "overshoot_hold_s")  # fmt: skip
         for name in positive:
             require_finite_in_range(name, getattr(self, name), 0.0, 1e6, low_inclusive=False)
         if self.missed_deadlines < 1 or self.stall_periods < 2:
@@ -203,6 +222,14 @@ class SafetySupervisor:
         self._lock = threading.RLock()
         self._latched: SafetyEvent | None = None
         self.reset_count = 0
+        lim = self.limits
+        self._oscillation = OscillationDetector(
+            np.concatenate([np.full(N_FINGERS, lim.oscillation_error_rad),
+                            np.full(2 * N_FINGERS, lim.oscillation_pressure_kpa)]),
+            period_s,
+        )  # fmt: skip
+        self._watched = np.full(3 * N_FINGERS, np.nan)
+        self._prescription: tuple[FloatArray, FloatArray] | None = None
         self._rearm()
         self._watchdog: threading.Thread | None = None
         self._watchdog_stop = threading.Event()
@@ -219,6 +246,8 @@ class SafetySupervisor:
         self._mismatch_since = np.full((N_FINGERS, 2), math.nan)
         self._missed_in_row = 0
         self._soft_limit_active = np.zeros((N_FINGERS, 2), dtype=bool)
+        self._overshoot_since = np.full((N_FINGERS, 2), math.nan)
+        self._oscillation.reset()
         self._capping = False
         self._raised_since_latch: set[tuple[Alarm, int | None]] = set()
 
@@ -305,6 +334,25 @@ class SafetySupervisor:
             self.reset_count += 1
             self._emit(Alarm.RESET, f"reset by {by} after {cleared.alarm.value}")
 
+    def prescribe(self, peak_rad: FloatArray | None, rest_rad: FloatArray | None = None) -> None:
+        """The prescription the ``overshoot`` alarm holds a finger to: its trajectory's
+        highest and lowest angle ``(5,)``, rad; ``None`` for none (a live source)."""
+        with self._lock:
+            if peak_rad is None or rest_rad is None:
+                self._prescription = None
+                return
+            peak = np.asarray(peak_rad, dtype=np.float64).copy()
+            rest = np.asarray(rest_rad, dtype=np.float64).copy()
+            if (
+                peak.shape != (N_FINGERS,)
+                or rest.shape != (N_FINGERS,)
+                or not (
+                    np.all(np.isfinite(peak)) and np.all(np.isfinite(rest)) and np.all(rest <= peak)
+                )
+            ):
+                raise ParameterError("prescription", f"needs {N_FINGERS} finite rest <= peak, rad")
+            self._prescription = (peak, rest)
+
     # -- per-period checks -----------------------------------------------------
 
     def link_lost(self, reason: str) -> None:
@@ -320,8 +368,10 @@ class SafetySupervisor:
                 self.trip(Alarm.DEADLINE_MISSED,
                           f"{self._missed_in_row} control deadlines missed in a row")  # fmt: skip
 
-    def check_frame(self, frame: SensorFrame) -> bool:
-        """Plausibility of one frame; a failure trips. Returns whether all is well.
+    def check_frame(self, frame: SensorFrame, desired_rad: FloatArray | None = None) -> bool:
+        """Plausibility of one frame, and of the tracking that led to it (``oscillation``,
+        given ``desired_rad`` ``(5,)``, the period's setpoint); a failure trips. Returns
+        whether all is well.
 
         Vectorised over fingers: it runs every period, up to 1 kHz.
         """
@@ -341,9 +391,42 @@ class SafetySupervisor:
             if not frame.healthy:
                 self.trip(Alarm.DEVICE_UNHEALTHY, "the glove reports a fault")
             self._check_fingers(angles, pressures, prev if new else None, frame, now)
+            if new and not self.faulted:
+                self._check_oscillation(angles, pressures, desired_rad)
             if new:
                 self._prev = frame
             return not self.faulted
+
+    def _check_oscillation(self, angles: FloatArray, pressures: FloatArray,
+                           desired_rad: FloatArray | None) -> None:  # fmt: skip
+        """Feed the detector one sample: each finger's error (when the setpoint is known)
+        and each driven chamber's pressure; trip on the first channel that oscillates.
+
+        A vented chamber (last command zero) is not watched: its pressure decays by itself,
+        and a vent from 180 kPa would read as a large swing; it is watched again, from
+        rest, once it is driven."""
+        w = self._watched
+        if desired_rad is None:
+            w[:N_FINGERS] = np.nan
+        else:
+            np.subtract(desired_rad, angles, out=w[:N_FINGERS])
+        w[N_FINGERS : 2 * N_FINGERS] = np.where(self._last_a > 0.0, pressures[:, 0], np.nan)
+        w[2 * N_FINGERS :] = np.where(self._last_b > 0.0, pressures[:, 1], np.nan)
+        if not self._oscillation.update(w):
+            return
+        det = self._oscillation
+        c = int(np.flatnonzero(det.tripped)[0])
+        finger, kind = c % N_FINGERS, c // N_FINGERS
+        what = ("tracking error", "chamber A pressure", "chamber B pressure")[kind]
+        unit, limit = ("rad", self.limits.oscillation_error_rad) if kind == 0 else (
+            "kPa", self.limits.oscillation_pressure_kpa)  # fmt: skip
+        self.trip(
+            Alarm.OSCILLATION,
+            f"{FINGERS[finger]}: {what} oscillating at {det.frequency_hz(c):.1f} Hz, "
+            f"±{det.amplitude(c):.3g} {unit} (more than {limit:g} {unit} RMS above 1 Hz "
+            f"for {WINDOW_BLOCKS * BLOCK_S:g} s)",
+            finger,
+        )
 
     def _first(self, alarm: Alarm, mask: np.ndarray, describe: Callable[[int], str]) -> bool:
         """Trip ``alarm`` on the first finger in ``mask``; whether any was."""
@@ -460,6 +543,8 @@ class SafetySupervisor:
             b = np.minimum(b, self._last_b + rise)
             angles = np.asarray(angles_rad, dtype=np.float64)
             self._hold_at_range(a, b, angles, measured_kpa)
+            if self._hold_to_prescription(a, b, angles, measured_kpa, now):
+                return None
             command = SupervisedCommand.issue(a, b)
             try:
                 self.driver.send(command)
@@ -471,26 +556,62 @@ class SafetySupervisor:
             self._last_command_s = now
             return command
 
-    def _hold_at_range(self, a: FloatArray, b: FloatArray, angles: FloatArray,
-                       measured_kpa: FloatArray | None) -> None:  # fmt: skip
-        """At the edge of the range, pressure in that direction may not rise above
-        what was last commanded nor above what the chamber holds now."""
-        lim = self.limits
-        over_flex = angles - lim.flexion_limit_rad
-        over_ext = -angles - lim.extension_limit_rad
-        for over, arr, last, col in (
-            (over_flex, a, self._last_a, 0),
-            (over_ext, b, self._last_b, 1),
-        ):
+    def _hold(self, a: FloatArray, b: FloatArray, over_flex: FloatArray, over_ext: FloatArray,
+              measured_kpa: FloatArray | None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Past an edge (``over`` >= 0 rad), pressure in that direction may not rise above
+        what was last commanded nor above what the chamber holds now, and is cut in
+        proportion beyond it, so the finger comes back. Returns the masks held (A, B)."""
+        masks = []
+        for over, arr, last, col in ((over_flex, a, self._last_a, 0),
+                                     (over_ext, b, self._last_b, 1)):  # fmt: skip
             mask = over >= 0.0
             hold = last if measured_kpa is None else np.minimum(last, measured_kpa[:, col])
-            # Beyond the edge, back off in proportion, so the finger returns into range.
             hold = np.maximum(hold - RANGE_BACKOFF_KPA_PER_RAD * np.maximum(over, 0.0), 0.0)
             np.minimum(arr, np.where(mask, hold, np.inf), out=arr)
+            masks.append(mask)
+        return masks[0], masks[1]
+
+    def _hold_at_range(self, a: FloatArray, b: FloatArray, angles: FloatArray,
+                       measured_kpa: FloatArray | None) -> None:  # fmt: skip
+        """At the edge of the patient's range, hold (``angle_soft_limit``)."""
+        lim = self.limits
+        held = self._hold(a, b, angles - lim.flexion_limit_rad, -angles - lim.extension_limit_rad,
+                          measured_kpa)  # fmt: skip
+        for col, mask in enumerate(held):
             for i in np.flatnonzero(mask & ~self._soft_limit_active[:, col]):
                 self._emit(Alarm.ANGLE_SOFT_LIMIT,
                            f"{FINGERS[i]}: at the edge of its range, holding", int(i))  # fmt: skip
             self._soft_limit_active[:, col] = mask
+
+    def _hold_to_prescription(self, a: FloatArray, b: FloatArray, angles: FloatArray,
+                              measured_kpa: FloatArray | None, now: float) -> bool:  # fmt: skip
+        """Past the prescribed peak or rest by the margin: hold (``overshoot_hold``), and
+        trip ``overshoot`` if it lasts ``overshoot_hold_s``. Returns whether it tripped."""
+        if self._prescription is None:
+            return False
+        lim = self.limits
+        peak, rest = self._prescription
+        m = lim.overshoot_margin_rad
+        held = self._hold(a, b, angles - (peak + m), (rest - m) - angles, measured_kpa)
+        since = self._overshoot_since
+        for col, (mask, edge, target) in enumerate(((held[0], "peak", peak),
+                                                   (held[1], "rest", rest))):  # fmt: skip
+            for j in np.flatnonzero(mask & np.isnan(since[:, col])):
+                i = int(j)
+                self._emit(Alarm.OVERSHOOT_HOLD,
+                           f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
+                           f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
+            since[~mask, col] = np.nan
+            since[mask & np.isnan(since[:, col]), col] = now
+            late = np.flatnonzero(now - since[:, col] >= lim.overshoot_hold_s)
+            if late.size:
+                i = int(late[0])
+                self.trip(Alarm.OVERSHOOT,
+                          f"{FINGERS[i]}: still {abs(angles[i] - target[i]):.3f} rad past its "
+                          f"prescribed {edge} ({target[i]:.3f} rad) after "
+                          f"{lim.overshoot_hold_s:g} s of holding", i)  # fmt: skip
+                return True
+        return False
 
     # -- watchdog ----------------------------------------------------------------
 

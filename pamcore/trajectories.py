@@ -35,6 +35,11 @@ class Trajectory(ABC):
     def evaluate(self, t_s: FloatArray) -> Evaluation:
         """Angle, velocity and acceleration at times ``t_s``, each ``(n, 5)``."""
 
+    def bounds(self) -> tuple[FloatArray, FloatArray] | None:
+        """The highest and lowest angle it ever asks of each finger, ``(5,)`` each, rad
+        (the prescription a finger must not overshoot); ``None`` if not known ahead."""
+        return None
+
 
 @dataclass(frozen=True)
 class PaperSine(Trajectory):
@@ -53,6 +58,10 @@ class PaperSine(Trajectory):
         vel = (a * w * np.cos(w * t)) * ones
         acc = (-a * w * w * np.sin(w * t)) * ones
         return pos, vel, acc
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        a = abs(self.amplitude_rad)
+        return np.full(N_FINGERS, self.offset_rad + a), np.full(N_FINGERS, self.offset_rad - a)
 
 
 def _min_jerk(tau: FloatArray) -> Evaluation:
@@ -108,6 +117,9 @@ class PassiveTrajectory(Trajectory):
     def duration_s(self) -> float | None:
         """Total duration, or ``None`` if it repeats for ever."""
         return None if self.repetitions is None else self.repetitions * self.period_s
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        return self.peak_rad.copy(), np.zeros(N_FINGERS)
 
     def evaluate(self, t_s: FloatArray) -> Evaluation:
         t = np.asarray(t_s, dtype=np.float64)
@@ -183,6 +195,9 @@ class RecordedTrajectory(Trajectory):
     @property
     def duration_s(self) -> float:
         return float(self._grid[-1] - self._grid[0])
+
+    def bounds(self) -> tuple[FloatArray, FloatArray]:
+        return self._pos.max(axis=0), self._pos.min(axis=0)
 
     def evaluate(self, t_s: FloatArray) -> Evaluation:
         t = np.asarray(t_s, dtype=np.float64) + self._grid[0]

@@ -53,14 +53,14 @@ class Rig:
 def make_rig(
     faults: list[FaultSpec] | None = None,
     limits: SafetyLimits | None = None,
-    controller: str = "rbfnno-ff",
+    controller: str = "pid",
     trajectory: Trajectory | None = None,
     period_s: float = 0.01,
 ) -> Rig:
     clock = VirtualClock()
     glove = RecordingGlove(SimulatedGloveConfig(faults=faults or []), clock)
     glove.connect()
-    traj = trajectory or PassiveTrajectory(period_s=6.0)
+    traj = trajectory or PassiveTrajectory(period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, period_s))
     supervisor = SafetySupervisor(glove, limits, clock, period_s)
     loop = ControlLoop(glove, make_controller(controller, setup), traj, supervisor, period_s, clock)

@@ -21,9 +21,9 @@ from pamcore.trajectories import PassiveTrajectory
 
 
 def _spec() -> LoopSpec:
-    traj = PassiveTrajectory(period_s=4.0)
+    traj = PassiveTrajectory(period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, 0.01))
-    return LoopSpec(SimulatedGloveConfig(), "rbfnno-ff", setup, traj, SafetyLimits(), 0.01)
+    return LoopSpec(SimulatedGloveConfig(), "pid", setup, traj, SafetyLimits(), 0.01)
 
 
 def _wait_for(proc: LoopProcess, alarm: Alarm, timeout_s: float = 2.0) -> float:

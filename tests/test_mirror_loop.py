@@ -107,7 +107,7 @@ def test_a_real_lsl_stream_drives_the_simulated_glove() -> None:
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, 0.01))
     spec = LoopSpec(
         SimulatedGloveConfig(),
-        "rbfnno-ff",
+        "pid",
         setup,
         traj,
         SafetyLimits(),

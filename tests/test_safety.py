@@ -178,7 +178,9 @@ def test_command_not_finite_trips() -> None:
 
 
 def test_soft_limit_holds_an_overshoot_inside_range_plus_margin() -> None:
-    """The trajectory asks for just past the range: the edge holds, nothing trips."""
+    """The trajectory asks for just past the range: the edge holds inside range + margin,
+    the hard limit never trips. Known (docs/safety.md, open risks): a controller that keeps
+    pushing against the hold rings there at about 2.3 Hz, and the oscillation alarm vents."""
     flex = np.full(N_FINGERS, 0.6)
     just_past = PassiveTrajectory(np.full(N_FINGERS, 0.66), period_s=6.0)
     rig = make_rig(limits=SafetyLimits(flexion_limit_rad=flex), trajectory=just_past)
@@ -186,13 +188,19 @@ def test_soft_limit_holds_an_overshoot_inside_range_plus_margin() -> None:
     peak = np.max([s.measured_rad for s in samples], axis=0)
     assert np.all(peak < flex + 0.15)
     assert np.all(peak > 0.5)
-    assert not rig.supervisor.faulted
     assert any(e.alarm is Alarm.ANGLE_SOFT_LIMIT for e in rig.supervisor.history)
+    assert rig.supervisor.fault is not None
+    assert rig.supervisor.fault.alarm is Alarm.OSCILLATION  # the ringing at the edge
+    assert tripped_at(rig, Alarm.OSCILLATION) > 2.0  # not before the edge is reached
 
 
 def test_hard_limit_trips_when_driven_far_beyond_the_range() -> None:
-    """A trajectory to 1.2 rad on a 0.6 rad range: the hold cannot stop it in time."""
-    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6)))
+    """A trajectory to 1.2 rad on a 0.6 rad range: the hold cannot stop it in time. (The
+    hold rings there, which the oscillation alarm would catch first: it is set aside so
+    that this test sees the hard limit by itself.)"""
+    isolated = SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6),
+                            oscillation_error_rad=1e3, oscillation_pressure_kpa=1e3)  # fmt: skip
+    rig = make_rig(limits=isolated)
     rig.run(6.0)
     assert rig.supervisor.fault is not None
     assert rig.supervisor.fault.alarm is Alarm.ANGLE_HARD_LIMIT

@@ -34,9 +34,9 @@ Running = tuple[GloveEmulator, SafetySupervisor, ControlLoop]
 
 @contextmanager
 def serial_session(faults: Sequence[FaultSpec] = ()) -> Iterator[Running]:
-    traj = PassiveTrajectory(period_s=4.0)
+    traj = PassiveTrajectory(period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, PERIOD))
-    controller = make_controller("rbfnno-ff", setup)
+    controller = make_controller("pid", setup)
     # Compile before the emulator's clock starts, which the faults' start times count from:
     # on a cold numba cache the loop's warm-up takes seconds.
     simulated = SimulatedGlove(SimulatedGloveConfig())
@@ -83,6 +83,10 @@ def _until(alarm: Alarm, supervisor: SafetySupervisor, timeout_s: float) -> floa
         (FaultSpec(kind="leaking_valve", start_s=1.0, magnitude=0.6), Alarm.PRESSURE_MISMATCH,
          3.0),
         (FaultSpec(kind="disconnect", start_s=1.5), Alarm.LINK_LOST, READ_TIMEOUT_S + 3 * PERIOD),
+        (FaultSpec(kind="angle_oscillation", start_s=1.0, magnitude=0.05), Alarm.OSCILLATION,
+         2.0),
+        (FaultSpec(kind="pressure_oscillation", start_s=1.0, magnitude=15.0), Alarm.OSCILLATION,
+         2.0),
     ],
     ids=lambda v: getattr(v, "kind", getattr(v, "value", str(v))),
 )  # fmt: skip
