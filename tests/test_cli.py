@@ -69,9 +69,9 @@ def test_tracking_samples_csv_is_the_session_export_and_the_json_states_its_wind
         # the CSV holds the stored resolution (0.001 rad, 0.1 kPa): equal to within it
         np.testing.assert_allclose(osc["hf_rms_rad"], ours.hf_rms_rad, atol=1e-3)
         np.testing.assert_allclose(osc["hf_command_rms_kpa"], ours.hf_command_rms_kpa, atol=0.1)
-    # the paper's RBFNNO rings on the 120 mm PAMs of this twin (issue 11), near 2.4 Hz
+    # the re-identified twin: no limit cycle with the paper's RBFNNO (issue 11's bound)
     index = data["fingers"]["index"]["oscillation"]
-    assert index["hf_rms_rad"] > 0.05 and 1.5 < index["dominant_hz"] < 3.5
+    assert 0.0 < index["hf_rms_rad"] <= 0.03 and index["dominant_hz"] >= 1.0
 
 
 def test_tracking_stable_window_of_a_long_passive_run_is_its_last_10_cycles() -> None:
