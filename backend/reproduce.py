@@ -23,8 +23,8 @@ from pamcore.simulation import TrackingRun
 from pamcore.tracking import TrackingExperiment, statistics_dict
 
 NODE_COUNTS = (5, 10, 15, 20)
-ALGORITHMS = ("rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff")
-STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)))
+ALGORITHMS = ("pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff")
+STYLES = ("-", "--", ":", "-.", (0, (5, 1, 1, 1, 1, 1)), (0, (1, 3)), (0, (3, 1, 1, 1)))
 SINGLE_PAM = "index"
 """Figures 15-17 control one PAM; we show the index finger's (120 mm)."""
 
@@ -86,17 +86,21 @@ def _table3(passive: dict[str, dict[str, dict[str, object]]]) -> str:
         "|---|---|---|---|---|",
     ]
     for name in FINGERS:
-        s = passive["rbfnno"][name]
+        s = passive["rbfnno"][name]["stable"]
+        assert isinstance(s, dict)
         ours = (s["max_error_rad"], s["mean_error_rad"], s["rmse_rad"])
         paper = TABLE3_TRACKING_ERROR_RAD[name]
         cells = [f"{p:.4f} · {float(str(o)):.4f}" for p, o in zip(paper, ours, strict=True)]
         ratio = " / ".join(f"{float(str(o)) / p:.2f}" for p, o in zip(paper, ours, strict=True))
         rows.append(f"| {name} | {' | '.join(cells)} | {ratio} |")
-    rows += ["", "Mean error / rad of every controller on the passive protocol:", ""]
+    rows += ["", "Stable-window mean error / rad of every controller on the passive protocol:", ""]
     rows.append("| Finger | " + " | ".join(passive) + " |")
     rows.append("|---|" + "---|" * len(passive))
     for name in FINGERS:
-        vals = " | ".join(f"{float(str(passive[c][name]['mean_error_rad'])):.4f}" for c in passive)
+        vals = " | ".join(
+            f"{float(str(passive[c][name]['stable']['mean_error_rad'])):.4f}"  # type: ignore[index]
+            for c in passive
+        )
         rows.append(f"| {name} | {vals} |")
     return "\n".join(rows) + "\n"
 
