@@ -99,23 +99,27 @@ def to_lab(points: FloatArray, rot: FloatArray, shift: FloatArray, scale: float)
     return np.asarray(scale * np.einsum("ij,...j->...i", rot, points) + shift, dtype=np.float64)
 
 
-def grasp(t_s: FloatArray) -> tuple[FloatArray, FloatArray]:
+def grasp(t_s: FloatArray, period_s: float = 2.0) -> tuple[FloatArray, FloatArray]:
     """MCP and PIP angles ``(n, 5)`` of a repeated grasp (2 s period), rad, as in Figure 19."""
-    phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * np.asarray(t_s)[:, None] / 2.0))
+    phase = 0.5 * (1.0 - np.cos(2.0 * np.pi * np.asarray(t_s)[:, None] / period_s))
     mcp = phase * np.array([0.45, 0.9, 0.95, 0.9, 0.85]) + 0.05
     pip = phase * np.array([0.35, 1.1, 1.15, 1.1, 1.0]) + 0.03
     return mcp, pip
 
 
 def grasp_take_points(
-    duration_s: float, rate_hz: float, noise_mm: float = 0.0, seed: int = 0
+    duration_s: float,
+    rate_hz: float,
+    noise_mm: float = 0.0,
+    seed: int = 0,
+    period_s: float = 2.0,
 ) -> tuple[FloatArray, FloatArray]:
-    """A grasp in the lab frame in millimetres, the hand drifting as it moves.
+    """A grasp every ``period_s`` in the lab frame in millimetres, the hand drifting as it moves.
 
     Returns ``(points (n, 16, 3) mm, truth (n, 5) rad)``.
     """
     t = np.arange(round(duration_s * rate_hz)) / rate_hz
-    mcp, pip = grasp(t)
+    mcp, pip = grasp(t, period_s)
     hand = finger_points(mcp, pip)
     rot = rotation(np.array([0.3, -1.0, 0.4]), 1.1)
     drift = np.column_stack([300 + 40 * np.sin(0.5 * t), 800 + 25 * t, 950 + 10 * np.cos(t)])

@@ -45,10 +45,11 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
     )
     with running(create_app(settings)) as base:
         s = Server(base, password, station_id)
-        points, _truth = grasp_take_points(6.0, 100.0)
+        # A grasp every 3 s: the paper twin's glove closes a finger fully in about 1.5 s.
+        points, _truth = grasp_take_points(9.0, 100.0, period_s=3.0)
         code, take = _upload(s, write_c3d(tmp_path / "grasp.c3d", points, 100.0))
         assert code == 201, take
-        assert take["frames"] == 600 and take["bad"] == []
+        assert take["frames"] == 900 and take["bad"] == []
         # A corrupt file: 400 with a sentence, and nothing stored.
         bad = tmp_path / "broken.c3d"
         bad.write_bytes(b"\x02\x50" + b"\x00" * 300)
@@ -66,7 +67,7 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
         assert r.status_code == 201, r.text
         run = s.wait_status(r.json()["id"], "completed", 30.0)
         index = next(f for f in run["statistics"] if f["finger"] == "index")
-        assert index["samples"] > 500 and index["rmse_rad"] < 0.3
+        assert index["samples"] > 800 and index["rmse_rad"] < 0.05
         assert index["repetitions"] >= 2  # the take's grasps, reproduced by the glove
         assert s.http.delete(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 204
         assert s.http.get(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 404

@@ -16,7 +16,7 @@ from hardware.mirror import DropoutPolicy, LslSourceSpec, MirrorSpec, MirrorTraj
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyLimits
 from hardware.sources import Sample
-from pamcore.controllers import ControllerSetup
+from pamcore.controllers import DEFAULT_CONTROLLER, ControllerSetup
 from pamcore.mirror import MirrorMapping
 from pamcore.parameters import table2_arrays
 from pamcore.plant import pam_model
@@ -107,7 +107,7 @@ def test_a_real_lsl_stream_drives_the_simulated_glove() -> None:
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, 0.01))
     spec = LoopSpec(
         SimulatedGloveConfig(),
-        "pid",
+        DEFAULT_CONTROLLER,
         setup,
         traj,
         SafetyLimits(),

@@ -7,7 +7,7 @@ The design and its stability argument are in ``docs/control.md``. Per finger, ea
    the sensor noise and an assumed acceleration noise (:func:`alpha_beta_gains`).
 2. **Feed-forward from the identified static model.** The torque that holds the
    desired angle against the PAM's own stiffness (Eq. 21 without its derivative terms)
-   and the finger's (fitted to the patient's measured range), plus the damping and
+   and the finger's (at Table 2's reach), plus the damping and
    hysteresis torques of the desired motion, through the inverse of the valve and
    tube's first-order lag, divided by chamber A's moment per kPa.
 3. **PI feedback with derivative on the observer**, in kPa: kp·e + ki·∫e + kd·(θ̇d − ω̂).
@@ -65,7 +65,8 @@ ERROR_TIME = 21
 MAX_A = 22
 MIN_U = 23
 RATE = 24
-N_PARAMS = 25
+REF_FILTER = 25
+N_PARAMS = 26
 
 # State columns, shape (5, N_STATE).
 THETA_HAT = 0
@@ -76,7 +77,8 @@ HYST = 4
 DAMP = 5
 LAST_U = 6
 STARTED = 7
-N_STATE = 8
+REF_VELOCITY = 8
+N_STATE = 9
 
 
 @dataclass(frozen=True)
@@ -104,6 +106,7 @@ class PamdashSettings:
         error_time_s: the filtered error is e + error_time·(θ̇d − ω̂), s.
         rate_kpa_s: the command's largest change per second, kPa/s (below the
             safety supervisor's rise limit, 600 kPa/s).
+        reference_filter_s: time constant of the low-pass on the desired velocity, s.
     """
 
     kp: float = 250.0
@@ -124,6 +127,7 @@ class PamdashSettings:
     damping_bound_n_m_s_rad: float = 0.2
     error_time_s: float = 0.2
     rate_kpa_s: float = 500.0
+    reference_filter_s: float = 0.05
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -159,6 +163,7 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "damping_bound_n_m_s_rad": (0.0, 10.0),
     "error_time_s": (0.0, 10.0),
     "rate_kpa_s": (1.0, 1e5),
+    "reference_filter_s": (0.0, 1.0),
 }
 """Allowed range of each setting, inclusive (``docs/control.md``)."""
 
@@ -188,22 +193,27 @@ def pamdash_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, the
         if s[STARTED] == 0.0:
             s[THETA_HAT] = theta[i]
             s[OMEGA_HAT] = 0.0
+            s[REF_VELOCITY] = yd_dot[i]
             s[STARTED] = 1.0
+        # The reference's velocity, low-passed: a live source's setpoint arrives in
+        # steps whose difference quotient the feed-forward would amplify.
+        s[REF_VELOCITY] += dt / (p[REF_FILTER] + dt) * (yd_dot[i] - s[REF_VELOCITY])
+        ref_velocity = s[REF_VELOCITY]
         alpha, beta = alpha_beta_gains(p[NOISE_RATIO] * dt * dt)
         predicted = s[THETA_HAT] + dt * s[OMEGA_HAT]
         innovation = theta[i] - predicted
         s[THETA_HAT] = predicted + alpha * innovation
         s[OMEGA_HAT] += beta * innovation / dt
         e = yd[i] - s[THETA_HAT]
-        de = yd_dot[i] - s[OMEGA_HAT]
+        de = ref_velocity - s[OMEGA_HAT]
         # 2. Feed-forward: the torque of the desired motion (static model, adapted
         # terms), through the inverse of the pressure path's first-order lag.
         ref = yd[i]
         k_finger = p[K_FLEX] if ref > 0.0 else p[K_EXT]
-        direction = math.tanh(yd_dot[i] / p[HYST_VELOCITY])
+        direction = math.tanh(ref_velocity / p[HYST_VELOCITY])
         stiffness = p[K_LIN] - p[K_CUB] * ref + k_finger + s[DK]
-        torque = stiffness * ref + s[DAMP] * yd_dot[i] + s[HYST] * direction
-        torque_rate = (stiffness - p[K_CUB] * ref) * yd_dot[i] + s[DAMP] * yd_ddot[i]
+        torque = stiffness * ref + s[DAMP] * ref_velocity + s[HYST] * direction
+        torque_rate = (stiffness - p[K_CUB] * ref) * ref_velocity + s[DAMP] * yd_ddot[i]
         u_ff = (torque + p[LAG] * torque_rate) / p[TORQUE_A]
         # 3. PI with derivative on the observer.
         u = u_ff + p[KP] * e + s[INTEGRAL] + p[KD] * de
@@ -221,7 +231,7 @@ def pamdash_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, the
             err = e + p[ERROR_TIME] * de
             s[DK] += dt * (p[GAMMA_K] * err * ref - p[LEAKAGE] * s[DK])
             s[HYST] += dt * (p[GAMMA_H] * err * direction - p[LEAKAGE] * (s[HYST] - p[HYST0]))
-            s[DAMP] += dt * (p[GAMMA_C] * err * yd_dot[i] - p[LEAKAGE] * (s[DAMP] - p[DAMPING0]))
+            s[DAMP] += dt * (p[GAMMA_C] * err * ref_velocity - p[LEAKAGE] * (s[DAMP] - p[DAMPING0]))
             s[DK] = min(max(s[DK], -p[DK_MAX]), p[DK_MAX])
             s[HYST] = min(max(s[HYST], 0.0), p[H_MAX])
             s[DAMP] = min(max(s[DAMP], 0.0), p[C_MAX])
@@ -234,7 +244,10 @@ def pack_pamdash(setup: ControllerSetup, settings: PamdashSettings) -> FloatArra
     """The kernel's ``(5, N_PARAMS)`` parameter array."""
     s = settings
     m = setup.model
-    load = calibrate_finger_load(m, setup.flexion_rad, setup.extension_rad)
+    # The finger's stiffness at Table 2's reach, not at the patient's measured range: a
+    # range limited by anything but the glove's pressure (a contracture, a clinician's
+    # caution) would read as a stiff finger and make the feed-forward overshoot.
+    load = calibrate_finger_load(m)
     split = pack_split(m, setup.limits)
     p = np.zeros((N_FINGERS, N_PARAMS))
     p[:, KP] = s.kp
@@ -262,6 +275,7 @@ def pack_pamdash(setup: ControllerSetup, settings: PamdashSettings) -> FloatArra
     p[:, MAX_A] = setup.limits.max_a_kpa
     p[:, MIN_U] = -setup.limits.max_b_kpa / split[:, 3]
     p[:, RATE] = s.rate_kpa_s
+    p[:, REF_FILTER] = s.reference_filter_s
     return p
 
 
