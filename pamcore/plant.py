@@ -353,3 +353,84 @@ class DigitalTwin:
     def true_angle_rad(self) -> npt.NDArray[np.float64]:
         """The fingers' true bending angles, without sensor effects, rad."""
         return np.asarray(self.state[:, THETA].copy())
+
+
+# -- open-loop replay, for fitting the twin to recordings (pamcore.identification) ---------
+
+
+@njit(cache=True, nogil=True)
+def replay_commands(params: FloatArray, t_s: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
+                    substeps: int, theta_out: FloatArray, pressure_out: FloatArray,
+                    ) -> None:  # fmt: skip
+    """Replay recorded valve commands through :func:`plant_step`, from rest, noise-free.
+
+    ``cmd_a``, ``cmd_b`` and ``theta_out`` are ``(n, f)`` for the ``f`` fingers of
+    ``params`` (``(f, N_PARAMS)``); ``pressure_out`` is ``(n, f, 2)``. Sample ``k``
+    is the state at ``t_s[k]`` before the command of sample ``k`` is applied, as a
+    rig reads its sensors and then commands; the command of sample ``k`` is held
+    until ``t_s[k + 1]``. No ripple, sensor noise or quantisation: the twin's
+    deterministic part, to compare with what the sensors read.
+    """
+    f = params.shape[0]
+    state = np.zeros((f, N_STATE))
+    quiet = np.zeros((f, 2))
+    a = np.empty(f)
+    b = np.empty(f)
+    for k in range(t_s.shape[0]):
+        for i in range(f):
+            theta_out[k, i] = state[i, THETA]
+            pressure_out[k, i, 0] = state[i, CHAMBER_A]
+            pressure_out[k, i, 1] = state[i, CHAMBER_B]
+        if k + 1 < t_s.shape[0]:
+            for i in range(f):
+                a[i] = cmd_a[k, i]
+                b[i] = cmd_b[k, i]
+            plant_step(params, state, a, b, quiet, t_s[k + 1] - t_s[k], substeps)
+
+
+@njit(cache=True, nogil=True)
+def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray,
+                     pressure_b: FloatArray, substeps: int, theta_out: FloatArray,
+                     ) -> None:  # fmt: skip
+    """The angle the mechanics of Eq. (21) give for recorded chamber pressures, from rest.
+
+    The pressures (kPa, ``(n, f)``) are what the PAM feels, interpolated linearly
+    between samples; they enter :func:`_derivative` where the ripple does, with
+    valves and chambers held at zero, so the same mechanics run as in
+    :func:`plant_step`, without the pressure path. ``theta_out`` ``(n, f)``:
+    the angle at each sample time, rad.
+    """
+    f = params.shape[0]
+    x = np.zeros(N_CONTINUOUS)
+    k1 = np.empty(N_CONTINUOUS)
+    k2 = np.empty(N_CONTINUOUS)
+    k3 = np.empty(N_CONTINUOUS)
+    k4 = np.empty(N_CONTINUOUS)
+    tmp = np.empty(N_CONTINUOUS)
+    n = t_s.shape[0]
+    for i in range(f):
+        p = params[i]
+        x[:] = 0.0
+        theta_out[0, i] = 0.0
+        for k in range(n - 1):
+            h = (t_s[k + 1] - t_s[k]) / substeps
+            pa0 = pressure_a[k, i]
+            pb0 = pressure_b[k, i]
+            dpa = (pressure_a[k + 1, i] - pa0) / substeps
+            dpb = (pressure_b[k + 1, i] - pb0) / substeps
+            for s in range(substeps):
+                a0 = pa0 + s * dpa
+                b0 = pb0 + s * dpb
+                _derivative(p, x, a0, b0, 0.0, 0.0, k1)
+                for j in range(N_CONTINUOUS):
+                    tmp[j] = x[j] + 0.5 * h * k1[j]
+                _derivative(p, tmp, a0 + 0.5 * dpa, b0 + 0.5 * dpb, 0.0, 0.0, k2)
+                for j in range(N_CONTINUOUS):
+                    tmp[j] = x[j] + 0.5 * h * k2[j]
+                _derivative(p, tmp, a0 + 0.5 * dpa, b0 + 0.5 * dpb, 0.0, 0.0, k3)
+                for j in range(N_CONTINUOUS):
+                    tmp[j] = x[j] + h * k3[j]
+                _derivative(p, tmp, a0 + dpa, b0 + dpb, 0.0, 0.0, k4)
+                for j in range(N_CONTINUOUS):
+                    x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            theta_out[k + 1, i] = x[THETA]
