@@ -102,9 +102,34 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--plant", type=Path, default=None, help="base plant TOML file")
     robust.add_argument("--json", action="store_true", help="print one JSON object")
 
+    sweep = bench_cmds.add_parser("sweep", help="quasi-static pressure sweeps: range reached "
+                                  "(Table 2) and the hysteresis loop")  # fmt: skip
+    sweep.add_argument("--plant", type=Path, default=None,
+                       help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    sweep.add_argument("--finger", choices=[*FINGERS, "all"], default="all")
+    sweep.add_argument("--json", action="store_true", help="print one JSON object")
+
+    identify = bench_cmds.add_parser("identify", help="record the identification protocol on "
+                                     "a twin, through the safety supervisor")  # fmt: skip
+    identify.add_argument("--plant", type=Path, default=None,
+                          help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    identify.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
+    identify.add_argument("--samples", type=Path, required=True,
+                          help="CSV file to write, in the session samples' columns")  # fmt: skip
+
     reproduce = bench_cmds.add_parser("reproduce", help="regenerate Figures 15-18 and Table 3")
     reproduce.add_argument("--out", type=Path, required=True, help="output directory")
     reproduce.add_argument("--duration", type=POSITIVE_SECONDS, default=2000.0)
+
+    twin = commands.add_parser("twin", help="the digital twin")
+    twin_cmds = twin.add_subparsers(dest="twin_command", required=True, parser_class=_Parser)
+    fit = twin_cmds.add_parser("fit", help="fit a plant TOML to session recordings "
+                               "(identification sessions' samples CSV)")  # fmt: skip
+    fit.add_argument("recordings", type=Path, nargs="+", metavar="RECORDING.csv")
+    fit.add_argument("--out", type=Path, required=True, help="plant TOML file to write")
+    fit.add_argument("--base", type=Path, default=None, help="plant TOML whose geometry and "
+                     "unfitted fields are kept (default: the calibrated paper twin)")  # fmt: skip
+    fit.add_argument("--json", action="store_true", help="print the fit's report as JSON")
 
     glove = commands.add_parser("glove", help="tools for the serial glove")
     glove_cmds = glove.add_subparsers(dest="glove_command", required=True, parser_class=_Parser)
@@ -233,6 +258,112 @@ def _robustness(args: argparse.Namespace) -> int:
     return 0
 
 
+def _plant(path: Path | None) -> PlantConfig:
+    return PlantConfig.paper_twin() if path is None else PlantConfig.load(path)
+
+
+def _write_atomically(path: Path, text: str) -> None:
+    """``text`` to ``path`` whole or not at all (a temporary file renamed over it)."""
+    tmp = path.with_name(f".{path.name}.partial")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(path)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise ValueError(f"cannot write {path}: {exc.strerror}") from None
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from pamcore.sweep import quasi_static_sweep  # noqa: PLC0415
+
+    fingers = quasi_static_sweep(_plant(args.plant)).as_dict()
+    if args.finger != "all":
+        fingers = {args.finger: fingers[args.finger]}
+    if args.json:
+        print(json.dumps({"fingers": fingers}))
+        return 0
+    print(f"{'finger':<8}{'flexion/deg':>12}{'extension/deg':>15}{'gap at 90 kPa/deg':>19}")
+    for name, r in fingers.items():
+        print(f"{name:<8}{math.degrees(r['flexion_at_max_rad']):>12.1f}"
+              f"{math.degrees(r['extension_at_max_rad']):>15.1f}"
+              f"{math.degrees(r['hysteresis_gap_rad']):>19.1f}")  # fmt: skip
+    return 0
+
+
+def _identify(args: argparse.Namespace) -> int:
+    from tqdm import tqdm  # noqa: PLC0415
+
+    from backend.reports.exports import write_sample_csv  # noqa: PLC0415
+    from backend.storage.codec import SampleBlock  # noqa: PLC0415
+    from hardware.clock import VirtualClock  # noqa: PLC0415
+    from hardware.config import SimulatedGloveConfig  # noqa: PLC0415
+    from hardware.drivers.simulated import SimulatedGlove  # noqa: PLC0415
+    from hardware.identification import ProtocolStoppedError, record_protocol  # noqa: PLC0415
+    from hardware.safety import SafetySupervisor  # noqa: PLC0415
+    from pamcore.identification import identification_commands  # noqa: PLC0415
+
+    _plant(args.plant)  # a bad plant file fails here, before anything runs
+    schedule = identification_commands(seed=int(args.seed))
+    clock = VirtualClock()
+    glove = SimulatedGlove(SimulatedGloveConfig(plant=args.plant, seed=int(args.seed)), clock)
+    glove.connect()
+    supervisor = SafetySupervisor(glove, clock=clock)
+    n = schedule.t_s.shape[0]
+    with tqdm(total=n, desc="identification protocol", unit="period", file=sys.stderr,
+              leave=False) as bar:  # fmt: skip
+        try:
+            rec = record_protocol(glove, supervisor, schedule, clock, str(args.samples),
+                                  progress=lambda k: bar.update(k - bar.n))  # fmt: skip
+        except ProtocolStoppedError as exc:
+            raise ValueError(str(exc)) from None
+        finally:
+            glove.disconnect()
+    write_sample_csv(args.samples, SampleBlock(rec.t_s, rec.channels))
+    print(f"wrote {n} samples ({schedule.duration_s:g} s) to {args.samples}")
+    return 0
+
+
+def _twin_fit(args: argparse.Namespace) -> int:
+    import tomllib  # noqa: PLC0415
+
+    from tqdm import tqdm  # noqa: PLC0415
+
+    from pamcore.identification import (  # noqa: PLC0415
+        fit_notes,
+        fit_twin,
+        plant_toml,
+        read_recording,
+    )
+
+    base = _plant(args.base)
+    recordings = [read_recording(p) for p in args.recordings]
+    with tqdm(total=len(FINGERS), desc="fitting", unit="finger", file=sys.stderr,
+              leave=False) as bar:  # fmt: skip
+        fit = fit_twin(recordings, base, progress=lambda _finger: bar.update(1))
+    header = [
+        f"Fitted by `pamdash twin fit` to {', '.join(fit.sources)}",
+        f"(base: {base.source}; geometry and every field not marked fitted are the base's).",
+        f"Held back: the last {100 * fit.holdout_fraction:g} % of each recording; prediction",
+        "RMS there, from the commands (angle rad, chamber pressure kPa):",
+        *(f"  {name}: {r.holdout_angle_rms_rad:.4f} rad, {r.holdout_pressure_rms_kpa:.2f} kPa"
+          + (f"; not determined: {', '.join(r.undetermined)}" if r.undetermined else "")
+          for name, r in fit.fingers.items()),
+        "Every field is documented in docs/plant.md.",
+    ]  # fmt: skip
+    text = plant_toml(fit.plant, header, fit_notes(fit))
+    PlantConfig.from_mapping(tomllib.loads(text), str(args.out))  # what is written loads
+    _write_atomically(args.out, text)
+    if args.json:
+        print(json.dumps({"out": str(args.out), **fit.as_dict()}))
+        return 0
+    print(f"wrote {args.out} ({fit.wall_s:.1f} s)")
+    print(f"{'finger':<8}{'angle rms/rad':>14}{'pressure rms/kPa':>18}  not determined")
+    for name, r in fit.fingers.items():
+        print(f"{name:<8}{r.holdout_angle_rms_rad:>14.4f}{r.holdout_pressure_rms_kpa:>18.2f}"
+              f"  {', '.join(r.undetermined) or '-'}")  # fmt: skip
+    return 0
+
+
 def _reproduce(args: argparse.Namespace) -> int:
     from backend.reproduce import reproduce  # noqa: PLC0415 - matplotlib only when plotting
 
@@ -333,6 +464,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _tracking(args)
         if args.command == "bench" and args.bench_command == "robustness":
             return _robustness(args)
+        if args.command == "bench" and args.bench_command == "sweep":
+            return _sweep(args)
+        if args.command == "bench" and args.bench_command == "identify":
+            return _identify(args)
+        if args.command == "twin":
+            return _twin_fit(args)
         if args.command == "glove":
             return _glove_emulate(args)
         if args.command == "db":

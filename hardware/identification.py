@@ -8,6 +8,8 @@ and latches as in any session, and ends the recording.
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from hardware.clock import Clock
@@ -28,10 +30,12 @@ def record_protocol(
     schedule: ExcitationSchedule,
     clock: Clock,
     source: str = "identification",
+    progress: Callable[[int], None] | None = None,
 ) -> Recording:
     """Run ``schedule`` on ``driver`` (connected) against absolute deadlines on ``clock``.
 
-    ``desired_rad`` is NaN: the protocol prescribes pressures, not angles.
+    ``desired_rad`` is NaN: the protocol prescribes pressures, not angles. ``progress``
+    is called with the number of periods done, once per second of protocol.
 
     Raises:
         ProtocolStoppedError: naming the alarm, if the supervisor latched one.
@@ -41,6 +45,7 @@ def record_protocol(
     channels = {name: np.full((n, N_FINGERS), np.nan) for name in RECORDING_CHANNELS}
     t = np.empty(n)
     t0 = clock.now()
+    per_second = max(round(1.0 / dt), 1)
     try:
         for k in range(n):
             clock.sleep_until(t0 + k * dt)
@@ -61,6 +66,8 @@ def record_protocol(
                 )
             channels["command_a_kpa"][k] = sent.pressure_a_kpa
             channels["command_b_kpa"][k] = sent.pressure_b_kpa
+            if progress and (k + 1) % per_second == 0:
+                progress(k + 1)
     except HardwareError as exc:
         supervisor.link_lost(str(exc))
         raise ProtocolStoppedError(f"the glove stopped answering: {exc}") from None

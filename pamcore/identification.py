@@ -908,7 +908,7 @@ def _toml_value(value: Any) -> str:
         return "true" if value else "false"
     if isinstance(value, int):
         return str(value)
-    return repr(float(value))
+    return repr(float(f"{value:.6g}"))  # six digits: far below any fit's standard error
 
 
 def plant_toml(
@@ -916,7 +916,7 @@ def plant_toml(
     header: Sequence[str] = (),
     notes: dict[tuple[str, str], str] | None = None,
 ) -> str:
-    """``plant`` as a plant TOML file (:meth:`PlantConfig.load` reads it back exactly).
+    """``plant`` as a plant TOML file (:meth:`PlantConfig.load` reads it), six digits a number.
 
     ``[finger_defaults]`` holds the index finger's fields, each ``[finger.<name>]`` what
     differs from them. ``notes[(finger, field)]`` is written as that line's comment.
