@@ -433,6 +433,9 @@ DAMPING_HEADROOM = 2.0
 sub-steps are chosen to stay stable there (and raised, and the fit repeated, if the
 damping ends at that bound)."""
 
+FROZEN_INERTIA_KG_M2 = 1e6
+"""The finger's inertia in the pressure path's replay: it holds the finger still."""
+
 _FIELD_INDEX = {
     "valve_time_constant_s": TAU_VALVE,
     "fill_time_constant_s": TAU_FILL,
@@ -720,7 +723,7 @@ def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, s
     x_all = np.ones(len(fields))
     rse_all = np.full(len(fields), np.inf)
     determined = np.zeros(len(fields), dtype=bool)
-    for _ in range(2):
+    for attempt in range(2):
         cols = [fields.index(n) for n in free]
         replay = _Replay(row, free, reference[cols], substeps)
         bounds = _bounds(free, reference[cols], damping_headroom)
@@ -730,11 +733,13 @@ def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, s
         x_all[cols] = res.x
         rse_all[cols] = rse
         determined[cols] = ok
-        if ok.all() or not ok.any():
+        upper = {n for n, m in zip(free, res.active_mask, strict=True) if m > 0}
+        # Once more without the undetermined, unless the data were blind to all of them
+        # (their sensitivity is nil, so they did not move the others).
+        if attempt == 1 or ok.all() or not ok.any() or np.all(np.isinf(rse[~ok])):
             break
         free = [n for n, good in zip(free, ok, strict=True) if good]
     x_all[~determined] = 1.0
-    upper = {n for n, m in zip(free, res.active_mask, strict=True) if m > 0}
     return _StageResult(list(fields), x_all, rse_all, determined, res.jac, upper)
 
 
@@ -763,8 +768,13 @@ def _fit_finger(i: int, recordings: Sequence[Recording], base: PlantConfig, hold
     def angle_residual(rp: _Replay, x: FloatArray) -> FloatArray:
         return _residual(rp.angles_from_pressure(x, d, fit=True), d.angle, d, True)
 
-    # The pressure path does not depend on the mechanics: the base's sub-steps suffice.
-    press = _fit_stage(row, PRESSURE_FIELDS, cfg, base.rig.substeps, pressure_residual)
+    # The pressure path does not depend on the mechanics: its replay holds the finger still
+    # (a huge inertia, so the stiff finger mode cannot limit the step) and takes sub-steps
+    # of a quarter of the shortest pressure time constant.
+    still = row.copy()
+    still[FINGER_INERTIA] = FROZEN_INERTIA_KG_M2
+    tau = min(cfg.valve_time_constant_s, cfg.fill_time_constant_s, cfg.vent_time_constant_s)
+    press = _fit_stage(still, PRESSURE_FIELDS, cfg, math.ceil(4.0 * dt / tau), pressure_residual)
     row = _apply(row, press, cfg)
     headroom = DAMPING_HEADROOM
     for _ in range(3):  # the damping may need more room, and so more sub-steps

@@ -1,0 +1,354 @@
+"""Fitting the twin to recordings: the protocol, parameter recovery on twins the fit is not
+told about, prediction of a held-out passive session, bad recordings, and the CLI.
+
+Two hidden plants, each with every finger perturbed differently from the paper twin (seeded:
+stiffness, hysteresis, damping, valve and tube time constants, dead band), so ten hidden
+fingers in all. One is recorded straight from the twin and fitted through ``pamdash twin
+fit``; the other is recorded by ``pamdash bench identify`` through the safety supervisor and
+fitted through the library. The fit starts from the paper twin each time.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from backend.cli import main
+from backend.reports.exports import SAMPLE_COLUMNS, sample_csv_header, sample_csv_text
+from backend.storage.codec import SampleBlock
+from pamcore.controllers import make_controller
+from pamcore.controllers.setup import ControllerSetup
+from pamcore.identification import (
+    MAX_PROTOCOL_S,
+    MECHANICS_FIELDS,
+    RECORDING_COLUMNS,
+    Recording,
+    RecordingError,
+    TwinFit,
+    fit_twin,
+    identification_commands,
+    plant_toml,
+    read_recording,
+)
+from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS, N_FINGERS
+from pamcore.plant import DigitalTwin, pack_parameters, replay_commands
+from pamcore.plant_config import PlantConfig
+from pamcore.simulation import simulate
+from pamcore.tracking import trajectory_named
+
+PERTURBED = {
+    # field: (low, high) factor on the paper twin's value, drawn per finger
+    "finger_flexion_stiffness_n_m_rad": (0.5, 2.0),
+    "finger_extension_stiffness_n_m_rad": (0.7, 1.4),
+    "finger_damping_n_m_s_rad": (0.75, 1.3),
+    "hysteresis_torque_n_m": (0.6, 1.5),
+    "hysteresis_width_rad": (0.7, 1.4),
+    "valve_time_constant_s": (0.7, 1.5),
+    "fill_time_constant_s": (0.7, 1.4),
+    "vent_time_constant_s": (0.7, 1.4),
+    "valve_deadband_kpa": (0.5, 2.0),
+}
+
+RELATIVE_TOLERANCE = {
+    "finger_extension_stiffness_n_m_rad": 0.05,
+    "finger_damping_n_m_s_rad": 0.05,
+    "hysteresis_torque_n_m": 0.10,
+    "hysteresis_width_rad": 0.15,
+    "valve_time_constant_s": 0.30,
+    "fill_time_constant_s": 0.10,
+    "vent_time_constant_s": 0.10,
+    "valve_deadband_kpa": 0.20,
+    "sensor_noise_rad": 0.10,
+    "pressure_ripple_kpa": 0.10,
+    "pressure_ripple_time_constant_s": 0.15,
+}
+"""Recovery within these fractions of the hidden value. The finger's flexion stiffness is
+small beside the PAM's own (1-15 %), so it is checked against the total instead:
+:data:`FLEXION_STIFFNESS_TOLERANCE`."""
+FLEXION_STIFFNESS_TOLERANCE = 0.01
+"""|fitted − hidden| K_flex within this fraction of the total flexion stiffness (PAM + finger)."""
+PASSIVE_PREDICTION_RMS_RAD = 0.03
+"""The fitted twin replays a held-out passive session's commands to within this RMS."""
+
+
+def _hidden_plant(seed: int) -> PlantConfig:
+    paper = PlantConfig.paper_twin()
+    rng = np.random.default_rng(seed)
+    fingers = []
+    for f in paper.fingers:
+        update = {
+            name: float(getattr(f, name)) * float(rng.uniform(lo, hi))
+            for name, (lo, hi) in PERTURBED.items()
+        }
+        fingers.append(f.model_copy(update=update))
+    return PlantConfig(paper.rig, tuple(fingers), f"hidden-{seed}")
+
+
+def _record_direct(plant: PlantConfig, seed: int) -> Recording:
+    """The protocol straight on the twin (no supervisor), read as a rig reads: measure, command."""
+    schedule = identification_commands(seed=seed)
+    twin = DigitalTwin(plant, seed)
+    n = schedule.t_s.shape[0]
+    measured = np.empty((n, N_FINGERS))
+    pressure = np.empty((n, N_FINGERS, 2))
+    for k in range(n):
+        measured[k], pressure[k] = twin.measure()
+        for _ in range(2):  # as the simulated glove steps a 10 ms period
+            twin.step(schedule.command_a_kpa[k], schedule.command_b_kpa[k], 0.005)
+    channels = {
+        "desired_rad": np.full((n, N_FINGERS), np.nan),
+        "measured_rad": measured,
+        "command_a_kpa": schedule.command_a_kpa,
+        "command_b_kpa": schedule.command_b_kpa,
+        "pressure_a_kpa": pressure[:, :, 0],
+        "pressure_b_kpa": pressure[:, :, 1],
+    }
+    return Recording("direct", schedule.t_s, channels)
+
+
+def _write_csv(path: Path, t_s: np.ndarray, channels: dict[str, np.ndarray]) -> Path:
+    """As the server exports a session: ``backend.reports.exports``."""
+    path.write_text(sample_csv_header() + sample_csv_text(SampleBlock(t_s, channels)))
+    return path
+
+
+def _run(argv: list[str]) -> tuple[int, str]:
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        rc = main(argv)
+    return rc, out.getvalue()
+
+
+@pytest.fixture(scope="module")
+def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return tmp_path_factory.mktemp("twinfit")
+
+
+@pytest.fixture(scope="module")
+def direct_csv(workdir: Path) -> Path:
+    rec = _record_direct(_hidden_plant(11), seed=11)
+    return _write_csv(workdir / "direct.csv", rec.t_s, rec.channels)
+
+
+@pytest.fixture(scope="module")
+def cli_fit(direct_csv: Path, workdir: Path) -> tuple[PlantConfig, dict[str, Any]]:
+    """``pamdash twin fit`` on the directly recorded hidden plant."""
+    out = workdir / "fitted-direct.toml"
+    rc, stdout = _run(["twin", "fit", str(direct_csv), "--out", str(out), "--json"])
+    assert rc == 0
+    return PlantConfig.load(out), json.loads(stdout)
+
+
+@pytest.fixture(scope="module")
+def supervised_fit(workdir: Path) -> TwinFit:
+    """``pamdash bench identify`` on a hidden plant file, then the library's fit."""
+    hidden = workdir / "hidden-12.toml"
+    hidden.write_text(plant_toml(_hidden_plant(12)))
+    samples = workdir / "identify.csv"
+    rc, _ = _run(["bench", "identify", "--plant", str(hidden), "--seed", "12",
+                  "--samples", str(samples)])  # fmt: skip
+    assert rc == 0
+    return fit_twin([read_recording(samples)])
+
+
+def test_recording_columns_are_the_servers_sample_export() -> None:
+    assert RECORDING_COLUMNS == SAMPLE_COLUMNS
+
+
+def test_protocol_stays_within_the_caps_and_five_minutes() -> None:
+    s = identification_commands(max_a_kpa=np.array([100.0, 150.0, 150.0, 150.0, 120.0]))
+    assert s.duration_s <= MAX_PROTOCOL_S
+    assert s.command_a_kpa.shape == s.command_b_kpa.shape == (s.t_s.shape[0], N_FINGERS)
+    np.testing.assert_allclose(s.command_a_kpa.max(axis=0), [100.0, 150.0, 150.0, 150.0, 120.0])
+    assert s.command_b_kpa.max() == pytest.approx(CHAMBER_B_MAX_KPA)
+    # Open loop on one chamber at a time: never both chambers pressurised together.
+    assert not np.any((s.command_a_kpa > 0) & (s.command_b_kpa > 0))
+    # The validation part (held back by the fit) is the last quarter, give or take.
+    assert 0.2 < 1.0 - s.fit_until_s / s.duration_s < 0.3
+    with pytest.raises(ValueError, match="max_a_kpa"):
+        identification_commands(max_a_kpa=CHAMBER_A_MAX_KPA + 1.0)
+
+
+def _check_recovery(fitted: PlantConfig, hidden: PlantConfig, undetermined: dict[str, list[str]]
+                    ) -> None:  # fmt: skip
+    paper = pack_parameters(hidden)
+    for i, name in enumerate(FINGERS):
+        f, h = fitted.fingers[i], hidden.fingers[i]
+        # The protocol's rise (600 kPa/s through the supervisor, or steps) never reaches the
+        # fill-rate limit: reported as not determined, and kept from the base.
+        assert "max_fill_rate_kpa_s" in undetermined[name]
+        for field in (*MECHANICS_FIELDS, "valve_time_constant_s", "fill_time_constant_s",
+                      "vent_time_constant_s", "valve_deadband_kpa"):  # fmt: skip
+            assert field not in undetermined[name], (name, field)
+        for field, tol in RELATIVE_TOLERANCE.items():
+            got, want = getattr(f, field), getattr(h, field)
+            assert abs(got - want) <= tol * want, (name, field, got, want)
+        total = paper[i, 1] + h.finger_flexion_stiffness_n_m_rad  # K_LIN + K_flex
+        err = abs(f.finger_flexion_stiffness_n_m_rad - h.finger_flexion_stiffness_n_m_rad)
+        assert err <= FLEXION_STIFFNESS_TOLERANCE * total, (name, err, total)
+
+
+def test_cli_fit_recovers_a_hidden_twin(cli_fit: tuple[PlantConfig, dict[str, Any]]) -> None:
+    fitted, report = cli_fit
+    undetermined = {n: report["fingers"][n]["undetermined"] for n in FINGERS}
+    _check_recovery(fitted, _hidden_plant(11), undetermined)
+    for name in FINGERS:
+        r = report["fingers"][name]
+        assert r["holdout_angle_rms_rad"] < 0.02
+        assert r["holdout_pressure_rms_kpa"] < 2.5
+        # Scaling every torque together is invisible: pressure_gain is not told apart.
+        assert r["kept_from_base"]["pressure_gain"]["unique_fraction"] < 0.05
+
+
+def test_supervised_recording_fit_recovers_a_hidden_twin(supervised_fit: TwinFit) -> None:
+    undetermined = {n: r.undetermined for n, r in supervised_fit.fingers.items()}
+    _check_recovery(supervised_fit.plant, _hidden_plant(12), undetermined)
+
+
+def test_fitted_twin_predicts_a_held_out_passive_session(
+    supervised_fit: TwinFit, passive_setup: ControllerSetup
+) -> None:
+    """The paper's RBFNNO runs a passive session on the hidden plant; the fitted twin, fed
+    the session's commands, predicts the angles closely, and far better than the paper twin."""
+    hidden = _hidden_plant(12)
+    run = simulate(make_controller("rbfnno", passive_setup), hidden, trajectory_named("passive"),
+                   60.0, 0.01, seed=5)  # fmt: skip
+    cmd_a = np.ascontiguousarray(run.pressure_cmd_kpa[:, :, 0])
+    cmd_b = np.ascontiguousarray(run.pressure_cmd_kpa[:, :, 1])
+
+    def rms(plant: PlantConfig) -> np.ndarray:
+        theta = np.empty_like(cmd_a)
+        press = np.empty((*cmd_a.shape, 2))
+        replay_commands(pack_parameters(plant), run.t_s, cmd_a, cmd_b, 4, theta, press)
+        return np.sqrt(np.mean((theta - run.measured_rad) ** 2, axis=0))
+
+    fitted, paper = rms(supervised_fit.plant), rms(PlantConfig.paper_twin())
+    assert np.all(fitted < PASSIVE_PREDICTION_RMS_RAD), fitted
+    assert np.all(fitted < paper), (fitted, paper)
+
+
+def test_fitted_toml_says_what_was_fitted(cli_fit: tuple[PlantConfig, dict[str, Any]],
+                                          workdir: Path) -> None:  # fmt: skip
+    text = (workdir / "fitted-direct.toml").read_text()
+    assert "fitted to command -> measured chamber pressure" in text
+    assert "fitted to measured chamber pressure -> measured angle" in text
+    assert "max_fill_rate_kpa_s = 1500.0  # not determined by the recordings" in text
+
+
+def test_bench_sweep_json(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["bench", "sweep", "--json", "--finger", "index"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out["fingers"]) == {"index"}
+    r = out["fingers"]["index"]
+    assert set(r) == {"flexion_at_max_rad", "extension_at_max_rad", "hysteresis_gap_rad"}
+    assert abs(np.degrees(r["flexion_at_max_rad"]) - 118.0) <= 5.0  # Table 2
+
+
+# -- bad recordings -------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def good(direct_csv: Path) -> Recording:
+    return read_recording(direct_csv)
+
+
+Edit = Callable[[dict[str, np.ndarray]], None]
+
+
+def _variant(good: Recording, path: Path, keep: slice = slice(None), edit: Edit | None = None
+             ) -> Path:  # fmt: skip
+    """``good`` cut to ``keep`` and changed by ``edit``, written as a CSV at ``path``."""
+    channels = {k: v[keep].copy() for k, v in good.channels.items()}
+    if edit is not None:
+        edit(channels)
+    return _write_csv(path, good.t_s[keep].copy(), channels)
+
+
+def _fails(argv_csv: Path, out: Path, capsys: pytest.CaptureFixture[str], *needles: str) -> None:
+    assert main(["twin", "fit", str(argv_csv), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err, err
+    for needle in needles:
+        assert needle in err, err
+    assert not out.exists()
+    assert not list(out.parent.glob(f".{out.name}*"))
+
+
+def test_missing_column(direct_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
+                        ) -> None:  # fmt: skip
+    lines = direct_csv.read_text().splitlines()
+    drop = lines[0].split(",").index("ring_pressure_b_kpa")
+    cut = "\n".join(",".join(c for j, c in enumerate(ln.split(",")) if j != drop) for ln in lines)
+    path = workdir / "missing.csv"
+    path.write_text(cut + "\n")
+    _fails(path, workdir / "m.toml", capsys, str(path), "missing column ring_pressure_b_kpa")
+
+
+def test_too_short(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = _variant(good, workdir / "short.csv", keep=slice(0, 3000))
+    _fails(path, workdir / "s.toml", capsys, str(path), "at least 60 s")
+
+
+def test_no_excitation_on_a_finger(good: Recording, workdir: Path,
+                                   capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["command_b_kpa"][:, 3] = 0.0
+
+    path = _variant(good, workdir / "quiet.csv", edit=edit)
+    _fails(path, workdir / "q.toml", capsys, "finger ring", "ring_command_b_kpa", "10 kPa")
+
+
+def test_nan_stretch(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["measured_rad"][5000:5050, 1] = np.nan
+
+    path = _variant(good, workdir / "gap.csv", edit=edit)
+    _fails(path, workdir / "g.toml", capsys, str(path), "index_measured_rad", "0.5 s", "0.1 s")
+
+
+def test_short_nan_gaps_are_bridged(good: Recording, workdir: Path) -> None:
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["measured_rad"][5000:5005, 1] = np.nan
+        ch["pressure_a_kpa"][6000:6003, 1] = np.nan
+
+    rec = read_recording(_variant(good, workdir / "small-gap.csv", edit=edit))
+    assert np.isnan(rec.channels["measured_rad"][5002, 1])
+
+
+def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
+                         ) -> None:  # fmt: skip
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["command_a_kpa"][700, 0] = np.nan
+
+    path = _variant(good, workdir / "nocmd.csv", edit=edit)
+    _fails(path, workdir / "c.toml", capsys, "thumb_command_a_kpa", "every command")
+
+
+@pytest.mark.parametrize(
+    ("name", "keep", "needle"),
+    [("slow.csv", slice(None, None, 5), "sampled at 20 Hz"), ("holes.csv", None, "a gap of")],
+)
+def test_unusable_sample_rate(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str],
+                              name: str, keep: slice | None, needle: str) -> None:  # fmt: skip
+    if keep is None:
+        rows = np.r_[0:4000, 4100 : good.t_s.shape[0]]  # one second missing
+        channels = {k: v[rows] for k, v in good.channels.items()}
+        path = _write_csv(workdir / name, good.t_s[rows], channels)
+    else:
+        path = _variant(good, workdir / name, keep=keep)
+    _fails(path, workdir / f"{name}.toml", capsys, str(path), needle)
+
+
+def test_not_a_csv(workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = workdir / "plant.csv"
+    path.write_text("hello\n1,2\n")
+    _fails(path, workdir / "n.toml", capsys, str(path), "missing column t_s")
+    with pytest.raises(RecordingError, match="cannot read"):
+        read_recording(workdir / "absent.csv")
