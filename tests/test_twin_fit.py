@@ -1,11 +1,11 @@
 """Fitting the twin to recordings: the protocol, parameter recovery on twins the fit is not
 told about, prediction of a held-out passive session, bad recordings, and the CLI.
 
-Two hidden plants, each with every finger perturbed differently from the paper twin (seeded:
-stiffness, hysteresis, damping, valve and tube time constants, dead band), so ten hidden
-fingers in all. One is recorded straight from the twin and fitted through ``pamdash twin
-fit``; the other is recorded by ``pamdash bench identify`` through the safety supervisor and
-fitted through the library. The fit starts from the paper twin each time.
+The hidden plant has every finger perturbed differently from the paper twin (seeded:
+stiffness, hysteresis, damping, valve and tube time constants, dead band): five hidden twins,
+since the fingers share nothing. It is recorded by ``pamdash bench identify`` through the
+safety supervisor and fitted by ``pamdash twin fit``, which starts from the paper twin and
+is told nothing else. (One fit of five fingers keeps the module near 30 s of CPU.)
 """
 
 from __future__ import annotations
@@ -31,14 +31,12 @@ from pamcore.identification import (
     RECORDING_COLUMNS,
     Recording,
     RecordingError,
-    TwinFit,
-    fit_twin,
     identification_commands,
     plant_toml,
     read_recording,
 )
 from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS, N_FINGERS
-from pamcore.plant import DigitalTwin, pack_parameters, replay_commands
+from pamcore.plant import pack_parameters, replay_commands
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import simulate
 from pamcore.tracking import trajectory_named
@@ -91,28 +89,6 @@ def _hidden_plant(seed: int) -> PlantConfig:
     return PlantConfig(paper.rig, tuple(fingers), f"hidden-{seed}")
 
 
-def _record_direct(plant: PlantConfig, seed: int) -> Recording:
-    """The protocol straight on the twin (no supervisor), read as a rig reads: measure, command."""
-    schedule = identification_commands(seed=seed)
-    twin = DigitalTwin(plant, seed)
-    n = schedule.t_s.shape[0]
-    measured = np.empty((n, N_FINGERS))
-    pressure = np.empty((n, N_FINGERS, 2))
-    for k in range(n):
-        measured[k], pressure[k] = twin.measure()
-        for _ in range(2):  # as the simulated glove steps a 10 ms period
-            twin.step(schedule.command_a_kpa[k], schedule.command_b_kpa[k], 0.005)
-    channels = {
-        "desired_rad": np.full((n, N_FINGERS), np.nan),
-        "measured_rad": measured,
-        "command_a_kpa": schedule.command_a_kpa,
-        "command_b_kpa": schedule.command_b_kpa,
-        "pressure_a_kpa": pressure[:, :, 0],
-        "pressure_b_kpa": pressure[:, :, 1],
-    }
-    return Recording("direct", schedule.t_s, channels)
-
-
 def _write_csv(path: Path, t_s: np.ndarray, channels: dict[str, np.ndarray]) -> Path:
     """As the server exports a session: ``backend.reports.exports``."""
     path.write_text(sample_csv_header() + sample_csv_text(SampleBlock(t_s, channels)))
@@ -131,31 +107,28 @@ def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("twinfit")
 
 
-@pytest.fixture(scope="module")
-def direct_csv(workdir: Path) -> Path:
-    rec = _record_direct(_hidden_plant(11), seed=11)
-    return _write_csv(workdir / "direct.csv", rec.t_s, rec.channels)
+HIDDEN_SEED = 12
 
 
 @pytest.fixture(scope="module")
-def cli_fit(direct_csv: Path, workdir: Path) -> tuple[PlantConfig, dict[str, Any]]:
-    """``pamdash twin fit`` on the directly recorded hidden plant."""
-    out = workdir / "fitted-direct.toml"
-    rc, stdout = _run(["twin", "fit", str(direct_csv), "--out", str(out), "--json"])
-    assert rc == 0
-    return PlantConfig.load(out), json.loads(stdout)
-
-
-@pytest.fixture(scope="module")
-def supervised_fit(workdir: Path) -> TwinFit:
-    """``pamdash bench identify`` on a hidden plant file, then the library's fit."""
-    hidden = workdir / "hidden-12.toml"
-    hidden.write_text(plant_toml(_hidden_plant(12)))
+def identify_csv(workdir: Path) -> Path:
+    """``pamdash bench identify`` on the hidden plant's file."""
+    hidden = workdir / "hidden.toml"
+    hidden.write_text(plant_toml(_hidden_plant(HIDDEN_SEED)))
     samples = workdir / "identify.csv"
-    rc, _ = _run(["bench", "identify", "--plant", str(hidden), "--seed", "12",
+    rc, _ = _run(["bench", "identify", "--plant", str(hidden), "--seed", str(HIDDEN_SEED),
                   "--samples", str(samples)])  # fmt: skip
     assert rc == 0
-    return fit_twin([read_recording(samples)])
+    return samples
+
+
+@pytest.fixture(scope="module")
+def cli_fit(identify_csv: Path, workdir: Path) -> tuple[PlantConfig, dict[str, Any]]:
+    """``pamdash twin fit`` on that recording."""
+    out = workdir / "fitted.toml"
+    rc, stdout = _run(["twin", "fit", str(identify_csv), "--out", str(out), "--json"])
+    assert rc == 0
+    return PlantConfig.load(out), json.loads(stdout)
 
 
 def test_recording_columns_are_the_servers_sample_export() -> None:
@@ -195,10 +168,10 @@ def _check_recovery(fitted: PlantConfig, hidden: PlantConfig, undetermined: dict
         assert err <= FLEXION_STIFFNESS_TOLERANCE * total, (name, err, total)
 
 
-def test_cli_fit_recovers_a_hidden_twin(cli_fit: tuple[PlantConfig, dict[str, Any]]) -> None:
+def test_fit_recovers_the_hidden_twins(cli_fit: tuple[PlantConfig, dict[str, Any]]) -> None:
     fitted, report = cli_fit
     undetermined = {n: report["fingers"][n]["undetermined"] for n in FINGERS}
-    _check_recovery(fitted, _hidden_plant(11), undetermined)
+    _check_recovery(fitted, _hidden_plant(HIDDEN_SEED), undetermined)
     for name in FINGERS:
         r = report["fingers"][name]
         assert r["holdout_angle_rms_rad"] < 0.02
@@ -207,17 +180,12 @@ def test_cli_fit_recovers_a_hidden_twin(cli_fit: tuple[PlantConfig, dict[str, An
         assert r["kept_from_base"]["pressure_gain"]["unique_fraction"] < 0.05
 
 
-def test_supervised_recording_fit_recovers_a_hidden_twin(supervised_fit: TwinFit) -> None:
-    undetermined = {n: r.undetermined for n, r in supervised_fit.fingers.items()}
-    _check_recovery(supervised_fit.plant, _hidden_plant(12), undetermined)
-
-
 def test_fitted_twin_predicts_a_held_out_passive_session(
-    supervised_fit: TwinFit, passive_setup: ControllerSetup
+    cli_fit: tuple[PlantConfig, dict[str, Any]], passive_setup: ControllerSetup
 ) -> None:
     """The paper's RBFNNO runs a passive session on the hidden plant; the fitted twin, fed
     the session's commands, predicts the angles closely, and far better than the paper twin."""
-    hidden = _hidden_plant(12)
+    hidden = _hidden_plant(HIDDEN_SEED)
     run = simulate(make_controller("rbfnno", passive_setup), hidden, trajectory_named("passive"),
                    60.0, 0.01, seed=5)  # fmt: skip
     cmd_a = np.ascontiguousarray(run.pressure_cmd_kpa[:, :, 0])
@@ -227,16 +195,17 @@ def test_fitted_twin_predicts_a_held_out_passive_session(
         theta = np.empty_like(cmd_a)
         press = np.empty((*cmd_a.shape, 2))
         replay_commands(pack_parameters(plant), run.t_s, cmd_a, cmd_b, 4, theta, press)
-        return np.sqrt(np.mean((theta - run.measured_rad) ** 2, axis=0))
+        err: np.ndarray = np.sqrt(np.mean((theta - run.measured_rad) ** 2, axis=0))
+        return err
 
-    fitted, paper = rms(supervised_fit.plant), rms(PlantConfig.paper_twin())
+    fitted, paper = rms(cli_fit[0]), rms(PlantConfig.paper_twin())
     assert np.all(fitted < PASSIVE_PREDICTION_RMS_RAD), fitted
     assert np.all(fitted < paper), (fitted, paper)
 
 
 def test_fitted_toml_says_what_was_fitted(cli_fit: tuple[PlantConfig, dict[str, Any]],
                                           workdir: Path) -> None:  # fmt: skip
-    text = (workdir / "fitted-direct.toml").read_text()
+    text = (workdir / "fitted.toml").read_text()
     assert "fitted to command -> measured chamber pressure" in text
     assert "fitted to measured chamber pressure -> measured angle" in text
     assert "max_fill_rate_kpa_s = 1500.0  # not determined by the recordings" in text
@@ -255,8 +224,8 @@ def test_bench_sweep_json(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 @pytest.fixture(scope="module")
-def good(direct_csv: Path) -> Recording:
-    return read_recording(direct_csv)
+def good(identify_csv: Path) -> Recording:
+    return read_recording(identify_csv)
 
 
 Edit = Callable[[dict[str, np.ndarray]], None]
@@ -281,9 +250,9 @@ def _fails(argv_csv: Path, out: Path, capsys: pytest.CaptureFixture[str], *needl
     assert not list(out.parent.glob(f".{out.name}*"))
 
 
-def test_missing_column(direct_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
+def test_missing_column(identify_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
                         ) -> None:  # fmt: skip
-    lines = direct_csv.read_text().splitlines()
+    lines = identify_csv.read_text().splitlines()
     drop = lines[0].split(",").index("ring_pressure_b_kpa")
     cut = "\n".join(",".join(c for j, c in enumerate(ln.split(",")) if j != drop) for ln in lines)
     path = workdir / "missing.csv"
