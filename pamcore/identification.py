@@ -29,7 +29,6 @@ from __future__ import annotations
 import csv
 import itertools
 import math
-import os
 import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
@@ -428,7 +427,7 @@ as not determined by the data and kept at the base plant's value."""
 HOLDOUT_FRACTION = 0.25
 RK4_STABLE_H_LAMBDA = 2.5
 """h·λ the replay keeps below for the finger's fast mode λ = c/J (RK4 is stable to 2.78)."""
-DAMPING_HEADROOM = 2.0
+DAMPING_HEADROOM = 1.5
 """The fit may raise the finger damping to this many times its start: the replay's
 sub-steps are chosen to stay stable there (and raised, and the fit repeated, if the
 damping ends at that bound)."""
@@ -849,9 +848,9 @@ def fit_twin(
 
     Each recording is replayed from rest (a session starts vented, the finger straight);
     the last ``holdout_fraction`` of each is held back and only predicted. Fingers are
-    independent problems, fitted on ``workers`` threads (default: one per CPU, at most
-    five; the replay kernels release the GIL). ``progress`` is called with the finger's
-    name as each finger is done.
+    independent problems, fitted on ``workers`` threads (default: one per finger; the
+    replay kernels release the GIL, so they share the CPUs evenly). ``progress`` is called
+    with the finger's name as each finger is done.
 
     Raises:
         RecordingError: if a recording cannot be used, or a finger's chambers were never driven.
@@ -862,7 +861,7 @@ def fit_twin(
         check_recording(rec)
     check_excitation(recordings)
     base = base or PlantConfig.paper_twin()
-    n_workers = workers or min(N_FINGERS, os.cpu_count() or 1)
+    n_workers = workers or N_FINGERS
 
     def one(i: int) -> tuple[FingerPlantConfig, FingerFit]:
         out = _fit_finger(i, recordings, base, holdout_fraction)
