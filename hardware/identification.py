@@ -30,7 +30,7 @@ def record_protocol(
     schedule: ExcitationSchedule,
     clock: Clock,
     source: str = "identification",
-    progress: Callable[[int], None] | None = None,
+    progress: Callable[[int], object] | None = None,
 ) -> Recording:
     """Run ``schedule`` on ``driver`` (connected) against absolute deadlines on ``clock``.
 

@@ -44,20 +44,20 @@ from pamcore.exceptions import PamcoreError, require_finite_in_range
 from pamcore.model import FloatArray
 from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS, N_FINGERS
 from pamcore.plant import (
-    DAMPING,
+    FASTEST_RATE,
     FINGER_DAMPING,
     FINGER_INERTIA,
     HYST_TORQUE,
     HYST_WIDTH,
     K_EXT,
     K_FLEX,
-    MASS_L2,
     RATE_FILL,
     RATE_VENT,
     TAU_FILL,
     TAU_VALVE,
     TAU_VENT,
     VALVE_DEADBAND,
+    fastest_rate,
     pack_parameters,
     replay_commands,
     replay_pressures,
@@ -70,7 +70,16 @@ IDENTIFICATION_MAX_A_KPA = 150.0
 """Default top of chamber A's excitation: on the paper twin 150 kPa bends each finger to
 about 85 % of Table 2's flexion, so the protocol stays inside the patient's range with
 room for a stiffer or weaker glove; the supervisor's range hold stops it at the range."""
+IDENTIFICATION_MAX_B_KPA = 50.0
+"""Default top of chamber B's excitation: 60 kPa, chamber B's maximum, takes the paper
+twin's fingers exactly to Table 2's extension, the edge of the patient's range, where the
+supervisor's range hold and the push against it make the pressure swing (its oscillation
+alarm then vents); 50 kPa stays inside, at about 85 % of the extension."""
 PROTOCOL_DT_S = 0.01
+PROTOCOL_RISE_KPA_S = 100.0
+"""Fastest rise of a protocol command (a fall, a vent, is a step): a rise through the
+supervisor's 600 kPa/s ramp excites the chamber well above 1 Hz, which together with the
+pump ripple reads to the supervisor's oscillation alarm as a swing; 100 kPa/s does not."""
 MAX_PROTOCOL_S = 300.0
 
 
@@ -106,9 +115,10 @@ def _ramp(points: Sequence[float], leg_s: float, dt_s: float) -> FloatArray:
 
 def identification_commands(
     max_a_kpa: FloatArray | float = IDENTIFICATION_MAX_A_KPA,
-    max_b_kpa: FloatArray | float = CHAMBER_B_MAX_KPA,
+    max_b_kpa: FloatArray | float = IDENTIFICATION_MAX_B_KPA,
     dt_s: float = PROTOCOL_DT_S,
     seed: int = 0,
+    rise_kpa_s: float = PROTOCOL_RISE_KPA_S,
 ) -> ExcitationSchedule:
     """The identification protocol for five fingers, open loop on pressure.
 
@@ -129,15 +139,16 @@ def identification_commands(
     7. validation, about a third as long as 1-6: random levels on one chamber at a time
        (uniform up to its maximum, drawn from ``seed``), 2.5 s each, then 2 s vented.
 
-    A command is a step; the safety supervisor turns its rise into a ramp (600 kPa/s),
-    and the recording keeps what was sent. Total 272 s at the defaults.
+    A rise is a ramp of ``rise_kpa_s`` (the supervisor's own limit is 600 kPa/s), a fall
+    a step; the recording keeps what the supervisor sent. Total 272 s at the defaults.
 
     Args:
         max_a_kpa: chamber A's top, kPa, ``(5,)`` or one for all (at most 180): choose it
             so the finger stays within the patient's measured flexion.
-        max_b_kpa: chamber B's top, kPa (at most 60).
+        max_b_kpa: chamber B's top, kPa (at most 60), likewise within the patient's extension.
         dt_s: sample period, s.
         seed: seed of the validation part's levels.
+        rise_kpa_s: fastest rise of a command, kPa/s.
     """
     a_max = np.broadcast_to(np.asarray(max_a_kpa, dtype=np.float64), (N_FINGERS,))
     b_max = np.broadcast_to(np.asarray(max_b_kpa, dtype=np.float64), (N_FINGERS,))
@@ -146,6 +157,7 @@ def identification_commands(
         for v in arr:
             require_finite_in_range(name, float(v), 10.0, cap)
     require_finite_in_range("dt_s", dt_s, 0.001, 0.02)
+    require_finite_in_range("rise_kpa_s", rise_kpa_s, 10.0, 600.0)
 
     def chamber(top: FloatArray, steps: Sequence[float], levels: int, sweep_s: float,
                 ) -> FloatArray:  # fmt: skip
@@ -174,7 +186,15 @@ def identification_commands(
     a = np.concatenate([a, _holds(np.where(use_a, level * a_max, 0.0), 2.5, dt_s), rest])
     b = np.concatenate([b, _holds(np.where(use_a, 0.0, level * b_max), 2.5, dt_s), rest])
     t = np.arange(a.shape[0], dtype=np.float64) * dt_s
-    return ExcitationSchedule(t, a.astype(np.float64), b.astype(np.float64), fit_until)
+    return ExcitationSchedule(t, _rise_limited(a, t, rise_kpa_s),
+                              _rise_limited(b, t, rise_kpa_s), fit_until)  # fmt: skip
+
+
+def _rise_limited(command: FloatArray, t_s: FloatArray, rate_kpa_s: float) -> FloatArray:
+    """``command`` rising at most ``rate_kpa_s``, falling at once: y_k = min(u_k, y_k-1 + r·dt),
+    in closed form y_k = r·t_k + min over j ≤ k of (u_j - r·t_j)."""
+    ramp = rate_kpa_s * t_s[:, None]
+    return np.asarray(ramp + np.minimum.accumulate(command - ramp, axis=0), dtype=np.float64)
 
 
 # -- recordings ------------------------------------------------------------------------------
@@ -425,12 +445,6 @@ MAX_RELATIVE_SE = 0.2
 """A fitted parameter whose standard error exceeds this fraction of its value is reported
 as not determined by the data and kept at the base plant's value."""
 HOLDOUT_FRACTION = 0.25
-RK4_STABLE_H_LAMBDA = 2.5
-"""h·λ the replay keeps below for the finger's fast mode λ = c/J (RK4 is stable to 2.78)."""
-DAMPING_HEADROOM = 1.5
-"""The fit may raise the finger damping to this many times its start: the replay's
-sub-steps are chosen to stay stable there (and raised, and the fit repeated, if the
-damping ends at that bound)."""
 
 FROZEN_INERTIA_KG_M2 = 1e6
 """The finger's inertia in the pressure path's replay: it holds the finger still."""
@@ -581,10 +595,11 @@ class _Replay:
         self.substeps = substeps
 
     def params(self, x: FloatArray) -> FloatArray:
-        p = self.row.copy()
+        p = self.row.copy()[None, :]
         for j, name in enumerate(self.fields):
-            p[_FIELD_INDEX[name]] = x[j] * self.reference[j]
-        return p[None, :]
+            p[0, _FIELD_INDEX[name]] = x[j] * self.reference[j]
+        p[:, FASTEST_RATE] = fastest_rate(p)  # the kernels size their sub-steps by it
+        return p
 
     def pressures(self, x: FloatArray, d: _Data, fit: bool
                   ) -> tuple[list[FloatArray], list[FloatArray]]:  # fmt: skip
@@ -660,19 +675,16 @@ def _relative_se(jac: FloatArray, residual: FloatArray, x: FloatArray) -> FloatA
     return np.asarray(se / np.maximum(np.abs(x), 1e-12))
 
 
-def _bounds(fields: Sequence[str], start: FloatArray, damping_headroom: float
-            ) -> tuple[FloatArray, FloatArray]:  # fmt: skip
-    """Scaled bounds: within the field's allowed range and a factor 20 of the start
-    (the finger damping: ``damping_headroom``, for the replay's stability)."""
+def _bounds(fields: Sequence[str], start: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Scaled bounds: within the field's allowed range and a factor 20 of the start."""
     lo, hi = [], []
     for name, ref in zip(fields, start, strict=True):
         meta = FingerPlantConfig.model_fields[name].metadata
         field_lo = next((float(m.ge) for m in meta if getattr(m, "ge", None) is not None),
                         0.0)  # fmt: skip
         field_hi = next(float(m.le) for m in meta if getattr(m, "le", None) is not None)
-        up = damping_headroom if name == "finger_damping_n_m_s_rad" else 20.0
         lo.append(max(field_lo, ref / 20.0) / ref)
-        hi.append(min(field_hi, ref * up) / ref)
+        hi.append(min(field_hi, ref * 20.0) / ref)
     return np.array(lo), np.array(hi)
 
 
@@ -681,14 +693,6 @@ def _reference(fields: Sequence[str], base: FingerPlantConfig) -> FloatArray:
     floor = {"valve_deadband_kpa": 0.5, "hysteresis_torque_n_m": 5e-4,
              "finger_flexion_stiffness_n_m_rad": 1e-3}  # fmt: skip
     return np.array([max(float(getattr(base, n)), floor.get(n, 1e-9)) for n in fields])
-
-
-def _substeps(row: FloatArray, dt_s: float, minimum: int, headroom: float) -> int:
-    """Sub-steps that keep RK4 stable on the finger's fast mode (λ = c/J) with the finger
-    damping up to ``headroom`` times its value in ``row``."""
-    inertia = row[MASS_L2] * (1.0 / 20.0 - 4.0 / 504.0) + row[FINGER_INERTIA]
-    lam = (headroom * row[FINGER_DAMPING] + row[DAMPING]) / inertia
-    return max(minimum, math.ceil(float(dt_s * lam / RK4_STABLE_H_LAMBDA)))
 
 
 def _least_squares(fun: Callable[[FloatArray], FloatArray], x0: FloatArray,
@@ -707,14 +711,13 @@ class _StageResult:
     determined: FloatArray
     jac: FloatArray
     """Jacobian of the last pass, over the fields it left free."""
-    at_upper: set[str]
 
 
 Residual = Callable[["_Replay", FloatArray], FloatArray]
 
 
 def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, substeps: int,
-               residual: Residual, damping_headroom: float = DAMPING_HEADROOM,
+               residual: Residual,
                ) -> _StageResult:  # fmt: skip
     """Fit ``fields``; refit once without those the data did not determine."""
     free = list(fields)
@@ -725,21 +728,20 @@ def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, s
     for attempt in range(2):
         cols = [fields.index(n) for n in free]
         replay = _Replay(row, free, reference[cols], substeps)
-        bounds = _bounds(free, reference[cols], damping_headroom)
+        bounds = _bounds(free, reference[cols])
         res = _least_squares(partial(residual, replay), x_all[cols], bounds)
         rse = _relative_se(res.jac, res.fun, res.x)
         ok = (rse <= MAX_RELATIVE_SE) & (res.active_mask == 0)
         x_all[cols] = res.x
         rse_all[cols] = rse
         determined[cols] = ok
-        upper = {n for n, m in zip(free, res.active_mask, strict=True) if m > 0}
         # Once more without the undetermined, unless the data were blind to all of them
         # (their sensitivity is nil, so they did not move the others).
         if attempt == 1 or ok.all() or not ok.any() or np.all(np.isinf(rse[~ok])):
             break
         free = [n for n, good in zip(free, ok, strict=True) if good]
     x_all[~determined] = 1.0
-    return _StageResult(list(fields), x_all, rse_all, determined, res.jac, upper)
+    return _StageResult(list(fields), x_all, rse_all, determined, res.jac)
 
 
 def _apply(row: FloatArray, stage: _StageResult, cfg: FingerPlantConfig) -> FloatArray:
@@ -775,13 +777,9 @@ def _fit_finger(i: int, recordings: Sequence[Recording], base: PlantConfig, hold
     tau = min(cfg.valve_time_constant_s, cfg.fill_time_constant_s, cfg.vent_time_constant_s)
     press = _fit_stage(still, PRESSURE_FIELDS, cfg, math.ceil(4.0 * dt / tau), pressure_residual)
     row = _apply(row, press, cfg)
-    headroom = DAMPING_HEADROOM
-    for _ in range(3):  # the damping may need more room, and so more sub-steps
-        steps = _substeps(row, dt, base.rig.substeps, headroom)
-        mech = _fit_stage(row, MECHANICS_FIELDS, cfg, steps, angle_residual, headroom)
-        if "finger_damping_n_m_s_rad" not in mech.at_upper:
-            break
-        headroom *= 2.0
+    # The mechanics' replay takes the base's sub-steps, more where the finger is stiff.
+    steps = base.rig.substeps
+    mech = _fit_stage(row, MECHANICS_FIELDS, cfg, steps, angle_residual)
     row = _apply(row, mech, cfg)
     final = _Replay(row, [], none, steps)
     # Noise: what the deterministic replay leaves.
@@ -841,7 +839,7 @@ def fit_twin(
     recordings: Sequence[Recording],
     base: PlantConfig | None = None,
     holdout_fraction: float = HOLDOUT_FRACTION,
-    progress: Callable[[str], None] | None = None,
+    progress: Callable[[str], object] | None = None,
     workers: int | None = None,
 ) -> TwinFit:
     """Fit the twin's identifiable parameters to recordings of one glove on one patient.

@@ -147,20 +147,30 @@ def pack_parameters(config: PlantConfig) -> FloatArray:
     p[:, PRESSURE_RES] = col("pressure_resolution_kpa")
     p[:, FINGER_DAMPING] = col("finger_damping_n_m_s_rad")
     p[:, VALVE_DEADBAND] = col("valve_deadband_kpa")
-    # The fastest decay rate of the continuous state, 1/s: the damping over the smallest
-    # inertia Eq. (21) reaches within ±π, and the pressure path's time constants.
-    least_inertia = (1.0 / 20.0 - math.pi**2 / 504.0) * m.mass_length2_kg_m2 + col(
-        "finger_inertia_kg_m2"
-    )
-    p[:, FASTEST_RATE] = np.maximum.reduce(
-        [
-            (m.damping_n_m_s_rad + col("finger_damping_n_m_s_rad")) / least_inertia,
-            1.0 / col("valve_time_constant_s"),
-            1.0 / col("fill_time_constant_s"),
-            1.0 / col("vent_time_constant_s"),
-        ]
-    )
+    p[:, FASTEST_RATE] = fastest_rate(p)
     return p
+
+
+def fastest_rate(params: FloatArray) -> FloatArray:
+    """The fastest decay rate of each finger's continuous state, 1/s, ``(f,)``.
+
+    The damping over the smallest inertia Eq. (21) reaches within ±π, and the pressure
+    path's time constants, from a packed ``(f, N_PARAMS)`` array (its ``FASTEST_RATE``
+    column is what :func:`plant_step` sizes its sub-steps by).
+    """
+    p = np.atleast_2d(params)
+    least_inertia = (1.0 / 20.0 - math.pi**2 / 504.0) * p[:, MASS_L2] + p[:, FINGER_INERTIA]
+    return np.asarray(
+        np.maximum.reduce(
+            [
+                (p[:, DAMPING] + p[:, FINGER_DAMPING]) / least_inertia,
+                1.0 / p[:, TAU_VALVE],
+                1.0 / p[:, TAU_FILL],
+                1.0 / p[:, TAU_VENT],
+            ]
+        ),
+        dtype=np.float64,
+    )
 
 
 @njit(cache=True)
@@ -397,8 +407,9 @@ def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray
     The pressures (kPa, ``(n, f)``) are what the PAM feels, interpolated linearly
     between samples; they enter :func:`_derivative` where the ripple does, with
     valves and chambers held at zero, so the same mechanics run as in
-    :func:`plant_step`, without the pressure path. ``theta_out`` ``(n, f)``:
-    the angle at each sample time, rad.
+    :func:`plant_step`, without the pressure path, with its rule for the sub-steps (at
+    least ``substeps``, more for a stiff finger). ``theta_out`` ``(n, f)``: the angle at
+    each sample time, rad.
     """
     f = params.shape[0]
     x = np.zeros(N_CONTINUOUS)
@@ -413,12 +424,14 @@ def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray
         x[:] = 0.0
         theta_out[0, i] = 0.0
         for k in range(n - 1):
-            h = (t_s[k + 1] - t_s[k]) / substeps
+            dt = t_s[k + 1] - t_s[k]
+            m = max(substeps, math.ceil(dt * p[FASTEST_RATE] / RK4_RATE_STEP))
+            h = dt / m
             pa0 = pressure_a[k, i]
             pb0 = pressure_b[k, i]
-            dpa = (pressure_a[k + 1, i] - pa0) / substeps
-            dpb = (pressure_b[k + 1, i] - pb0) / substeps
-            for s in range(substeps):
+            dpa = (pressure_a[k + 1, i] - pa0) / m
+            dpb = (pressure_b[k + 1, i] - pb0) / m
+            for s in range(m):
                 a0 = pa0 + s * dpa
                 b0 = pb0 + s * dpb
                 _derivative(p, x, a0, b0, 0.0, 0.0, k1)

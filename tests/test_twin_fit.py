@@ -26,6 +26,7 @@ from backend.storage.codec import SampleBlock
 from pamcore.controllers import make_controller
 from pamcore.controllers.setup import ControllerSetup
 from pamcore.identification import (
+    IDENTIFICATION_MAX_B_KPA,
     MAX_PROTOCOL_S,
     MECHANICS_FIELDS,
     RECORDING_COLUMNS,
@@ -35,7 +36,7 @@ from pamcore.identification import (
     plant_toml,
     read_recording,
 )
-from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS, N_FINGERS
+from pamcore.parameters import CHAMBER_A_MAX_KPA, FINGERS, N_FINGERS
 from pamcore.plant import pack_parameters, replay_commands
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import simulate
@@ -60,7 +61,7 @@ RELATIVE_TOLERANCE = {
     "hysteresis_torque_n_m": 0.10,
     "hysteresis_width_rad": 0.15,
     "valve_time_constant_s": 0.30,
-    "fill_time_constant_s": 0.10,
+    "fill_time_constant_s": 0.15,  # rises are 100 kPa/s ramps: the fill is seen less sharply
     "vent_time_constant_s": 0.10,
     "valve_deadband_kpa": 0.20,
     "sensor_noise_rad": 0.10,
@@ -140,7 +141,10 @@ def test_protocol_stays_within_the_caps_and_five_minutes() -> None:
     assert s.duration_s <= MAX_PROTOCOL_S
     assert s.command_a_kpa.shape == s.command_b_kpa.shape == (s.t_s.shape[0], N_FINGERS)
     np.testing.assert_allclose(s.command_a_kpa.max(axis=0), [100.0, 150.0, 150.0, 150.0, 120.0])
-    assert s.command_b_kpa.max() == pytest.approx(CHAMBER_B_MAX_KPA)
+    assert s.command_b_kpa.max() == pytest.approx(IDENTIFICATION_MAX_B_KPA)
+    # Rises are ramps (at most 100 kPa/s a period), falls are steps.
+    assert np.diff(s.command_a_kpa, axis=0).max() <= 100.0 * 0.01 + 1e-9
+    assert np.diff(s.command_a_kpa, axis=0).min() < -50.0
     # Open loop on one chamber at a time: never both chambers pressurised together.
     assert not np.any((s.command_a_kpa > 0) & (s.command_b_kpa > 0))
     # The validation part (held back by the fit) is the last quarter, give or take.
