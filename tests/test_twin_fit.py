@@ -158,7 +158,7 @@ def _check_recovery(fitted: PlantConfig, hidden: PlantConfig, undetermined: dict
     paper = pack_parameters(hidden)
     for i, name in enumerate(FINGERS):
         f, h = fitted.fingers[i], hidden.fingers[i]
-        # The protocol's rise (600 kPa/s through the supervisor, or steps) never reaches the
+        # The protocol's rises (ramps of 100 kPa/s) never reach the
         # fill-rate limit: reported as not determined, and kept from the base.
         assert "max_fill_rate_kpa_s" in undetermined[name]
         for field in (*MECHANICS_FIELDS, "valve_time_constant_s", "fill_time_constant_s",
