@@ -18,6 +18,12 @@ which ask ``authorise`` first. With the router included under ``/api/v1``:
   upstream and accepts the browser with the subprotocol viser selected. The same
   WebSocket is also served below ``/view/`` for a page loaded as ``/view/index.html``.
 
+The page is viser's with one stylesheet added (:data:`CLINICAL_STYLE`): viser's own
+interface (the control panel with its server address, Save Canvas, Dev Settings and
+scene tree; the notifications such as "Software WebGL rendering detected") is for
+developers, and in the dashboard it would cover the hand a therapist watches. Only the
+3D canvas shows; the camera still turns with the mouse.
+
 Refusals: the status ``authorise`` names, 401 (nobody logged in) or 403 (not theirs to
 see), for HTTP and as the WebSocket handshake's denial (falling back to close code 1008
 where the server cannot send a denial response); then 404 when the station has no
@@ -35,6 +41,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
+import gzip
 import urllib.parse
 from collections.abc import Awaitable, Callable
 
@@ -64,6 +72,30 @@ _UNSENDABLE_CLOSE_CODES = frozenset({1005, 1006, 1015})
 _MAX_CLOSE_REASON_CHARS = 123
 # Response headers of viser's worth passing on (Content-Length is recomputed).
 _FORWARDED_HEADERS = ("content-encoding", "cache-control", "etag", "last-modified")
+
+CLINICAL_STYLE = (
+    "<style data-pamdash>"
+    # The control panel: floating or docked on a wide page, a bottom sheet on a narrow
+    # one (a Mantine Paper beside the canvas), and its minimised bar.
+    "[data-floating-window],[data-dock-leaf],[data-dock-bar],#root .mantine-Paper-root,"
+    # Toasts (software rendering, connection notices) and the command palette.
+    ".mantine-Notifications-root,.mantine-Spotlight-root{display:none!important}"
+    "</style>"
+)
+"""Added to viser's page before ``</head>``: hides everything but the 3D canvas."""
+
+
+@functools.lru_cache(maxsize=4)
+def _clinical_page(page: bytes, compress: bool) -> bytes:
+    """viser's page with :data:`CLINICAL_STYLE` added, gzipped when ``compress``.
+
+    Cached: every station serves the same page, and compressing 0.8 MB costs tens of
+    milliseconds of a core the control loop shares.
+    """
+    head_end = page.lower().find(b"</head>")
+    head_end = max(head_end, 0)  # not the page expected; the style still applies at the top
+    styled = page[:head_end] + CLINICAL_STYLE.encode() + page[head_end:]
+    return gzip.compress(styled, compresslevel=6, mtime=0) if compress else styled
 
 
 def _loopback(host: str) -> str:
@@ -107,13 +139,16 @@ def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
 
     async def forward(request: Request, station_id: int, path: str) -> Response:
         scene = await scene_for(request, station_id)
+        page = path in ("", "index.html")
         # Starlette hands over the path decoded: encode it again, "?" and "#" included.
         url = f"http://{_loopback(scene.host)}:{scene.port}/{urllib.parse.quote(path)}"
         if request.url.query:
             url += "?" + request.url.query
         # Pass the browser's Accept-Encoding on and the body through as it comes, so
         # viser's gzip of its 0.8 MB client reaches the browser still compressed.
-        headers = {"Accept-Encoding": request.headers.get("accept-encoding", "identity")}
+        # The page itself comes plain, to add the style to (and is gzipped here).
+        accepted = request.headers.get("accept-encoding", "identity")
+        headers = {"Accept-Encoding": "identity" if page else accepted}
         try:
             async with httpx.AsyncClient(timeout=UPSTREAM_TIMEOUT_S, trust_env=False) as client:
                 upstream_request = client.build_request("GET", url, headers=headers)
@@ -133,6 +168,12 @@ def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
             if name in upstream.headers and upstream.headers[name] != "identity"
         }
         forwarded["Vary"] = "Accept-Encoding"
+        if page and upstream.status_code == 200:
+            compress = "gzip" in accepted.lower()
+            body = _clinical_page(body, compress)
+            forwarded.pop("etag", None)  # not viser's bytes any more
+            if compress:
+                forwarded["content-encoding"] = "gzip"
         return Response(
             content=body,
             status_code=upstream.status_code,

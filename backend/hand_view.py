@@ -16,13 +16,16 @@ origin at the centre of the palm. Flexion is a positive rotation about each
 segment's own ``y`` axis, which turns the segment's ``x`` axis towards ``-z``, the
 palm side. The left hand is the mirror image in the ``x-z`` plane (``y -> -y``).
 
-Drawing. Every segment is a box; all boxes of one hand are the instances of a single
-batched mesh (``add_batched_meshes_simple``), so an update of the whole hand is one
-message. Measured (2 cores, viser 1.1.1, no browser connected): ``HandScene.show``
-costs about 0.18 ms when both hands moved and 0.10 ms when only the measured one did
-(forward kinematics 0.02 ms of it), against about 0.9 ms for the same 30 segments as
-frames updated inside ``atomic()``; at 60 Hz with one browser connected the whole
-process used about 4 % of a core.
+Drawing. A hand a therapist recognises: a rounded palm and, per finger, three
+tapered cylinders with a sphere at every joint and at the tip, so each phalanx reads as
+a capsule and each joint as a knuckle, in a skin tone, sized from the patient's finger
+lengths. The meshes are built here in numpy (a few dozen lines, no mesh library). All
+cylinders of one hand are the instances of one batched mesh
+(``add_batched_meshes_simple``), all its spheres of another, and the palm is a static
+mesh that never moves, so an update of a whole hand is two messages. With one browser
+watching at 60 Hz, ``HandScene.show`` costs about 0.7 ms at p50 (2 cores, viser 1.1.1,
+``benchmarks/bench_hand_view.py``, figures in ``docs/performance.md``); the same 30
+segments as frames updated inside ``atomic()`` cost about 0.9 ms with nobody watching.
 """
 
 from __future__ import annotations
@@ -101,10 +104,10 @@ _PALM_LENGTH_PER_MIDDLE = 0.85
 _PALM_WIDTH_PER_MIDDLE = 0.82
 _PALM_THICKNESS_PER_MIDDLE = 0.28
 _FINGER_WIDTH_PER_MIDDLE = 0.175
-_FINGER_WIDTH_SCALE = np.array([1.2, 1.0, 1.0, 0.95, 0.85])
-_FINGER_THICKNESS_PER_WIDTH = 0.85
-# A drawn segment is a little shorter than its bone so the joints show as gaps.
-_SEGMENT_DRAWN_FRACTION = 0.92
+_FINGER_WIDTH_SCALE = np.array([1.25, 1.0, 1.0, 0.95, 0.85])
+# Each phalanx narrows towards its tip: the radius at its distal joint is this share of
+# the radius at its proximal one (one ratio for all, so one tapered cylinder mesh serves).
+SEGMENT_TAPER = 0.88
 # MCP joints: along the distal edge of the palm (slightly arched), evenly across it.
 _MCP_X_OFFSET_PER_PALM_LENGTH = np.array([0.0, 0.02, -0.01, -0.07])
 _MCP_Y_PER_PALM_WIDTH = np.array([0.375, 0.125, -0.125, -0.375])
@@ -122,8 +125,9 @@ class HandGeometry:
 
     Attributes:
         phalanx_lengths_m: ``(5, 3)`` joint-to-joint length of each segment.
-        segment_sizes_m: ``(5, 3, 3)`` box size of each segment (length, width, thickness).
-        palm_size_m: ``(3,)`` box size of the palm (length, width, thickness).
+        joint_radii_m: ``(5, 4)`` radius of the finger at each joint and at the tip
+            (each segment's proximal radius; the next is :data:`SEGMENT_TAPER` of it).
+        palm_size_m: ``(3,)`` the palm's extent (length, width, thickness).
         base_positions_m: ``(5, 3)`` first joint of each finger (MCP; CMC for the thumb).
         base_wxyzs: ``(5, 4)`` orientation of each finger when straight.
         base_x_axes: ``(5, 3)`` unit vector along each straight finger (distal).
@@ -131,7 +135,7 @@ class HandGeometry:
     """
 
     phalanx_lengths_m: FloatArray
-    segment_sizes_m: FloatArray
+    joint_radii_m: FloatArray
     palm_size_m: FloatArray
     base_positions_m: FloatArray
     base_wxyzs: FloatArray
@@ -228,10 +232,7 @@ def hand_geometry(finger_lengths_mm: npt.ArrayLike) -> HandGeometry:
         [_PALM_LENGTH_PER_MIDDLE, _PALM_WIDTH_PER_MIDDLE, _PALM_THICKNESS_PER_MIDDLE]
     )
     widths = middle_m * _FINGER_WIDTH_PER_MIDDLE * _FINGER_WIDTH_SCALE
-    sizes = np.empty((N_FINGERS, N_SEGMENTS, 3))
-    sizes[:, :, 0] = _SEGMENT_DRAWN_FRACTION * phalanx_m
-    sizes[:, :, 1] = widths[:, None]
-    sizes[:, :, 2] = _FINGER_THICKNESS_PER_WIDTH * widths[:, None]
+    radii = 0.5 * widths[:, None] * SEGMENT_TAPER ** np.arange(N_SEGMENTS + 1)
 
     base = np.zeros((N_FINGERS, 3))
     base[0] = _THUMB_CMC_PER_PALM * palm
@@ -245,7 +246,7 @@ def hand_geometry(finger_lengths_mm: npt.ArrayLike) -> HandGeometry:
     wxyz[0] = _quat_multiply(spread, roll)
     rotations = _quat_to_matrix(wxyz)
     return HandGeometry(
-        phalanx_m, sizes, palm, base, wxyz, rotations[:, :, 0].copy(), rotations[:, :, 2].copy()
+        phalanx_m, radii, palm, base, wxyz, rotations[:, :, 0].copy(), rotations[:, :, 2].copy()
     )
 
 
@@ -318,29 +319,91 @@ def finger_segment_poses(
     return _segment_poses(bend, hand_geometry(finger_lengths_mm), _validated_side(side))
 
 
-def _box_mesh() -> tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]:
-    """A unit cube centred on the origin (vertices, outward-facing triangles)."""
-    vertices = np.array(
-        [[x, y, z] for x in (-0.5, 0.5) for y in (-0.5, 0.5) for z in (-0.5, 0.5)],
-        dtype=np.float32,
-    )
-    # Vertex index = 4 ix + 2 iy + iz; two counter-clockwise triangles per face.
-    faces = np.array(
+MeshArrays = tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]]
+"""Vertices ``(V, 3)`` and outward-facing triangles ``(F, 3)`` of a mesh."""
+
+
+def _signed_power(values: FloatArray, exponent: float) -> FloatArray:
+    return np.sign(values) * np.abs(values) ** exponent
+
+
+def _grid_faces(rows: int, columns: int) -> npt.NDArray[np.uint32]:
+    """Triangles of a ``rows × columns`` vertex grid that wraps around its columns."""
+    r, c = np.meshgrid(np.arange(rows - 1), np.arange(columns), indexing="ij")
+    here = r * columns + c
+    right = r * columns + (c + 1) % columns
+    faces = np.concatenate(
         [
-            [0, 1, 3], [0, 3, 2],  # -x
-            [4, 6, 7], [4, 7, 5],  # +x
-            [0, 4, 5], [0, 5, 1],  # -y
-            [2, 3, 7], [2, 7, 6],  # +y
-            [0, 2, 6], [0, 6, 4],  # -z
-            [1, 5, 7], [1, 7, 3],  # +z
-        ],
-        dtype=np.uint32,
-    )  # fmt: skip
-    return vertices, faces
+            np.stack([here, right, here + columns], axis=-1).reshape(-1, 3),
+            np.stack([right, right + columns, here + columns], axis=-1).reshape(-1, 3),
+        ]
+    )
+    return faces.astype(np.uint32)
+
+
+def superellipsoid_mesh(
+    semi_axes: npt.ArrayLike, roundness: float = 1.0, *, rings: int = 16, segments: int = 32
+) -> MeshArrays:
+    """A superellipsoid centred on the origin: a sphere at ``roundness`` 1, a box with
+    rounded edges towards 0 (the cross-section in ``x-y`` is what is squared off).
+
+    Args:
+        semi_axes: ``(3,)`` half extents along ``x``, ``y``, ``z``, metres.
+        roundness: the horizontal exponent, in (0, 1]; the vertical one is its square root.
+        rings, segments: vertex rows (pole to pole) and columns (around ``z``).
+    """
+    a = np.asarray(semi_axes, dtype=np.float64)
+    eta = np.linspace(-0.5 * np.pi, 0.5 * np.pi, rings + 1)[:, None]
+    omega = np.linspace(-np.pi, np.pi, segments, endpoint=False)[None, :]
+    vertical = np.sqrt(roundness)
+    ring = _signed_power(np.cos(eta), vertical)
+    vertices = np.stack(
+        np.broadcast_arrays(
+            a[0] * ring * _signed_power(np.cos(omega), roundness),
+            a[1] * ring * _signed_power(np.sin(omega), roundness),
+            a[2] * _signed_power(np.sin(eta), vertical),
+        ),
+        axis=-1,
+    ).reshape(-1, 3)
+    # Rows run from the -z pole upwards and columns counter-clockwise seen from +z, so
+    # (here, right, above) turns counter-clockwise seen from outside.
+    return vertices.astype(np.float32), _grid_faces(rings + 1, segments)
+
+
+def tapered_tube_mesh(end_radius: float, *, segments: int = 24) -> MeshArrays:
+    """An open tube along ``x`` from -0.5 to 0.5, radius 1 at -0.5 and ``end_radius`` at 0.5.
+
+    Scaled by (length, r, r) it is one phalanx between its joints; the spheres at the
+    joints close its ends.
+    """
+    omega = np.linspace(0.0, 2.0 * np.pi, segments, endpoint=False)[None, :]
+    radius = np.array([[1.0], [end_radius]])
+    vertices = np.stack(
+        np.broadcast_arrays(
+            np.array([[-0.5], [0.5]]), radius * np.cos(omega), radius * np.sin(omega)
+        ),
+        axis=-1,
+    ).reshape(-1, 3)
+    return vertices.astype(np.float32), _grid_faces(2, segments)
 
 
 _SKIN_RGB = (226, 184, 150)
 _GHOST_RGB = (70, 150, 255)
+
+
+def _linear_rgb(srgb: tuple[int, int, int]) -> tuple[int, int, int]:
+    """The colour as viser's client needs it for a batched mesh, 0-255.
+
+    Its batched meshes take the bytes as linear RGB (``THREE.Color(r / 255, ...)``)
+    while its plain meshes take sRGB, so the same skin tone would come out washed
+    out on the fingers beside the palm; this is the sRGB transfer function undone.
+    """
+    c = np.asarray(srgb, dtype=np.float64) / 255.0
+    linear = np.where(c <= 0.04045, c / 12.92, ((c + 0.055) / 1.055) ** 2.4)
+    r, g, b = (int(v) for v in np.round(255.0 * linear))
+    return r, g, b
+
+
 GHOST_OPACITY = 0.3
 """Opacity of the translucent hand that shows the desired pose."""
 
@@ -348,10 +411,13 @@ GHOST_OPACITY = 0.3
 class HandScene:
     """One viser server showing a glove station's hand: measured pose and a ghost.
 
-    The measured hand (palm and 15 segments) is opaque; the desired pose is a
-    translucent ghost of the fingers (:data:`GHOST_OPACITY`). Each is one batched mesh,
-    so an update is one message per hand. The server has no authentication: bind it
-    to a loopback address and reach it through ``backend.hand_proxy``.
+    The measured hand (palm, 15 phalanges, 20 joints and tips) is opaque and skin-toned;
+    the desired pose is a translucent ghost of the fingers (:data:`GHOST_OPACITY`). A
+    hand's phalanges are one batched mesh and its joints another, so an update is two
+    messages per hand; the palm never moves. Nothing of viser's own interface is meant
+    for a therapist: ``backend.hand_proxy`` hides it in the page it serves. The server
+    has no authentication: bind it to a loopback address and reach it through
+    ``backend.hand_proxy``.
 
     Thread-safe: ``show`` may run on a display-rate thread while ``set_hand`` runs on
     a request's thread.
@@ -381,7 +447,8 @@ class HandScene:
         self._geometry = geometry
         self._host = host
         self._lock = threading.Lock()
-        self._vertices, self._faces = _box_mesh()
+        self._tube = tapered_tube_mesh(SEGMENT_TAPER)
+        self._sphere = superellipsoid_mesh(np.ones(3))
         self._measured_rad = np.zeros(N_FINGERS)
         self._desired_rad = np.zeros(N_FINGERS)
         self._ghost_visible = True
@@ -392,23 +459,23 @@ class HandScene:
         )
         """The pose the scene shows (measured, desired, ghost visible)."""
         self._stopped = False
-        self._measured: viser.BatchedMeshHandle | None = None
-        self._ghost: viser.BatchedMeshHandle | None = None
+        self._measured: _HandNodes | None = None
+        self._ghost: _HandNodes | None = None
         self._server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
         try:
             # Not control_layout="collapsible": viser 1.1 deprecates it (a warning). The
-            # control panel starts minimised so that, embedded in the dashboard, it does
-            # not cover the hand.
+            # control panel starts minimised; the proxy's page hides it altogether.
             self._server.gui.configure_theme(show_logo=False, show_share_button=False)
             self._server.gui.main_panel.minimize()
-            # From behind the wrist, on the little-finger side, above the hand.
+            # From the little-finger side, above the hand: the fingers' curl shows in
+            # profile, and palm and fingers fill the panel.
             middle_m = float(geometry.phalanx_lengths_m[2].sum())
             self._server.initial_camera.position = (
-                -1.6 * middle_m,
-                -2.4 * middle_m,
-                2.4 * middle_m,
+                -0.1 * middle_m,
+                -1.7 * middle_m,
+                0.75 * middle_m,
             )
-            self._server.initial_camera.look_at = (0.5 * middle_m, 0.0, 0.0)
+            self._server.initial_camera.look_at = (0.55 * middle_m, 0.0, -0.25 * middle_m)
             with self._lock:
                 self._build()
             self._server.on_client_connect(self._bring_up_to_date)
@@ -527,15 +594,11 @@ class HandScene:
             return
         with self._server.atomic():
             if update_measured:
-                positions, wxyzs = self._instances(self._measured_rad, with_palm=True)
-                self._measured.batched_positions = positions
-                self._measured.batched_wxyzs = wxyzs
+                self._measured.move_to(self._instances(self._measured_rad))
             if update_ghost:
-                positions, wxyzs = self._instances(self._desired_rad, with_palm=False)
-                self._ghost.batched_positions = positions
-                self._ghost.batched_wxyzs = wxyzs
+                self._ghost.move_to(self._instances(self._desired_rad))
             if self._ghost_visible != shown_visible:
-                self._ghost.visible = self._ghost_visible
+                self._ghost.set_visible(self._ghost_visible)
         self._shown = (self._measured_rad, self._desired_rad, self._ghost_visible)
 
     def stop(self) -> None:
@@ -546,55 +609,124 @@ class HandScene:
             self._stopped = True
         self._server.stop()
 
-    def _instances(
-        self, bend_rad: FloatArray, *, with_palm: bool
-    ) -> tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]:
-        """Batched-mesh instance positions ``(N, 3)`` and wxyzs ``(N, 4)``, palm first."""
+    def _instances(self, bend_rad: FloatArray) -> _Instances:
+        """Poses of the batched instances: the 15 phalanges, then the 20 joints and tips."""
         pose = _segment_poses(bend_rad, self._geometry, self._side)
-        first = 1 if with_palm else 0
-        positions = np.zeros((first + N_FINGERS * N_SEGMENTS, 3), dtype=np.float32)
-        wxyzs = np.zeros((first + N_FINGERS * N_SEGMENTS, 4), dtype=np.float32)
-        positions[first:] = pose.segment_positions_m.reshape(-1, 3)
-        wxyzs[first:] = pose.segment_wxyzs.reshape(-1, 4)
-        if with_palm:
-            wxyzs[0, 0] = 1.0  # the palm stays at the origin, unrotated
-        return positions, wxyzs
+        joints = np.concatenate(
+            [pose.joint_positions_m, pose.fingertip_positions_m[:, None, :]], axis=1
+        )
+        return _Instances(
+            pose.segment_positions_m.reshape(-1, 3).astype(np.float32),
+            pose.segment_wxyzs.reshape(-1, 4).astype(np.float32),
+            joints.reshape(-1, 3).astype(np.float32),
+        )
 
     def _build(self) -> None:
-        """(Re)create both batched meshes for the current geometry and side; lock held."""
-        finger_sizes = self._geometry.segment_sizes_m.reshape(-1, 3)
-        measured_scales = np.concatenate([self._geometry.palm_size_m[None, :], finger_sizes])
+        """(Re)create both hands for the current geometry and side; lock held."""
+        geometry = self._geometry
+        radii = geometry.joint_radii_m
+        tube_scales = np.stack(
+            [geometry.phalanx_lengths_m, radii[:, :-1], radii[:, :-1]], axis=-1
+        ).reshape(-1, 3)
+        sphere_scales = radii.reshape(-1)  # uniform
+        scales = (tube_scales.astype(np.float32), sphere_scales.astype(np.float32))
         # Adding a node under an existing name replaces it (viser supports this
         # explicitly), so clients never see a moment without a hand.
         with self._server.atomic():
-            positions, wxyzs = self._instances(self._measured_rad, with_palm=True)
-            self._measured = self._server.scene.add_batched_meshes_simple(
-                "/hand/measured",
-                vertices=self._vertices,
-                faces=self._faces,
-                batched_wxyzs=wxyzs,
-                batched_positions=positions,
-                batched_scales=measured_scales.astype(np.float32),
-                batched_colors=_SKIN_RGB,
-                flat_shading=True,
-                lod="off",
+            palm_vertices, palm_faces = superellipsoid_mesh(
+                0.5 * geometry.palm_size_m, _PALM_ROUNDNESS
             )
-            positions, wxyzs = self._instances(self._desired_rad, with_palm=False)
-            self._ghost = self._server.scene.add_batched_meshes_simple(
+            self._server.scene.add_mesh_simple(
+                "/hand/palm",
+                vertices=palm_vertices,
+                faces=palm_faces,
+                color=_SKIN_RGB,
+                flat_shading=False,
+            )
+            self._measured = self._add_hand(
+                "/hand/measured",
+                self._instances(self._measured_rad),
+                scales,
+                color=_linear_rgb(_SKIN_RGB),
+                opacity=None,
+                visible=True,
+            )
+            self._ghost = self._add_hand(
                 "/hand/desired",
-                vertices=self._vertices,
-                faces=self._faces,
-                batched_wxyzs=wxyzs,
-                batched_positions=positions,
-                batched_scales=finger_sizes.astype(np.float32),
-                batched_colors=_GHOST_RGB,
+                self._instances(self._desired_rad),
+                scales,
+                color=_linear_rgb(_GHOST_RGB),
                 opacity=GHOST_OPACITY,
-                flat_shading=True,
-                cast_shadow=False,
-                lod="off",
                 visible=self._ghost_visible,
             )
         self._shown = (self._measured_rad, self._desired_rad, self._ghost_visible)
+
+    def _add_hand(
+        self,
+        name: str,
+        instances: _Instances,
+        scales: tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]],
+        *,
+        color: tuple[int, int, int],
+        opacity: float | None,
+        visible: bool,
+    ) -> _HandNodes:
+        """One hand's fingers: a batched mesh of phalanges and one of joints."""
+        add = self._server.scene.add_batched_meshes_simple
+        meshes = []
+        for part, (vertices, faces), wxyzs, positions, part_scales in (
+            ("phalanges", self._tube, instances.phalanx_wxyzs, instances.phalanx_positions,
+             scales[0]),
+            ("joints", self._sphere, _IDENTITY_WXYZS, instances.joint_positions, scales[1]),
+        ):  # fmt: skip
+            meshes.append(
+                add(
+                    f"{name}/{part}",
+                    vertices=vertices,
+                    faces=faces,
+                    batched_wxyzs=wxyzs,
+                    batched_positions=positions,
+                    batched_scales=part_scales,
+                    batched_colors=color,
+                    opacity=opacity,
+                    cast_shadow=opacity is None,
+                    lod="off",
+                    visible=visible,
+                )
+            )
+        phalanges, joints = meshes
+        return _HandNodes(phalanges, joints)
+
+
+_PALM_ROUNDNESS = 0.35
+# Every joint sphere keeps the hand frame's orientation (a sphere has none of its own).
+_IDENTITY_WXYZS = np.tile(np.array([1.0, 0.0, 0.0, 0.0], dtype=np.float32), (20, 1))
+
+
+@dataclass(frozen=True)
+class _Instances:
+    """Where one hand's batched instances are: ``(15, 3)``, ``(15, 4)``, ``(20, 3)``."""
+
+    phalanx_positions: npt.NDArray[np.float32]
+    phalanx_wxyzs: npt.NDArray[np.float32]
+    joint_positions: npt.NDArray[np.float32]
+
+
+@dataclass(frozen=True)
+class _HandNodes:
+    """The two batched meshes of one hand's fingers."""
+
+    phalanges: viser.BatchedMeshHandle
+    joints: viser.BatchedMeshHandle
+
+    def move_to(self, instances: _Instances) -> None:
+        self.phalanges.batched_positions = instances.phalanx_positions
+        self.phalanges.batched_wxyzs = instances.phalanx_wxyzs
+        self.joints.batched_positions = instances.joint_positions
+
+    def set_visible(self, visible: bool) -> None:
+        self.phalanges.visible = visible
+        self.joints.visible = visible
 
 
 def _angles(field: str, values: npt.ArrayLike) -> FloatArray:

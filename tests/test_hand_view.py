@@ -32,7 +32,7 @@ from websockets.sync.client import connect as ws_connect
 from websockets.sync.connection import Connection
 from websockets.typing import Subprotocol
 
-from backend.hand_proxy import hand_view_router
+from backend.hand_proxy import CLINICAL_STYLE, hand_view_router
 from backend.hand_view import (
     DEFAULT_FINGER_LENGTHS_MM,
     JOINT_FRACTIONS,
@@ -41,6 +41,8 @@ from backend.hand_view import (
     HandViews,
     finger_segment_poses,
     hand_geometry,
+    superellipsoid_mesh,
+    tapered_tube_mesh,
 )
 from pamcore.exceptions import ParameterError
 from pamcore.parameters import finger_index
@@ -224,7 +226,7 @@ def _messages_until(ws: Connection, done: Callable[[dict[str, Any]], bool]) -> l
 def _measured_moved(message: dict[str, Any]) -> bool:
     return bool(
         message["type"] == "SceneNodeUpdateMessage"
-        and message["name"] == "/hand/measured"
+        and message["name"] == "/hand/measured/phalanges"
         and "batched_positions" in message["updates"]
     )
 
@@ -273,21 +275,61 @@ def test_set_hand_rebuilds_what_a_browser_receives(scene: HandScene) -> None:
     scene.show(np.full(5, 0.3), np.full(5, 0.6))
     scene.set_hand(small, "left")
     assert scene.side == "left"
-    expected_palm = hand_geometry(small).palm_size_m
+    geometry = hand_geometry(small)
 
     with ws_connect(
         f"ws://127.0.0.1:{scene.port}", subprotocols=[VISER_SUBPROTOCOL], proxy=None
     ) as ws:
         messages = _messages_until(ws, _replay_done)
-    measured = _created(messages, "/hand/measured")
-    scales = measured["props"]["batched_scales"].reshape(-1, 3)
-    assert scales.shape == (16, 3)  # the palm and 15 segments
-    np.testing.assert_allclose(scales[0], expected_palm, rtol=1e-6)
-    positions = measured["props"]["batched_positions"].reshape(-1, 3)
     pose = finger_segment_poses(np.full(5, 0.3), small, "left")
-    np.testing.assert_allclose(positions[1:], pose.segment_positions_m.reshape(-1, 3), atol=1e-6)
-    ghost = _created(messages, "/hand/desired")
-    assert ghost["props"]["opacity"] == pytest.approx(0.3)
+    phalanges = _created(messages, "/hand/measured/phalanges")["props"]
+    scales = phalanges["batched_scales"].reshape(-1, 3)
+    assert scales.shape == (15, 3)  # length, radius, radius of each phalanx
+    np.testing.assert_allclose(scales[:, 0], geometry.phalanx_lengths_m.reshape(-1), rtol=1e-6)
+    np.testing.assert_allclose(scales[:, 1], geometry.joint_radii_m[:, :-1].reshape(-1), rtol=1e-6)
+    np.testing.assert_allclose(
+        phalanges["batched_positions"].reshape(-1, 3),
+        pose.segment_positions_m.reshape(-1, 3),
+        atol=1e-6,
+    )
+    joints = _created(messages, "/hand/measured/joints")["props"]
+    expected_joints = np.concatenate(
+        [pose.joint_positions_m, pose.fingertip_positions_m[:, None]], axis=1
+    )
+    np.testing.assert_allclose(
+        joints["batched_positions"].reshape(-1, 3), expected_joints.reshape(-1, 3), atol=1e-6
+    )
+    np.testing.assert_allclose(joints["batched_scales"], geometry.joint_radii_m.reshape(-1))
+    palm = [m for m in messages if m["type"] == "MeshMessage" and m["name"] == "/hand/palm"]
+    assert palm, "the palm was not created"
+    extent = np.ptp(palm[-1]["props"]["vertices"].reshape(-1, 3), axis=0)
+    np.testing.assert_allclose(extent, geometry.palm_size_m, rtol=1e-3)
+    for part in ("phalanges", "joints"):
+        ghost = _created(messages, f"/hand/desired/{part}")
+        assert ghost["props"]["opacity"] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    ("mesh", "tube"),
+    [(superellipsoid_mesh(np.ones(3)), False),
+     (superellipsoid_mesh([0.04, 0.03, 0.01], 0.35), False),
+     (tapered_tube_mesh(0.88), True)],
+    ids=["sphere", "palm", "phalanx"],
+)  # fmt: skip
+def test_meshes_face_outwards(
+    mesh: tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]], tube: bool
+) -> None:
+    """Every triangle's normal points away from the centre (from the axis, for the
+    tube): the renderer draws front faces only and would show the hand inside out."""
+    vertices, faces = mesh
+    corners = vertices[faces].astype(np.float64)  # (F, 3, 3)
+    normals = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    area = np.linalg.norm(normals, axis=1)
+    real = area > 1e-12 * area.max()  # the poles' degenerate triangles have no direction
+    outward = corners.mean(axis=1)
+    if tube:
+        outward[:, 0] = 0.0
+    assert np.all(np.einsum("ij,ij->i", normals[real], outward[real]) > 0.0)
 
 
 def test_views_start_scenes_only_when_asked() -> None:
@@ -365,6 +407,15 @@ def test_the_page_comes_through_for_an_authorised_browser(proxied: Proxied) -> N
         assert response.headers["content-type"].startswith("text/html")
         assert response.headers["content-encoding"] == "gzip"  # passed through compressed
         assert "<html" in response.text[:1000].lower()
+        # viser's own interface is hidden from therapists: the style sits in the head.
+        head = response.text[: response.text.lower().index("</head>")]
+        assert CLINICAL_STYLE in head
+        assert ".mantine-Notifications-root" in CLINICAL_STYLE
+        plain = client.get(
+            proxied.page(1), headers={**SESSION_COOKIE, "Accept-Encoding": "identity"}
+        )
+        assert "content-encoding" not in plain.headers
+        assert plain.text == response.text
         # Without the slash the page is redirected to it: the client derives its
         # WebSocket address from the page's.
         bare = client.get(proxied.page(1).removesuffix("/"), headers=SESSION_COOKIE)
@@ -414,8 +465,8 @@ def test_the_websocket_is_piped_both_ways(proxied: Proxied) -> None:
         assert ws.subprotocol == VISER_SUBPROTOCOL
         # viser's first messages: its replay of the scene, the hands included.
         replay = _messages_until(ws, _replay_done)
-        _created(replay, "/hand/measured")
-        _created(replay, "/hand/desired")
+        _created(replay, "/hand/measured/phalanges")
+        _created(replay, "/hand/desired/joints")
 
         # Before viser counts the browser, a pose shown is kept, not sent.
         scene.show(np.full(5, 0.7), None)
