@@ -10,7 +10,7 @@ import { PatientsPage } from "./pages/Patients";
 import { SchedulePage } from "./pages/Schedule";
 import { BenchPage } from "./pages/Bench";
 import { SessionSummaryPage } from "./pages/SessionSummary";
-import { auth, idleWarning, logout, restore, stayLoggedIn } from "./state/auth";
+import { auth, formatDuration, idleWarning, logout, restore, stayLoggedIn } from "./state/auth";
 import { stations } from "./state/live";
 
 function Banners() {
@@ -26,7 +26,7 @@ function Banners() {
       )}
       {warning === null ? null : (
         <div class="banner banner--warn" role="alert" data-testid="banner-idle">
-          You will be logged off in {warning} s for inactivity.{" "}
+          You will be logged off in {formatDuration(warning)} for inactivity.{" "}
           <button type="button" onClick={() => void stayLoggedIn()}>
             Stay logged in
           </button>

@@ -29,6 +29,29 @@ import {
 } from "../lib/validation";
 import type { LiveSession } from "../live/session";
 import { dismiss, follow, followed, refreshStations, stations as stationsStore } from "../state/live";
+import { watchingLive } from "../state/auth";
+import { ESTOP_KEY } from "../components/EStop";
+
+/**
+ * Keys pressed while the 3D hand has the focus go to its frame, not to this page: pass
+ * Escape on, so the emergency stop's key works there too. The frame is served by this
+ * server (the API's proxy), so the page may listen in it.
+ */
+function forwardEscape(frame: HTMLIFrameElement): void {
+  const inner = frame.contentWindow;
+  if (!inner) return;
+  try {
+    inner.addEventListener(
+      "keydown",
+      (e: KeyboardEvent) => {
+        if (e.key === ESTOP_KEY && !e.repeat) window.dispatchEvent(new KeyboardEvent("keydown", { key: ESTOP_KEY }));
+      },
+      { capture: true },
+    );
+  } catch {
+    /* another origin: nothing to listen to (the header's button still works) */
+  }
+}
 
 const CONTROLLER_LABEL: Record<string, string> = {
   pamdash: "pamdash (default)",
@@ -378,6 +401,8 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
   const lastLink = [...info.events].reverse().find((e) => LINK_ALARMS.has(e.alarm))?.alarm ?? null;
   const glove = gloveState(live, now, info.stream, status, lastLink);
   const liveStatus = LIVE_STATUSES.includes(status) && !ended;
+  // A therapist watching a running session is present, hands on the keyboard or not.
+  useEffect(() => (liveStatus ? watchingLive() : undefined), [liveStatus]);
 
   const command = async (verb: "pause" | "resume" | "stop" | "reset") => {
     setCommandError("");
@@ -540,6 +565,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
                 <p class="muted small">Measured pose solid, desired pose as a ghost.</p>
                 <iframe
                   src={station.hand_view_path}
+                  onLoad={(e) => forwardEscape(e.currentTarget as HTMLIFrameElement)}
                   title={`3D hand of ${station.name}: measured pose, desired as a ghost`}
                   class="hand-frame"
                   data-testid="hand-frame"

@@ -6,6 +6,11 @@
  * page also counts the person's inactivity (no key, click, touch or wheel), warns a
  * minute before, and logs out. The warning is a banner, not a dialog: nothing may
  * cover the emergency stop.
+ *
+ * Presence, not input: a therapist watching a running session hands-off is at work. While
+ * the page shows a live session's console (`watchingLive`), each second counts as
+ * activity, and once a minute a request without the background header tells the server
+ * so too. When the session ends, or the console is left, the login idles out again.
  */
 import { api, csrf, onLoggedOut, unwrap } from "../api/client";
 import type { User } from "../api/types";
@@ -25,6 +30,38 @@ export const IDLE_WARNING_S = 60;
 
 let lastActivity = Date.now();
 let idleTimer: number | undefined;
+let lastPresenceSent = 0;
+
+/** How many consoles of running sessions this page shows now (set by the console). */
+let watching = 0;
+
+/** Seconds between the requests that tell the server someone is watching. */
+export const PRESENCE_EVERY_S = 60;
+
+/**
+ * The console of a running session is on screen: count it as presence until the
+ * returned function is called (the session ended or the console was left).
+ */
+export function watchingLive(): () => void {
+  watching += 1;
+  noteActivity();
+  let done = false;
+  return () => {
+    if (done) return;
+    done = true;
+    watching -= 1;
+    noteActivity(); // the idle clock starts when watching stops, not when it started
+  };
+}
+
+/** "15 min", "1 min 30 s", "45 s": a duration as a person reads it, never rounded. */
+export function formatDuration(totalS: number): string {
+  const s = Math.max(0, Math.round(totalS));
+  const minutes = Math.floor(s / 60);
+  const seconds = s % 60;
+  if (minutes === 0) return `${seconds} s`;
+  return seconds === 0 ? `${minutes} min` : `${minutes} min ${seconds} s`;
+}
 
 function accept(user: User, token: string, idleTimeoutS: number): void {
   csrf.token = token;
@@ -100,13 +137,18 @@ function stopIdleWatch(): void {
 function checkIdle(): void {
   const a = auth.get();
   if (a.kind !== "user") return;
+  if (watching > 0 && document.visibilityState !== "hidden") {
+    noteActivity();
+    if (Date.now() - lastPresenceSent >= PRESENCE_EVERY_S * 1000) {
+      lastPresenceSent = Date.now();
+      void api.GET("/api/v1/auth/me").catch(() => undefined); // a 401 logs out by itself
+    }
+    return;
+  }
   const idleS = (Date.now() - lastActivity) / 1000;
   const left = a.idleTimeoutS - idleS;
   if (left <= 0) {
-    const minutes = Math.round(a.idleTimeoutS / 60);
-    void logout(
-      `You were logged off after ${minutes >= 1 ? `${minutes} min` : `${Math.round(a.idleTimeoutS)} s`} without activity.`,
-    );
+    void logout(`You were logged off after ${formatDuration(a.idleTimeoutS)} without activity.`);
   } else if (left <= Math.min(IDLE_WARNING_S, a.idleTimeoutS / 2)) {
     idleWarning.set(Math.ceil(left));
   } else if (idleWarning.get() !== null) {
