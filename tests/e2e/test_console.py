@@ -270,7 +270,16 @@ def test_mirror_mode_from_an_uploaded_take(
     form.get_by_label("Mirror").check()
     form.get_by_label("Where the healthy hand's angles come from").select_option("take")
     form.get_by_label("Take", exact=True).select_option(label="slow grasp (10 s)")
-    page.once("dialog", lambda d: d.accept())
+    dialogs: list[str] = []
+    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
     form.get_by_test_id("take-delete").click()
+    # Asked in the page, not in a native dialog: Escape still reaches the emergency stop.
+    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("estop-result")).to_have_text("Nothing is running.")
+    form.get_by_test_id("take-delete-keep").click()
+    assert len(e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes")) == 1
+    form.get_by_test_id("take-delete").click()
+    form.get_by_test_id("take-delete-confirm").click()
     expect(form.get_by_test_id("take-message")).to_contain_text("Deleted")
+    assert dialogs == []
     assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []

@@ -354,6 +354,7 @@ function TakeManager({
   const [file, setFile] = useState<File | null>(null);
   const [name, setName] = useState("");
   const [busy, setBusy] = useState(false);
+  const [confirmDelete, setConfirmDelete] = useState(false);
   const [message, setMessage] = useState("");
   const [refusal, setRefusal] = useState("");
   const fileInput = useRef<HTMLInputElement>(null);
@@ -384,7 +385,10 @@ function TakeManager({
   };
 
   const remove = async () => {
-    if (!selected || !window.confirm(`Delete the take “${selected.name}”?`)) return;
+    // Asked in the page, never with the browser's confirm(): a native dialog blocks the
+    // page, and with it the header's emergency stop and its Escape key.
+    if (!selected) return;
+    setConfirmDelete(false);
     setBusy(true);
     setRefusal("");
     setMessage("");
@@ -418,10 +422,21 @@ function TakeManager({
         <button type="button" onClick={() => void upload()} disabled={busy} data-testid="take-upload">
           Upload
         </button>
-        {selected ? (
-          <button type="button" class="danger" onClick={() => void remove()} disabled={busy} data-testid="take-delete">
+        {selected && !confirmDelete ? (
+          <button type="button" class="danger" onClick={() => setConfirmDelete(true)} disabled={busy} data-testid="take-delete">
             Delete “{selected.name}”
           </button>
+        ) : null}
+        {selected && confirmDelete ? (
+          <span class="confirm" role="group" aria-label="Confirm the deletion">
+            Delete the take “{selected.name}” for good?{" "}
+            <button type="button" class="danger" onClick={() => void remove()} disabled={busy} data-testid="take-delete-confirm">
+              Delete
+            </button>{" "}
+            <button type="button" onClick={() => setConfirmDelete(false)} data-testid="take-delete-keep">
+              Keep it
+            </button>
+          </span>
         ) : null}
       </div>
       {message ? (
