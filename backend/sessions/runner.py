@@ -37,7 +37,8 @@ from backend.storage.recorder import SampleRecorder, finish_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.loop import LoopSample
 from hardware.process import LoopProcess, LoopSpec
-from hardware.safety import SafetyEvent
+from hardware.safety import Alarm, SafetyEvent
+from pamcore.parameters import finger_index
 
 log = logging.getLogger(__name__)
 
@@ -75,6 +76,26 @@ def sample_message(s: LoopSample, status: str) -> dict[str, Any]:
         "safety_state": s.safety_state,
         "status": status,
     }
+
+
+def _readable(event: SafetyEvent, samples: list[LoopSample]) -> str:
+    """The event's message as a therapist reads it.
+
+    The supervisor says only that a finger is "at the edge of its range"; which edge
+    and at what angle is in the samples of the same moment: the one nearest the event
+    on the supervisor's clock gives the finger's angle (degrees, for people; a flexed
+    finger is at the flexion edge, an extended one at the extension edge).
+    """
+    if event.alarm is not Alarm.ANGLE_SOFT_LIMIT or event.finger is None or not samples:
+        return event.message
+    nearest = min(samples, key=lambda s: abs(s.clock_s - event.timestamp_s))
+    angle_rad = float(nearest.measured_rad[finger_index(event.finger)])
+    if not math.isfinite(angle_rad):
+        return event.message
+    edge = "flexion" if angle_rad >= 0.0 else "extension"
+    return (
+        f"{event.finger}: at the {edge} edge of its range ({math.degrees(angle_rad):.1f}°), holding"
+    )
 
 
 class SessionRunner:
@@ -164,7 +185,7 @@ class SessionRunner:
         except SQLAlchemyError as exc:  # busy or unreachable: the recorder keeps its buffer
             self._database_trouble(exc)
         for event in events:
-            self._on_event(event)
+            self._on_event(event, samples)
         if samples:
             newest = samples[-1]
             self.telemetry.publish(sample_message(newest, self.status))
@@ -177,9 +198,13 @@ class SessionRunner:
                     f"no one has watched the session for {unwatched:.0f} s", "unattended"
                 )
 
-    def _on_event(self, event: SafetyEvent) -> None:
+    def _on_event(self, event: SafetyEvent, samples: list[LoopSample]) -> None:
         self._store_event(
-            event.alarm.value, event.priority.value, event.message, event.finger, event.latched
+            event.alarm.value,
+            event.priority.value,
+            _readable(event, samples),
+            event.finger,
+            event.latched,
         )
         with self._lock:
             if event.latched and self.status in ("running", "paused"):
@@ -313,9 +338,10 @@ class SessionRunner:
             self._on_end(self)
 
     def _pump_remaining(self) -> None:
-        self._recorder.extend(self._proc.samples())
+        samples = self._proc.samples()
+        self._recorder.extend(samples)
         for event in self._proc.events():
-            self._on_event(event)
+            self._on_event(event, samples)
 
     # -- requests (API threads) ------------------------------------------------------------
 
