@@ -447,8 +447,10 @@ class HandScene:
         self._geometry = geometry
         self._host = host
         self._lock = threading.Lock()
-        self._tube = tapered_tube_mesh(SEGMENT_TAPER)
-        self._sphere = superellipsoid_mesh(np.ones(3))
+        # Coarse meshes: drawn in software (no GPU) every triangle costs, and at the
+        # panel's size 12 facets around a finger already read as round.
+        self._tube = tapered_tube_mesh(SEGMENT_TAPER, segments=12)
+        self._sphere = superellipsoid_mesh(np.ones(3), rings=6, segments=12)
         self._measured_rad = np.zeros(N_FINGERS)
         self._desired_rad = np.zeros(N_FINGERS)
         self._ghost_visible = True
@@ -634,7 +636,7 @@ class HandScene:
         # explicitly), so clients never see a moment without a hand.
         with self._server.atomic():
             palm_vertices, palm_faces = superellipsoid_mesh(
-                0.5 * geometry.palm_size_m, _PALM_ROUNDNESS
+                0.5 * geometry.palm_size_m, _PALM_ROUNDNESS, rings=10, segments=24
             )
             self._server.scene.add_mesh_simple(
                 "/hand/palm",
@@ -642,6 +644,7 @@ class HandScene:
                 faces=palm_faces,
                 color=_SKIN_RGB,
                 flat_shading=False,
+                cast_shadow=False,
             )
             self._measured = self._add_hand(
                 "/hand/measured",
@@ -689,7 +692,7 @@ class HandScene:
                     batched_scales=part_scales,
                     batched_colors=color,
                     opacity=opacity,
-                    cast_shadow=opacity is None,
+                    cast_shadow=False,  # a shadow map would draw every triangle twice
                     lod="off",
                     visible=visible,
                 )
