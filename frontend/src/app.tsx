@@ -3,6 +3,7 @@ import { serverReachable } from "./api/client";
 import { EStop } from "./components/EStop";
 import { useStore } from "./lib/store";
 import { href, useRoute } from "./lib/router";
+import { AccountsPage } from "./pages/Accounts";
 import { ConsolePage } from "./pages/Console";
 import { LoginPage } from "./pages/Login";
 import { PatientPage } from "./pages/Patient";
@@ -52,6 +53,7 @@ const NAV: [string, string][] = [
   ["patients", "Patients"],
   ["schedule", "Schedule"],
 ];
+const ADMIN_NAV: [string, string][] = [["accounts", "Accounts"]];
 
 export function App() {
   const a = useStore(auth);
@@ -79,6 +81,7 @@ export function App() {
   else if (page === "patients") body = <PatientsPage query={route.query} />;
   else if (page === "schedule") body = <SchedulePage query={route.query} />;
   else if (page === "sessions" && rest[0]) body = <SessionSummaryPage id={Number(rest[0])} />;
+  else if (page === "accounts" && a.user.role === "admin") body = <AccountsPage />;
   else body = <ConsolePage stationId={rest[0] ? Number(rest[0]) : null} query={route.query} />;
 
   return (
@@ -90,7 +93,7 @@ export function App() {
         </a>
         <nav aria-label="Main">
           <span class="brand">pamdash</span>
-          {NAV.map(([key, label]) => (
+          {[...NAV, ...(a.user.role === "admin" ? ADMIN_NAV : [])].map(([key, label]) => (
             <a key={key} href={href([key])} aria-current={page === key ? "page" : undefined}>
               {label}
             </a>

@@ -4,7 +4,9 @@ import { FINGERS } from "../src/lib/fingers";
 import {
   CONTROLLER_NAMES,
   LIMITS,
+  checkAccount,
   checkCalibration,
+  newPassword,
   checkController,
   checkLogin,
   checkPassive,
@@ -28,6 +30,23 @@ describe("the limits are the server's (openapi.json)", () => {
     expect(LIMITS.fingerLengthMm).toEqual({ min: items.minimum, max: items.maximum });
     expect(LIMITS.notesMax).toBe(p.notes?.maxLength);
     expect(p.finger_lengths_mm?.minItems).toBe(FINGERS.length);
+  });
+
+  it("accounts", () => {
+    const u = props("UserCreate");
+    expect(LIMITS.usernamePattern.source).toBe(u.username?.pattern);
+    expect(LIMITS.fullNameMax).toBe(u.full_name?.maxLength);
+    expect(LIMITS.passwordMin).toBe(u.password?.minLength);
+    expect(newPassword().length).toBeGreaterThanOrEqual(LIMITS.passwordMin);
+    expect(newPassword()).not.toBe(newPassword());
+    expect(checkAccount({ username: "Bad Name", full_name: " ", role: "therapist" })).toEqual({
+      ok: false,
+      errors: expect.objectContaining({ username: expect.any(String), full_name: expect.any(String) }),
+    });
+    expect(checkAccount({ username: " t.lind ", full_name: " Tove ", role: "admin" })).toEqual({
+      ok: true,
+      value: { username: "t.lind", full_name: "Tove", role: "admin" },
+    });
   });
 
   it("range of motion", () => {

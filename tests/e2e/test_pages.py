@@ -5,7 +5,7 @@ from __future__ import annotations
 import re
 from datetime import date, timedelta
 
-from playwright.sync_api import Page, Request, expect
+from playwright.sync_api import Browser, Page, Request, expect
 
 from tests.e2e.conftest import THERAPIST, E2EServer, log_in, screenshot
 
@@ -196,3 +196,57 @@ def test_an_admin_sees_the_same_dashboard(page: Page, e2e_server: E2EServer) -> 
     expect(
         page.get_by_test_id("patients-table").get_by_role("link", name="E2E-001")
     ).to_be_visible()
+
+
+def test_an_admin_creates_a_therapist_and_assigns_a_patient(
+    page: Page, browser: Browser, e2e_server: E2EServer
+) -> None:
+    """Accounts in the dashboard: a new therapist sees no patient and is told why; the
+    admin assigns one (from the accounts page and the patient's page), and they see it."""
+    log_in(page, "admin", e2e_server.admin_password)
+    page.get_by_role("link", name="Accounts").click()
+    form = page.get_by_test_id("new-account")
+    form.get_by_label("Username").fill("Bad Name")
+    form.get_by_test_id("create-account").click()
+    expect(form.get_by_test_id("error-username")).to_be_visible()
+    expect(form.get_by_test_id("error-full_name")).to_be_visible()
+    form.get_by_label("Username").fill("e2e.newcomer")
+    form.get_by_label("Full name").fill("New Comer")
+    form.get_by_test_id("create-account").click()
+    password = page.get_by_test_id("new-password").inner_text()
+    assert len(password) >= 12
+    expect(page.get_by_test_id("account-e2e.newcomer")).to_contain_text("therapist")
+    form.get_by_label("Username").fill("e2e.newcomer")  # taken: the server's 409, typed kept
+    form.get_by_label("Full name").fill("Someone Else")
+    form.get_by_test_id("create-account").click()
+    expect(form.get_by_test_id("form-message")).to_contain_text("taken")
+    expect(form.get_by_label("Full name")).to_have_value("Someone Else")
+    screenshot(page, "accounts")
+
+    newcomer = browser.new_context(base_url=e2e_server.base, locale="en-GB")
+    try:
+        other = newcomer.new_page()
+        log_in(other, "e2e.newcomer", password)
+        other.get_by_role("link", name="Patients").click()
+        expect(other.get_by_test_id("patients-empty")).to_contain_text("assigned to you")
+        expect(other.get_by_role("link", name="Accounts")).to_have_count(0)
+
+        page.get_by_role(
+            "checkbox", name=f"{e2e_server.patient_code} assigned to e2e.newcomer"
+        ).check()
+        expect(page.get_by_test_id("assign-message")).to_contain_text("now assigned")
+        other.reload()
+        link = other.get_by_test_id("patients-table").get_by_role(
+            "link", name=e2e_server.patient_code
+        )
+        link.click()
+        expect(other.get_by_test_id("assigned-therapists")).to_contain_text("Assigned to you")
+
+        # Unassigned again, from the patient's side.
+        page.goto(f"/#/patients/{e2e_server.patient_id}")
+        page.get_by_test_id("assigned-therapists").get_by_label(re.compile("^New Comer")).uncheck()
+        expect(page.get_by_test_id("assigned-therapists")).to_contain_text("Saved")
+        patient = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}")
+        assert len(patient["therapist_ids"]) == 1, "only the e2e therapist, who created it"
+    finally:
+        newcomer.close()

@@ -28,6 +28,9 @@ export const LIMITS = {
   seed: { min: 0, max: 2 ** 31 - 1 },
   bookingMaxS: 4 * 3600,
   reasonMax: 500,
+  usernamePattern: /^[a-z0-9][a-z0-9._-]{1,63}$/,
+  fullNameMax: 128,
+  passwordMin: 12,
 } as const;
 
 function result<T>(errors: FieldErrors, build: () => T): Checked<T> {
@@ -68,6 +71,42 @@ export function checkLogin(f: LoginForm): Checked<LoginForm> {
   if (f.password === "") errors.password = "enter your password";
   else if (f.password.length > 256) errors.password = "at most 256 characters";
   return result(errors, () => ({ username: f.username.trim(), password: f.password }));
+}
+
+// -- accounts --------------------------------------------------------------------------
+
+export interface AccountForm {
+  username: string;
+  full_name: string;
+  role: "admin" | "therapist";
+}
+
+export function checkAccount(f: AccountForm): Checked<AccountForm> {
+  const errors: FieldErrors = {};
+  const username = f.username.trim();
+  const fullName = f.full_name.trim();
+  if (!LIMITS.usernamePattern.test(username)) {
+    errors.username = "2–64 characters: lower-case letters, digits, “.”, “_” or “-”, starting with a letter or digit";
+  }
+  if (!fullName) errors.full_name = "enter the person's name";
+  else if (fullName.length > LIMITS.fullNameMax) errors.full_name = `at most ${LIMITS.fullNameMax} characters`;
+  return result(errors, () => ({ username, full_name: fullName, role: f.role }));
+}
+
+// Letters and digits a person cannot misread (no 0/O, 1/l/I).
+const PASSWORD_ALPHABET = "abcdefghijkmnpqrstuvwxyzABCDEFGHJKLMNPQRSTUVWXYZ23456789";
+
+/** A new password from the browser's cryptographic generator: 16 characters (about 93 bits). */
+export function newPassword(length = 16): string {
+  const out: string[] = [];
+  const bytes = new Uint8Array(1);
+  while (out.length < Math.max(length, LIMITS.passwordMin)) {
+    crypto.getRandomValues(bytes);
+    const b = bytes[0] ?? 255;
+    // Rejection sampling: no character is likelier than another.
+    if (b < 256 - (256 % PASSWORD_ALPHABET.length)) out.push(PASSWORD_ALPHABET[b % PASSWORD_ALPHABET.length] ?? "");
+  }
+  return out.join("");
 }
 
 // -- patients --------------------------------------------------------------------------

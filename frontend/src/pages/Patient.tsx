@@ -5,6 +5,7 @@ import { CalibrationForm } from "../components/CalibrationForm";
 import { PatientForm } from "../components/PatientForm";
 import { ProgressCharts } from "../components/Progress";
 import { RangeForm } from "../components/RangeForm";
+import { TherapistAssignment } from "../components/TherapistAssignment";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { href } from "../lib/router";
 import { addDays, formatDate, formatDateTime, parseDay, tzQuery } from "../lib/time";
@@ -73,6 +74,11 @@ export function PatientPage({ id }: { id: number }) {
         ) : (
           <Details p={p} />
         )}
+      </section>
+
+      <section class="card" aria-labelledby="therapists-title">
+        <h2 id="therapists-title">Therapists</h2>
+        <TherapistAssignment patient={p} onSaved={() => patient.reload()} />
       </section>
 
       <section class="card" aria-labelledby="rom-title">

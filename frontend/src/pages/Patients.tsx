@@ -5,8 +5,12 @@ import { href, navigate } from "../lib/router";
 import { formatDateTime } from "../lib/time";
 import { formatDeg } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
+import { useStore } from "../lib/store";
+import { auth } from "../state/auth";
 
 export function PatientsPage({ query }: { query: URLSearchParams }) {
+  const session = useStore(auth);
+  const me = session.kind === "user" ? session.user : null;
   const q = query.get("q") ?? "";
   const [search, setSearch] = useState(q);
   const [adding, setAdding] = useState(query.get("new") === "1");
@@ -61,7 +65,13 @@ export function PatientsPage({ query }: { query: URLSearchParams }) {
       {list.error ? <p class="error" role="alert">{list.error}</p> : null}
       {list.loading && !list.data ? <p class="muted">Loading…</p> : null}
       {list.data && list.data.length === 0 ? (
-        <p class="muted">{q ? `No patient's code contains “${q}”.` : "No patients yet."}</p>
+        <p class="muted" data-testid="patients-empty">
+          {q
+            ? `No patient's code contains “${q}”.`
+            : me?.role === "therapist"
+              ? "No patients are assigned to you yet. Add one here, or ask an administrator to assign you theirs."
+              : "No patients yet."}
+        </p>
       ) : null}
       {list.data && list.data.length > 0 ? (
         <table class="list" data-testid="patients-table">
