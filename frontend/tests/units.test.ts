@@ -1,5 +1,5 @@
 import { describe, expect, it } from "vitest";
-import { DEG_PER_RAD, degToRad, floorDeg, formatDeg, formatNumber, radToDeg } from "../src/lib/units";
+import { DEG_PER_RAD, degToRad, degreesInText, floorDeg, formatDeg, formatNumber, radToDeg } from "../src/lib/units";
 
 describe("degree conversion", () => {
   it("converts both ways", () => {
@@ -30,5 +30,18 @@ describe("degree conversion", () => {
     expect(floorDeg(Math.PI / 2)).toBe(90);
     expect(floorDeg(2.5)).toBe(143.2);
     expect(floorDeg(1.0) / DEG_PER_RAD).toBeLessThanOrEqual(1.0);
+  });
+});
+
+describe("the server's sentences in degrees", () => {
+  it("turns every angle in rad into degrees with one decimal, and nothing else", () => {
+    expect(degreesInText("ring: 1.554 rad is beyond the range plus margin")).toBe(
+      "ring: 89.0° is beyond the range plus margin",
+    );
+    expect(degreesInText("1.200 rad is beyond the thumb's measured flexion range of 0.800 rad")).toBe(
+      "68.8° is beyond the thumb's measured flexion range of 45.8°",
+    );
+    expect(degreesInText("extension -0.2rad; radial 3 kPa")).toBe("extension -11.5°; radial 3 kPa");
+    expect(degreesInText("no reading for 2 s")).toBe("no reading for 2 s");
   });
 });

@@ -1,4 +1,5 @@
 import { formatTime } from "../lib/time";
+import { degreesInText } from "../lib/units";
 
 export interface EventRow {
   at: string;
@@ -51,7 +52,7 @@ export function EventsList({ events, testId }: { events: EventRow[]; testId?: st
           <strong class="event-alarm">{e.alarm.replaceAll("_", " ")}</strong>
           {e.finger ? <span class="event-finger">{e.finger}</span> : null}
           {e.latched ? <span class="badge badge--fault">latched</span> : null}
-          <span class="event-message">{e.message}</span>
+          <span class="event-message">{degreesInText(e.message)}</span>
           {count > 1 ? (
             <span class="badge event-count" data-testid="event-count">
               ×{count}

@@ -87,7 +87,7 @@ export function PassiveFields({
                   onChange={(e) => toggle(f, (e.currentTarget as HTMLInputElement).checked)}
                 />
                 {FINGER_LABEL[f]}
-                {flexionRad ? <span class="muted small"> ≤ {floorDeg(flexionRad[FINGERS.indexOf(f)] ?? 0).toFixed(0)}°</span> : null}
+                {flexionRad ? <span class="muted small"> ≤ {floorDeg(flexionRad[FINGERS.indexOf(f)] ?? 0).toFixed(1)}°</span> : null}
               </label>
             ))}
           </div>

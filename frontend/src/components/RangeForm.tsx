@@ -4,7 +4,7 @@ import type { RangeOfMotion } from "../api/types";
 import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { floorDeg } from "../lib/units";
-import { checkRange, type FieldErrors } from "../lib/validation";
+import { checkRange, type FieldErrors, LIMITS } from "../lib/validation";
 import { FormMessage, TextField } from "./Field";
 
 /** Record a measured range of motion, typed in degrees (the API takes rad). */
@@ -60,8 +60,8 @@ export function RangeForm({
         <thead>
           <tr>
             <th scope="col">Finger</th>
-            <th scope="col">Flexion (°, 0–143)</th>
-            <th scope="col">Extension (°, 0–57)</th>
+            <th scope="col">Flexion (°, 0–{floorDeg(LIMITS.flexionRad.max).toFixed(1)})</th>
+            <th scope="col">Extension (°, 0–{floorDeg(LIMITS.extensionRad.max).toFixed(1)})</th>
           </tr>
         </thead>
         <tbody>

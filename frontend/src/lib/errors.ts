@@ -7,6 +7,8 @@
  * Both become the field path "parameters.peak_rad" (the union's tag dropped).
  */
 
+import { degreesInText } from "./units";
+
 export interface ApiErrorInfo {
   status: number;
   message: string;
@@ -33,9 +35,10 @@ function text(x: unknown): string {
   return typeof x === "string" ? x : "";
 }
 
-/** Trim pydantic's "Value error, " prefix: the field's label already says what. */
+/** Trim pydantic's "Value error, " prefix (the field's label already says what); angles
+ * in degrees, as every angle a person reads. */
 function cleanMessage(msg: string): string {
-  return msg.replace(/^Value error, /, "");
+  return degreesInText(msg.replace(/^Value error, /, ""));
 }
 
 export function parseApiError(
@@ -60,10 +63,10 @@ export function parseApiError(
     }
     info.message = "Some values were refused; see the marked fields.";
   } else if (typeof detail === "string") {
-    info.message = detail;
+    info.message = degreesInText(detail);
   } else if (detail !== null && typeof detail === "object") {
     const { message, ...rest } = detail as { message?: unknown };
-    info.message = text(message);
+    info.message = degreesInText(text(message));
     info.context = rest;
   }
   if (status === 429 && retryAfter !== null) {

@@ -41,3 +41,15 @@ export function floorDeg(rad: number, digits = 1): number {
   // The small epsilon keeps 90.0000000001 from flooring a limit of exactly 90° to 89.9.
   return Math.floor(rad * DEG_PER_RAD * f + 1e-9) / f;
 }
+
+// A number (optionally signed, with decimals) followed by "rad", as the server writes
+// angles in its sentences ("ring: 1.554 rad is beyond the range plus margin").
+const RAD_IN_TEXT = /(-?\d+(?:\.\d+)?) ?rad\b/g;
+
+/**
+ * The server's sentences in degrees: every "1.554 rad" becomes "89.0°" (one decimal).
+ * The API keeps radians, which machines read; a person reads the page.
+ */
+export function degreesInText(text: string): string {
+  return text.replace(RAD_IN_TEXT, (_match, value: string) => formatDeg(Number(value)));
+}

@@ -17,7 +17,7 @@ import { FINGERS, type Finger, isFinger } from "../lib/fingers";
 import { href, navigate } from "../lib/router";
 import { useStore } from "../lib/store";
 import { addDays, formatTime, parseDay, formatDate } from "../lib/time";
-import { formatDeg, formatNumber } from "../lib/units";
+import { degreesInText, formatDeg, formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import {
   CONTROLLER_NAMES,
@@ -508,7 +508,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
       {status === "faulted" && !ended ? (
         <section class="fault-panel" role="alert" aria-labelledby="fault-title" data-testid="fault-panel">
           <h2 id="fault-title">Faulted: the glove is vented</h2>
-          <p data-testid="fault-reason">{info.fault ?? "a latching safety alarm"}</p>
+          <p data-testid="fault-reason">{info.fault ? degreesInText(info.fault) : "a latching safety alarm"}</p>
           <VentState live={live} />
           <p>
             Check the patient and the glove. Resetting is your decision; the session then stays paused until you
@@ -524,7 +524,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
         <section class="ended-panel" aria-labelledby="ended-title" data-testid="ended-panel">
           <h2 id="ended-title">
             Session ended: {info.session?.status ?? status}
-            {info.session?.end_reason ? <span class="muted"> ({info.session.end_reason})</span> : null}
+            {info.session?.end_reason ? <span class="muted"> ({degreesInText(info.session.end_reason)})</span> : null}
           </h2>
           <a class="button primary big" href={href(["sessions", live.runId])} data-testid="open-summary">
             Open the summary

@@ -11,7 +11,7 @@ import { StatsTable } from "../components/StatsTable";
 import { FINGERS, FINGER_LABEL, type Finger, isFinger } from "../lib/fingers";
 import { href } from "../lib/router";
 import { durationText, formatDateTime, parseIso, tzQuery } from "../lib/time";
-import { DEG_PER_RAD, formatDeg } from "../lib/units";
+import { DEG_PER_RAD, formatDeg, degreesInText } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 
 /** Above this many stored samples (about 33 min at 100 Hz) the plots are not loaded. */
@@ -126,7 +126,7 @@ export function SessionSummaryPage({ id }: { id: number }) {
           </div>
           <div>
             <dt>Why it ended</dt>
-            <dd>{r.end_reason || "—"}</dd>
+            <dd>{r.end_reason ? degreesInText(r.end_reason) : "—"}</dd>
           </div>
           <div>
             <dt>Mode</dt>
