@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+from backend.storage.database import make_engine
+from backend.storage.recorder import start_run
 from tests.api_helpers import ApiRig, api_rig
 
 SLOT = {"starts_at": "2026-12-15T09:00:00+01:00", "ends_at": "2026-12-15T09:30:00+01:00"}
@@ -204,3 +206,43 @@ def test_background_polling_does_not_keep_a_login_alive(database_url: str, tmp_p
             time.sleep(0.45)
             assert rig.client.get("/api/v1/stations", headers=other).status_code == 200
         assert rig.client.get("/api/v1/stations", headers=poll).status_code == 401
+
+
+def test_a_sessions_record_keeps_notes_and_pain_and_refuses_what_is_out_of_scale(
+    rig: ApiRig,
+) -> None:
+    therapist_id, t = rig.therapist("t.record")
+    pid = rig.patient(t, "P-REC")
+    _, stranger = rig.therapist("t.stranger")
+    engine = make_engine(rig.settings.resolved_database_url())
+    try:
+        run_id = start_run(
+            engine, "passive", "rbfnno", patient_id=pid, station_id=rig.station_id,
+            started_by_id=therapist_id,
+        )  # fmt: skip
+    finally:
+        engine.dispose()
+    url = f"/api/v1/sessions/{run_id}/record"
+    empty = rig.client.get(url, headers=t).json()
+    assert empty == {
+        "run_id": run_id, "notes": "", "pain_before_nrs": None, "pain_after_nrs": None,
+        "updated_at": None, "updated_by": None,
+    }  # fmt: skip
+    body = {"notes": "tolerated well; <b>not markup</b>", "pain_before_nrs": 3}
+    stored = rig.client.put(url, headers=t, json=body)
+    assert stored.status_code == 200, stored.text
+    assert stored.json()["updated_by"] == "T.Record"
+    after = {**body, "pain_after_nrs": 2}
+    assert rig.client.put(url, headers=t, json=after).json()["pain_after_nrs"] == 2
+    read = rig.client.get(url, headers=t).json()
+    assert (read["notes"], read["pain_before_nrs"], read["pain_after_nrs"]) == (body["notes"], 3, 2)
+    for bad, field in (({"pain_after_nrs": 11}, "pain_after_nrs"),
+                       ({"pain_before_nrs": -1}, "pain_before_nrs"),
+                       ({"notes": "x" * 4001}, "notes"), ({"mood": "fine"}, "mood")):  # fmt: skip
+        refused = rig.client.put(url, headers=t, json=bad)
+        assert refused.status_code == 422, bad
+        assert refused.json()["detail"][0]["loc"][-1] == field
+    assert rig.client.get(url, headers=t).json()["pain_after_nrs"] == 2  # nothing half-written
+    assert rig.client.get(url, headers=stranger).status_code in (403, 404)
+    assert rig.client.put(url, headers=stranger, json=body).status_code in (403, 404)
+    assert rig.client.get("/api/v1/sessions/999999/record", headers=t).status_code == 404

@@ -98,6 +98,7 @@ STATE_TABLES = (
     "therapy_plan",
     "booking",
     "session_run",
+    "session_record",
     "take",
 )
 """What a refused request must leave as it was (not the audit log, nor the logins)."""
@@ -614,6 +615,8 @@ def matrix() -> list[Case]:
         patient_case("GET", s),
         patient_case("GET", f"{s}/statistics"),
         patient_case("GET", f"{s}/events"),
+        patient_case("GET", f"{s}/record"),
+        patient_case("PUT", f"{s}/record", body({"notes": "matrix", "pain_before_nrs": 2})),
         patient_case("GET", f"{s}/samples"),
         patient_case("GET", f"{s}/samples", body(format="csv"), variant="csv"),
         patient_case("GET", f"{s}/report.pdf"),

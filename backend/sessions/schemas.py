@@ -167,3 +167,24 @@ class SafetyEventOut(BaseModel):
     message: str
     finger: str | None
     latched: bool
+
+
+PainScore = Annotated[
+    int, Field(ge=0, le=10, description="numeric rating scale, 0 none to 10 worst")
+]
+
+
+class SessionRecordIn(BaseModel):
+    """The therapist's record of a session; every field replaces what was stored."""
+
+    model_config = _IN
+
+    notes: Annotated[str, Field(max_length=4000)] = ""
+    pain_before_nrs: PainScore | None = None
+    pain_after_nrs: PainScore | None = None
+
+
+class SessionRecordOut(SessionRecordIn):
+    run_id: int
+    updated_at: datetime | None = Field(description="None until something was recorded")
+    updated_by: str | None = Field(description="the full name of who recorded it last")

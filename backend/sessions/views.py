@@ -22,6 +22,8 @@ from backend.sessions.schemas import (
     Reason,
     SafetyEventOut,
     SessionOut,
+    SessionRecordIn,
+    SessionRecordOut,
     SessionStart,
 )
 from backend.sessions.service import SessionRegistry
@@ -30,8 +32,10 @@ from backend.storage.models import (
     Patient,
     PatientAssignment,
     SafetyEventRecord,
+    SessionRecord,
     SessionRun,
     User,
+    utcnow,
 )
 from backend.storage.recorder import load_samples
 from pamcore.parameters import FINGERS
@@ -329,3 +333,42 @@ async def live(websocket: WebSocket, run_id: int) -> None:
     finally:
         closer.cancel()
         runner.telemetry.leave(viewer)
+
+
+def _record_out(run_id: int, record: SessionRecord | None, db: Session) -> SessionRecordOut:
+    if record is None:
+        return SessionRecordOut(run_id=run_id, updated_at=None, updated_by=None)
+    who = None if record.updated_by_id is None else db.get(User, record.updated_by_id)
+    return SessionRecordOut(
+        run_id=run_id,
+        notes=record.notes,
+        pain_before_nrs=record.pain_before_nrs,
+        pain_after_nrs=record.pain_after_nrs,
+        updated_at=record.updated_at,
+        updated_by=None if who is None else who.full_name,
+    )
+
+
+@router.get("/{run_id}/record", summary="The therapist's notes and the patient's pain (0-10)")
+def get_record(db: SessionDep, user: CurrentUser, run_id: int) -> SessionRecordOut:
+    _run(db, user, run_id, "read", f"session {run_id}: record")
+    db.commit()
+    return _record_out(run_id, db.get(SessionRecord, run_id), db)
+
+
+@router.put("/{run_id}/record", summary="Record notes and pain (0-10), during or after a session")
+def put_record(
+    db: SessionDep, user: CurrentUser, run_id: int, body: SessionRecordIn
+) -> SessionRecordOut:
+    _run(db, user, run_id, "update", f"session {run_id}: record")
+    record = db.get(SessionRecord, run_id)
+    if record is None:
+        record = SessionRecord(run_id=run_id)
+        db.add(record)
+    record.notes = body.notes
+    record.pain_before_nrs = body.pain_before_nrs
+    record.pain_after_nrs = body.pain_after_nrs
+    record.updated_at = utcnow()
+    record.updated_by_id = user.id
+    db.commit()
+    return _record_out(run_id, record, db)

@@ -332,3 +332,21 @@ class TakeRecord(Base):
     created_by_id: Mapped[int | None] = mapped_column(
         ForeignKey("app_user.id", ondelete="SET NULL"), default=None
     )
+
+
+class SessionRecord(Base):
+    """What the therapist records about a session, beside what the glove recorded:
+    notes, and the patient's pain on the 0-10 numeric rating scale before and after."""
+
+    __tablename__ = "session_record"
+
+    run_id: Mapped[int] = mapped_column(
+        ForeignKey("session_run.id", ondelete="CASCADE"), primary_key=True
+    )
+    notes: Mapped[str] = mapped_column(Text, default="")
+    pain_before_nrs: Mapped[int | None] = mapped_column(Integer, default=None)
+    pain_after_nrs: Mapped[int | None] = mapped_column(Integer, default=None)
+    updated_at: Mapped[datetime] = mapped_column(default=utcnow)
+    updated_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("app_user.id", ondelete="SET NULL"), default=None
+    )

@@ -9,7 +9,7 @@ import math
 import re
 from pathlib import Path
 
-from playwright.sync_api import Locator, Page, expect
+from playwright.sync_api import Dialog, Locator, Page, expect
 
 from tests.e2e.conftest import E2EServer, log_in, screenshot
 
@@ -115,11 +115,26 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     screenshot(page, "console-tablet", full_page=False)
     page.set_viewport_size({"width": 1366, "height": 1000})
 
+    # The clinician's record during the session: pain before, a note.
+    record = page.get_by_test_id("session-record")
+    record.get_by_label("Pain before (0–10)").select_option("3")
+    record.get_by_label("Notes").fill("tolerated the first cycles; <i>as text</i>")
+    record.get_by_test_id("record-save").click()
+    expect(record.get_by_test_id("record-saved")).to_contain_text("Eve Therapist")
+
+    # Stopping asks why, in the page; the reason is the session's end reason.
     page.get_by_test_id("stop").click()
+    page.get_by_test_id("stop-reason").select_option("pain")
+    page.get_by_test_id("stop-detail").fill("index MCP")
     page.get_by_test_id("stop-confirm").click()
     expect(page.get_by_test_id("ended-panel")).to_contain_text("aborted")
-    events = [e["alarm"] for e in e2e_server.get(f"/api/v1/sessions/{_run_id(page)}/events")]
+    expect(page.get_by_test_id("ended-panel")).to_contain_text("pain (index MCP)")
+    run_id = _run_id(page)
+    events = [e["alarm"] for e in e2e_server.get(f"/api/v1/sessions/{run_id}/events")]
     assert "emergency_stop" in events and "reset" in events
+    stored = e2e_server.get(f"/api/v1/sessions/{run_id}/record")
+    assert stored["pain_before_nrs"] == 3 and "<i>as text</i>" in stored["notes"]
+    assert "pain (index MCP)" in e2e_server.get(f"/api/v1/sessions/{run_id}")["end_reason"]
 
 
 def _download(page: Page, link: Locator, content_type: str) -> bytes:
@@ -178,6 +193,15 @@ def test_a_session_to_its_end_then_its_summary_and_progress(
     index = next(s for s in run["statistics"] if s["finger"] == "index")
     shown = stats.locator('tr[data-finger="index"] td[data-col="rmse"]').inner_text()
     assert abs(float(shown.rstrip("°")) - index["rmse_rad"] * 57.29577951308232) < 0.006
+    # Pain after, recorded on the summary; a reload shows what was saved.
+    record = page.get_by_test_id("session-record")
+    record.get_by_label("Pain after (0–10)").select_option("1")
+    record.get_by_test_id("record-save").click()
+    expect(record.get_by_test_id("record-saved")).to_contain_text("Saved")
+    page.reload()
+    expect(page.get_by_test_id("session-record").get_by_label("Pain after (0–10)")).to_have_value(
+        "1"
+    )
 
     # The patient's page: the history links here, and progress has its charts.
     page.get_by_role("link", name=f"Patient {e2e_server.patient_code}").click()
@@ -271,7 +295,12 @@ def test_mirror_mode_from_an_uploaded_take(
     form.get_by_label("Where the healthy hand's angles come from").select_option("take")
     form.get_by_label("Take", exact=True).select_option(label="slow grasp (10 s)")
     dialogs: list[str] = []
-    page.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+
+    def native_dialog(dialog: Dialog) -> None:
+        dialogs.append(dialog.message)
+        dialog.dismiss()
+
+    page.on("dialog", native_dialog)
     form.get_by_test_id("take-delete").click()
     # Asked in the page, not in a native dialog: Escape still reaches the emergency stop.
     page.keyboard.press("Escape")

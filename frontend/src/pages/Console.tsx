@@ -11,6 +11,7 @@ import { Field, FormMessage, TextField } from "../components/Field";
 import { LivePlots } from "../components/LivePlots";
 import { DEFAULT_MIRROR, MirrorFields, type MirrorForm, mirrorCapabilities, mirrorParameters } from "../components/MirrorFields";
 import { DEFAULT_PASSIVE, PassiveFields, passiveField } from "../components/PassiveFields";
+import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
 import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, type Finger, isFinger } from "../lib/fingers";
@@ -342,6 +343,24 @@ function useNow(ms: number): number {
 
 const HAND_KEY = "pamdash.hand";
 
+/** Why a session was stopped early, as a clinician records it; the server keeps it as
+ * the session's end reason (at most 500 characters). */
+export const STOP_REASONS = [
+  "patient asked to stop",
+  "pain",
+  "fatigue",
+  "spasticity or cramp",
+  "glove fit or equipment",
+  "time (planned end)",
+  "other",
+] as const;
+const STOP_DETAIL_MAX = 400;
+
+function stopReason(why: string, detail: string): string {
+  const d = detail.trim().slice(0, STOP_DETAIL_MAX);
+  return `${why}${d ? ` (${d})` : ""}`;
+}
+
 const LINK_ALARMS = new Set(["link_lost", "frame_stale", "device_unhealthy"]);
 
 function gloveState(live: LiveSession, now: number, stream: string, status: string, lastLinkAlarm: string | null) {
@@ -378,6 +397,8 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
   const info = useStore(live.info);
   const now = useNow(500);
   const [confirmStop, setConfirmStop] = useState(false);
+  const [stopWhy, setStopWhy] = useState<string>(STOP_REASONS[0] ?? "");
+  const [stopDetail, setStopDetail] = useState("");
   const [showHand, setShowHandState] = useState(() => localStorage.getItem(HAND_KEY) !== "hidden");
   const setShowHand = (on: boolean) => {
     localStorage.setItem(HAND_KEY, on ? "shown" : "hidden");
@@ -415,7 +436,9 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
           : verb === "resume"
             ? await unwrap(api.POST("/api/v1/sessions/{run_id}/resume", path))
             : verb === "stop"
-              ? await unwrap(api.POST("/api/v1/sessions/{run_id}/stop", path))
+              ? await unwrap(
+                  api.POST("/api/v1/sessions/{run_id}/stop", { ...path, body: { reason: stopReason(stopWhy, stopDetail) } }),
+                )
               : await unwrap(api.POST("/api/v1/sessions/{run_id}/reset", path));
       live.info.set({ ...live.info.get(), status: run.status, fault: run.fault ?? null, session: run.ended_at ? run : live.info.get().session });
     } catch (e) {
@@ -487,8 +510,24 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             </button>
           ) : null}
           {liveStatus && confirmStop ? (
-            <span class="confirm">
-              End the session now?{" "}
+            <span class="confirm" role="group" aria-label="End the session">
+              End the session now? Why:{" "}
+              <select aria-label="Reason for stopping" value={stopWhy} onChange={(e) => setStopWhy((e.currentTarget as HTMLSelectElement).value)} data-testid="stop-reason">
+                {STOP_REASONS.map((r) => (
+                  <option key={r} value={r}>
+                    {r}
+                  </option>
+                ))}
+              </select>{" "}
+              <input
+                type="text"
+                aria-label="Details (optional)"
+                placeholder="details (optional)"
+                maxLength={STOP_DETAIL_MAX}
+                value={stopDetail}
+                onInput={(e) => setStopDetail((e.currentTarget as HTMLInputElement).value)}
+                data-testid="stop-detail"
+              />{" "}
               <button type="button" class="danger" onClick={() => void command("stop")} data-testid="stop-confirm">
                 End session
               </button>{" "}
@@ -574,6 +613,10 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             ) : (
               <p class="muted small">Hidden (it draws in software on a machine without a GPU).</p>
             )}
+          </section>
+          <section class="card" aria-labelledby="record-title">
+            <h2 id="record-title">Clinical record</h2>
+            <SessionRecordForm runId={live.runId} phase={ended ? "ended" : "live"} />
           </section>
           <section class="card" aria-labelledby="stats-title">
             <h2 id="stats-title">Tracking statistics</h2>

@@ -7,6 +7,7 @@ import type uPlot from "uplot";
 import { api, unwrap } from "../api/client";
 import { Chart, COLORS } from "../components/Chart";
 import { EventsList } from "../components/Events";
+import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
 import { FINGERS, FINGER_LABEL, type Finger, isFinger } from "../lib/fingers";
 import { href } from "../lib/router";
@@ -149,6 +150,10 @@ export function SessionSummaryPage({ id }: { id: number }) {
         ) : null}
       </section>
 
+      <section class="card" aria-labelledby="sum-record">
+        <h2 id="sum-record">Clinical record</h2>
+        <SessionRecordForm runId={id} phase={r.ended_at ? "ended" : "live"} />
+      </section>
       <section class="card" aria-labelledby="sum-stats">
         <h2 id="sum-stats">Tracking statistics</h2>
         {rows.length ? (
