@@ -49,6 +49,7 @@ CHROMIUM_ARGS = [
 ]
 THERAPIST = "e2e.therapist"
 TIMEOUT_MS = 15_000
+SCREENSHOT_TIMEOUT_MS = 60_000
 # Two cores shared with the server, its control-loop process and Chromium: be patient.
 expect.set_options(timeout=10_000)
 
@@ -214,7 +215,10 @@ def screenshot(page: Page, name: str, *, figure: str | None = None, full_page: b
     """Save a screenshot into test-artifacts/ (and docs/figures/ when asked to)."""
     ARTIFACTS.mkdir(exist_ok=True)
     path = ARTIFACTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=full_page)
+    # A screenshot waits for a frame that includes the 3D hand, drawn in software here; on
+    # a machine loaded by other suites that frame has taken more than the default 15 s
+    # (with the boxes the hand used to be too). A picture is a record, not a check.
+    page.screenshot(path=str(path), full_page=full_page, timeout=SCREENSHOT_TIMEOUT_MS)
     if figure is not None and os.environ.get("PAMDASH_UPDATE_FIGURES") == "1":
         shutil.copyfile(path, FIGURES / figure)
     return path

@@ -83,9 +83,17 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     page.wait_for_timeout(1500)  # a little more of the trajectory on the screenshot
     screenshot(page, "console-running", figure="dashboard.png", full_page=False)
 
-    # The emergency stop from the keyboard, wherever the focus is.
-    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
+        "data-level", re.compile("^(pressurised|vented)$")
+    )
+    # The emergency stop from the keyboard, wherever the focus is: in the 3D hand's frame
+    # too (its own document, which the page listens in).
+    page.frame_locator('[data-testid="hand-frame"]').locator("body").press("Escape")
     expect(page.get_by_test_id("run-status")).to_have_text("FAULTED")
+    # The glove's state from its measured pressures, in words.
+    indicator = page.get_by_test_id("glove-indicator")
+    expect(indicator).to_have_attribute("data-level", "faulted")
+    expect(indicator).to_contain_text("vented: every chamber below 10 kPa")
     expect(page.get_by_test_id("fault-reason")).to_contain_text("emergency")
     expect(page.get_by_test_id("live-events")).to_contain_text("emergency stop")
     # Vented: every valve commanded to 0 kPa at once; the chambers' measured pressure
@@ -129,6 +137,7 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     page.get_by_test_id("stop-confirm").click()
     expect(page.get_by_test_id("ended-panel")).to_contain_text("aborted")
     expect(page.get_by_test_id("ended-panel")).to_contain_text("pain (index MCP)")
+    expect(page.get_by_test_id("glove-indicator")).to_contain_text("NOT MEASURED")
     run_id = _run_id(page)
     events = [e["alarm"] for e in e2e_server.get(f"/api/v1/sessions/{run_id}/events")]
     assert "emergency_stop" in events and "reset" in events

@@ -71,7 +71,7 @@ function pressureOptions(width: number, label: string): uPlot.Options {
     },
     axes: [
       { size: 28, values: (_u, ticks) => ticks.map((t) => `${t.toFixed(0)} s`) },
-      { size: 42, values: (_u, ticks) => ticks.map((t) => `${t.toFixed(0)}`) },
+      { size: 64, values: (_u, ticks) => ticks.map((t) => `${t.toFixed(0)} kPa`) },
     ],
     series: [
       { label: "t" },
@@ -242,13 +242,13 @@ export function LivePlots({
                   <dd data-readout="error" data-testid={`error-${name}`}>—</dd>
                 </div>
                 <div>
-                  <dt>
+                  <dt title="Pressure measured in chamber A, which flexes the finger (kPa gauge)">
                     <span class="swatch swatch--pa" aria-hidden="true" /> A (flex)
                   </dt>
                   <dd data-readout="pa" data-testid={`pressure-a-${name}`}>—</dd>
                 </div>
                 <div>
-                  <dt>
+                  <dt title="Pressure measured in chamber B, which extends the finger (kPa gauge)">
                     <span class="swatch swatch--pb" aria-hidden="true" /> B (extend)
                   </dt>
                   <dd data-readout="pb" data-testid={`pressure-b-${name}`}>—</dd>
