@@ -26,7 +26,8 @@ export function LoginPage({ message }: { message: string }) {
     } catch (err) {
       const info = errorInfo(err);
       setFailure(
-        info.status === 429 && info.retryAfterS !== null
+        // The server's sentence may already say when (it does today); say it once.
+        info.status === 429 && info.retryAfterS !== null && !/try again/i.test(info.message)
           ? `${info.message} Try again in ${Math.ceil(info.retryAfterS)} s.`
           : info.message,
       );
@@ -69,10 +70,7 @@ export function LoginPage({ message }: { message: string }) {
         <button type="submit" class="primary" disabled={busy}>
           {busy ? "Logging in…" : "Log in"}
         </button>
-        <p class="muted small">
-          The first start of the server (<code>make run</code>) prints the passwords of
-          <code> admin</code> and <code>demo.therapist</code>.
-        </p>
+        <p class="muted small">No account, or a forgotten password? An administrator of this clinic sets them.</p>
         <p class="muted small">Research and clinical-trial software, not a certified medical device.</p>
       </form>
     </main>
