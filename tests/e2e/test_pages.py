@@ -250,3 +250,43 @@ def test_an_admin_creates_a_therapist_and_assigns_a_patient(
         assert len(patient["therapist_ids"]) == 1, "only the e2e therapist, who created it"
     finally:
         newcomer.close()
+
+
+def test_a_plan_is_prescribed_on_the_patients_page_and_booked_from(
+    page: Page, e2e_server: E2EServer
+) -> None:
+    log_in(page)
+    page.goto(f"/#/patients/{e2e_server.patient_id}")
+    page.get_by_role("button", name="New plan").click()
+    form = page.get_by_test_id("plan-form")
+    form.get_by_label("Plan", exact=True).fill("Passive, 4 weeks")
+    form.get_by_label("Sessions per week").fill("0")
+    form.get_by_label("Peak flexion (°)").fill("35")
+    form.get_by_label("Cycle period (s)").fill("6")
+    form.get_by_label("Repetitions").fill("8")
+    form.get_by_test_id("plan-save").click()
+    expect(form.get_by_test_id("error-plan-per-week")).to_contain_text("1 to 21")
+    expect(form.get_by_label("Plan", exact=True)).to_have_value("Passive, 4 weeks")  # kept
+    form.get_by_label("Sessions per week").fill("5")
+    form.get_by_test_id("plan-save").click()
+    plans = page.get_by_test_id("plans-table")
+    expect(plans).to_contain_text("peak 35.0° · 6 s × 8")
+    plan = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/plans")[-1]
+    assert plan["sessions_per_week"] == 5
+    assert abs(plan["parameters"]["peak_rad"] - 35 / 57.29577951308232) < 1e-9
+
+    plans.get_by_role("link", name="Book from this plan").last.click()
+    booking = page.get_by_test_id("booking-form")
+    expect(booking.get_by_test_id("booking-from-plan")).to_contain_text("Passive, 4 weeks")
+    expect(booking.get_by_label("Peak flexion (°)")).to_have_value("35")
+    expect(booking.get_by_label("Repetitions")).to_have_value("8")
+    day = date.today() + timedelta(days=5)
+    booking.get_by_label("Patient", exact=True).select_option(label=e2e_server.patient_code)
+    booking.get_by_label("Date").fill(day.isoformat())
+    booking.get_by_label("Start").fill("14:00")
+    booking.get_by_label("Duration (min)").fill("30")
+    booking.get_by_role("button", name="Book").click()
+    expect(
+        page.get_by_test_id("schedule").locator("article.booking").filter(has_text="14:00–14:30")
+    ).to_contain_text("peak 35.0°")
+    screenshot(page, "schedule-from-plan")

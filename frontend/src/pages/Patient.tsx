@@ -3,6 +3,7 @@ import { api, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
 import { CalibrationForm } from "../components/CalibrationForm";
 import { PatientForm } from "../components/PatientForm";
+import { PlansCard } from "../components/Plans";
 import { ProgressCharts } from "../components/Progress";
 import { RangeForm } from "../components/RangeForm";
 import { TherapistAssignment } from "../components/TherapistAssignment";
@@ -75,6 +76,8 @@ export function PatientPage({ id }: { id: number }) {
           <Details p={p} />
         )}
       </section>
+
+      <PlansCard patient={p} />
 
       <section class="card" aria-labelledby="therapists-title">
         <h2 id="therapists-title">Therapists</h2>

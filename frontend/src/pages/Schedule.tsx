@@ -3,7 +3,7 @@
  * reschedule, cancel. A clash is the server's 409 with the clashing booking, which
  * is shown beside the form and marked in the schedule, never silently dropped.
  */
-import { useMemo, useState } from "preact/hooks";
+import { useEffect, useMemo, useState } from "preact/hooks";
 import { api, errorInfo, unwrap } from "../api/client";
 import type { Booking, Patient, Station } from "../api/types";
 import { Field, FormMessage, TextField } from "../components/Field";
@@ -17,6 +17,7 @@ import { formatDeg } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import { checkPassive, checkSlot, type FieldErrors, type PassiveForm } from "../lib/validation";
 import { stations as stationsStore } from "../state/live";
+import { loadPlans, passiveFormOf } from "../components/Plans";
 
 type View = "day" | "week";
 type By = "station" | "patient";
@@ -24,7 +25,7 @@ type By = "station" | "patient";
 function describe(b: Booking): string {
   const p = b.parameters as Record<string, unknown>;
   if (b.mode === "passive") {
-    const peak = typeof p.peak_rad === "number" ? formatDeg(p.peak_rad, 0) : "?";
+    const peak = typeof p.peak_rad === "number" ? formatDeg(p.peak_rad) : "?";
     const fingers = Array.isArray(p.fingers) && p.fingers.length < 5 ? ` · ${p.fingers.join(", ")}` : "";
     return `passive · peak ${peak} · ${String(p.period_s)} s × ${String(p.repetitions)}${fingers}`;
   }
@@ -147,6 +148,7 @@ export function SchedulePage({ query }: { query: URLSearchParams }) {
           stations={stations}
           day={day}
           defaultPatient={patientFilter}
+          planId={Number(query.get("plan")) || null}
           onBooked={(b) => {
             setClashId(null);
             bookings.reload();
@@ -320,6 +322,7 @@ function BookingForm({
   stations,
   day,
   defaultPatient,
+  planId,
   onBooked,
   onClash,
   patientById,
@@ -329,6 +332,8 @@ function BookingForm({
   stations: Station[];
   day: Date;
   defaultPatient: number | null;
+  /** A plan of the default patient to take the parameters from (`?plan=` in the address). */
+  planId: number | null;
   onBooked: (b: Booking) => void;
   onClash: (id: number | null) => void;
   patientById: Map<number, Patient>;
@@ -346,6 +351,23 @@ function BookingForm({
   const station = stationId || (stations[0] ? String(stations[0].id) : "");
   const patient = patients.find((p) => String(p.id) === patientId);
   const flexion = useMemo(() => patient?.range_of_motion?.flexion_rad ?? null, [patient]);
+  const [fromPlan, setFromPlan] = useState("");
+  useEffect(() => {
+    if (planId === null || defaultPatient === null) return;
+    let alive = true;
+    loadPlans(defaultPatient).then(
+      (plans) => {
+        const plan = plans.find((p) => p.id === planId);
+        if (!alive || !plan) return;
+        setPassive(passiveFormOf(plan.parameters as Record<string, unknown>));
+        setFromPlan(plan.title);
+      },
+      () => undefined, // the form stays as it is; the patient's page shows the plans' error
+    );
+    return () => {
+      alive = false;
+    };
+  }, [planId, defaultPatient]);
 
   const submit = async (e: Event) => {
     e.preventDefault();
@@ -401,6 +423,11 @@ function BookingForm({
 
   return (
     <form class="form" onSubmit={submit} noValidate data-testid="booking-form">
+      {fromPlan ? (
+        <p class="notice" role="status" data-testid="booking-from-plan">
+          Parameters from the plan “{fromPlan}”; change them for this booking if needed.
+        </p>
+      ) : null}
       <div class="row">
         <Field id="book-patient" label="Patient" error={errors.patient}>
           {(aria) => (
