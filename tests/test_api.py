@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
@@ -246,3 +247,32 @@ def test_a_sessions_record_keeps_notes_and_pain_and_refuses_what_is_out_of_scale
     assert rig.client.get(url, headers=stranger).status_code in (403, 404)
     assert rig.client.put(url, headers=stranger, json=body).status_code in (403, 404)
     assert rig.client.get("/api/v1/sessions/999999/record", headers=t).status_code == 404
+
+
+def test_a_range_of_motion_says_how_and_when_it_was_measured(rig: ApiRig) -> None:
+    _, t = rig.therapist("t.rom")
+    pid = rig.patient(t, "P-ROM")
+    url = f"/api/v1/patients/{pid}/range-of-motion"
+    rom = {"flexion_rad": [1.5, 1.6, 1.7, 1.6, 1.5], "extension_rad": [0.3] * 5}
+    earlier = (datetime.now(UTC) - timedelta(days=3)).replace(microsecond=0)
+    first = rig.client.post(
+        url,
+        headers=t,
+        json={**rom, "source": "goniometer, passive", "measured_at": earlier.isoformat()},
+    )
+    assert first.status_code == 201, first.text
+    assert first.json()["source"] == "goniometer, passive"
+    assert datetime.fromisoformat(first.json()["measured_at"]) == earlier
+    later = rig.client.post(url, headers=t, json={**rom, "source": "glove, active"})
+    assert later.status_code == 201  # now, by default
+    for bad, field in (
+        ({"source": "guesswork"}, "source"),
+        ({"measured_at": (datetime.now(UTC) + timedelta(days=1)).isoformat()}, "measured_at"),
+        ({"measured_at": earlier.isoformat()}, "measured_at"),  # before the newest
+        ({"measured_at": "2026-12-17T10:00:00"}, "measured_at"),  # no time zone
+    ):
+        refused = rig.client.post(url, headers=t, json={**rom, **bad})
+        assert refused.status_code == 422, (bad, refused.text)
+        assert refused.json()["detail"][0]["loc"][-1] == field, refused.json()
+    stored = rig.client.get(url, headers=t).json()
+    assert [r["source"] for r in stored] == ["goniometer, passive", "glove, active"]

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
 
 from backend.sessions.schemas import ModeParameters
 from hardware.calibration import FlexCalibration, RangeOfMotion
@@ -59,8 +59,23 @@ class TherapistAssignment(BaseModel):
     therapist_ids: list[int]
 
 
+RomMethod = Literal[
+    "goniometer, active", "goniometer, passive", "glove, active", "glove, passive", "manual"
+]
+"""How a range of motion was measured: the instrument and whether the patient moved the
+finger (active) or the therapist did (passive). "manual" is what records from before the
+method was asked say."""
+
+
 class RangeOfMotionIn(RangeOfMotion):
-    source: Annotated[str, Field(max_length=32)] = "manual"
+    source: RomMethod = Field(
+        default="manual", description="the method: instrument, active or passive"
+    )
+    measured_at: AwareDatetime | None = Field(
+        default=None,
+        description="when it was measured (not in the future, nor before the newest stored "
+        "measurement: sessions are limited to the newest); now when left out",
+    )
 
 
 class RangeOfMotionOut(BaseModel):

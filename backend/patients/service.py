@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from datetime import UTC, timedelta
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -14,7 +16,13 @@ from backend.patients.schemas import (
     RangeOfMotionIn,
     RangeOfMotionOut,
 )
-from backend.storage.models import CalibrationRecord, Patient, RangeOfMotionRecord, User
+from backend.storage.models import (
+    CalibrationRecord,
+    Patient,
+    RangeOfMotionRecord,
+    User,
+    utcnow,
+)
 from hardware.calibration import FlexCalibration
 
 
@@ -101,9 +109,33 @@ def assign(db: Session, patient: Patient, therapist_ids: list[int]) -> None:
     patient.therapists = _therapists(db, therapist_ids)
 
 
+ROM_CLOCK_SLACK = timedelta(minutes=5)
+"""How far in the future a measurement's time may be: the clocks of a tablet and the server."""
+
+
 def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotionRecord:
+    """Append a measurement; ``body.measured_at`` defaults to now.
+
+    Raises:
+        BadRequest: a time in the future, or before the newest stored measurement (the
+            newest is the one sessions are limited to, so it must be the latest taken).
+    """
+    now = utcnow()
+    measured_at = now if body.measured_at is None else body.measured_at.astimezone(UTC)
+    if measured_at > now + ROM_CLOCK_SLACK:
+        raise BadRequest("measured_at", "is in the future")
+    if patient.ranges and measured_at < patient.ranges[-1].measured_at:
+        newest = patient.ranges[-1].measured_at.isoformat(timespec="minutes")
+        raise BadRequest(
+            "measured_at",
+            f"is before the newest stored measurement ({newest} UTC); sessions are limited "
+            "to the newest, so an older one cannot be added after it",
+        )
     rec = RangeOfMotionRecord(
-        flexion_rad=body.flexion_rad, extension_rad=body.extension_rad, source=body.source
+        flexion_rad=body.flexion_rad,
+        extension_rad=body.extension_rad,
+        source=body.source,
+        measured_at=measured_at,
     )
     patient.ranges.append(rec)
     return rec

@@ -12,6 +12,7 @@ import {
   checkPassive,
   checkPatient,
   checkRange,
+  ROM_METHODS,
   checkSlot,
   localDateTime,
 } from "../src/lib/validation";
@@ -174,15 +175,23 @@ describe("the other forms", () => {
     expect(lsl.ok && lsl.value).toEqual({ mode: "mirror", source: { kind: "lsl", name: "HealthyHand" }, duration_s: 60 });
     expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "x" }, null).ok).toBe(false);
   });
-  it("range of motion in degrees → rad", () => {
-    const r = checkRange({ flexion_deg: ["90", "100", "100", "100", "90"], extension_deg: ["0", "0", "0", "0", "10"] });
+  it("range of motion in degrees → rad, with its method and time", () => {
+    const when = { method: "goniometer, passive" as const, date: "2026-12-16", time: "09:30" };
+    const now = new Date(2026, 11, 17, 12, 0);
+    const r = checkRange({ flexion_deg: ["90", "100", "100", "100", "90"], extension_deg: ["0", "0", "0", "0", "10"], ...when }, now);
     expect(r.ok).toBe(true);
     if (r.ok) {
       expect(r.value.flexion_rad[0]).toBeCloseTo(Math.PI / 2, 12);
       expect(r.value.extension_rad[4]).toBeCloseTo(10 / 57.29577951308232, 12);
+      expect(r.value.source).toBe("goniometer, passive");
+      expect(new Date(r.value.measured_at).getTime()).toBe(new Date(2026, 11, 16, 9, 30).getTime());
     }
-    const bad = checkRange({ flexion_deg: ["150", "", "1", "1", "1"], extension_deg: ["60", "0", "0", "0", "0"] });
-    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["extension_rad.0", "flexion_rad.0", "flexion_rad.1"]);
+    const bad = checkRange({ flexion_deg: ["150", "", "1", "1", "1"], extension_deg: ["60", "0", "0", "0", "0"], ...when, date: "2026-12-18" }, now);
+    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["extension_rad.0", "flexion_rad.0", "flexion_rad.1", "measured_at"]);
+  });
+  it("range-of-motion methods are the server's", () => {
+    const source = props("RangeOfMotionIn").source as { enum?: string[] };
+    expect([...ROM_METHODS, "manual"].sort()).toEqual([...(source.enum ?? [])].sort());
   });
   it("two-point calibration", () => {
     const r = checkCalibration({

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import re
-from datetime import date, timedelta
+from datetime import date, datetime, timedelta
 
 from playwright.sync_api import Browser, Page, Request, expect
 
@@ -90,10 +90,19 @@ def test_record_a_range_of_motion_in_degrees(page: Page, e2e_server: E2EServer) 
     form.get_by_role("button", name="Record the range of motion").click()
     expect(form.get_by_text("must be between 0 and 143.2 °")).to_be_visible()
     form.get_by_label("Thumb flexion, degrees").fill("88")
+    form.get_by_label("Method").select_option("goniometer, passive")
+    form.get_by_label("Measured on").fill("2020-01-01")  # before the newest: refused
+    form.get_by_role("button", name="Record the range of motion").click()
+    expect(form.get_by_test_id("error-rom-date")).to_contain_text("before the newest")
+    expect(form.get_by_label("Thumb flexion, degrees")).to_have_value("88")  # nothing lost
+    form.get_by_label("Measured on").fill(date.today().isoformat())
+    form.get_by_label("at").fill(datetime.now().strftime("%H:%M"))
     form.get_by_role("button", name="Record the range of motion").click()
     expect(page.get_by_test_id("rom-table").locator("tbody tr").first).to_contain_text("88.0°")
+    expect(page.get_by_test_id("rom-table")).to_contain_text("goniometer, passive")
     rom = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}")["range_of_motion"]
     assert abs(rom["flexion_rad"][0] - 88 / 57.29577951308232) < 1e-9  # stored in rad
+    assert rom["source"] == "goniometer, passive"
 
 
 def _book(page: Page, code: str, day: date, time: str, minutes: int) -> None:

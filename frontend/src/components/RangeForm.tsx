@@ -4,8 +4,9 @@ import type { RangeOfMotion } from "../api/types";
 import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { floorDeg } from "../lib/units";
-import { checkRange, type FieldErrors, LIMITS } from "../lib/validation";
-import { FormMessage, TextField } from "./Field";
+import { formatDate, formatTime } from "../lib/time";
+import { checkRange, type FieldErrors, LIMITS, ROM_METHODS, type RomMethod } from "../lib/validation";
+import { Field, FormMessage, TextField } from "./Field";
 
 /** Record a measured range of motion, typed in degrees (the API takes rad). */
 export function RangeForm({
@@ -21,6 +22,10 @@ export function RangeForm({
     FINGERS.map((_, i) => (xs && xs[i] !== undefined ? String(floorDeg(xs[i] as number)) : fallback));
   const [flex, setFlex] = useState(init(current?.flexion_rad, ""));
   const [ext, setExt] = useState(init(current?.extension_rad, "0"));
+  const opened = new Date();
+  const [method, setMethod] = useState<RomMethod>("goniometer, active");
+  const [date, setDate] = useState(formatDate(opened));
+  const [time, setTime] = useState(formatTime(opened.toISOString(), false));
   const [errors, setErrors] = useState<FieldErrors>({});
   const [message, setMessage] = useState("");
   const [rest, setRest] = useState<string[]>([]);
@@ -29,7 +34,7 @@ export function RangeForm({
     e.preventDefault();
     setMessage("");
     setRest([]);
-    const checked = checkRange({ flexion_deg: flex, extension_deg: ext });
+    const checked = checkRange({ flexion_deg: flex, extension_deg: ext, method, date, time });
     if (!checked.ok) {
       setErrors(checked.errors);
       return;
@@ -46,7 +51,7 @@ export function RangeForm({
     } catch (err) {
       const info = errorInfo(err);
       const split = splitFieldErrors(info.fields, (p) =>
-        p.startsWith("flexion_rad") || p.startsWith("extension_rad") ? p : null,
+        p.startsWith("flexion_rad") || p.startsWith("extension_rad") || p === "measured_at" ? p : p === "source" ? "method" : null,
       );
       setErrors(split.byField);
       setRest(split.rest);
@@ -56,6 +61,21 @@ export function RangeForm({
 
   return (
     <form class="form" onSubmit={submit} noValidate data-testid="rom-form">
+      <div class="row">
+        <Field id="rom-method" label="Method" error={errors.method}>
+          {(aria) => (
+            <select {...aria} value={method} onChange={(e) => setMethod((e.currentTarget as HTMLSelectElement).value as RomMethod)}>
+              {ROM_METHODS.map((m) => (
+                <option key={m} value={m}>
+                  {m}
+                </option>
+              ))}
+            </select>
+          )}
+        </Field>
+        <TextField id="rom-date" label="Measured on" type="date" value={date} onInput={setDate} error={errors.measured_at} />
+        <TextField id="rom-time" label="at" type="time" value={time} onInput={setTime} />
+      </div>
       <table class="form-grid">
         <thead>
           <tr>

@@ -150,19 +150,32 @@ export function checkPatient(f: PatientForm): Checked<PatientBody> {
 
 // -- range of motion (typed in degrees, sent in rad) -----------------------------------
 
+/** How a range of motion was measured (the server's `RomMethod`). */
+export const ROM_METHODS = ["goniometer, active", "goniometer, passive", "glove, active", "glove, passive"] as const;
+export type RomMethod = (typeof ROM_METHODS)[number];
+
 export interface RangeForm {
   flexion_deg: string[];
   extension_deg: string[];
+  method: RomMethod;
+  /** When it was measured: local date and time, as typed. */
+  date: string;
+  time: string;
 }
 
 export interface RangeBody {
   flexion_rad: number[];
   extension_rad: number[];
-  source: string;
+  source: RomMethod;
+  measured_at: string;
 }
 
-export function checkRange(f: RangeForm): Checked<RangeBody> {
+export function checkRange(f: RangeForm, now: Date = new Date()): Checked<RangeBody> {
   const errors: FieldErrors = {};
+  const at = localDateTime(f.date, f.time);
+  if (!at) errors.measured_at = "enter the date and the time of the measurement";
+  // The server allows a few minutes for the clocks of a tablet and the server.
+  else if (at.getTime() > now.getTime() + 5 * 60_000) errors.measured_at = "is in the future";
   const flexMax = floorDeg(LIMITS.flexionRad.max);
   const extMax = floorDeg(LIMITS.extensionRad.max);
   const flex = FINGERS.map((_, i) =>
@@ -174,7 +187,10 @@ export function checkRange(f: RangeForm): Checked<RangeBody> {
   return result(errors, () => ({
     flexion_rad: flex.map((d) => d / DEG_PER_RAD),
     extension_rad: ext.map((d) => d / DEG_PER_RAD),
-    source: "manual",
+    source: f.method,
+    // The time typed has minutes only: within the current minute it means now (a second
+    // measurement in the same minute is then not "before the newest").
+    measured_at: (at && now.getTime() - at.getTime() >= 0 && now.getTime() - at.getTime() < 60_000 ? now : (at as Date)).toISOString(),
   }));
 }
 

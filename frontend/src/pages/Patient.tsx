@@ -123,6 +123,7 @@ export function PatientPage({ id }: { id: number }) {
               <thead>
                 <tr>
                   <th scope="col">Measured</th>
+                  <th scope="col">Method</th>
                   {FINGERS.map((f) => (
                     <th key={f} scope="col">
                       {FINGER_LABEL[f]} flex / ext
@@ -137,6 +138,7 @@ export function PatientPage({ id }: { id: number }) {
                   .map((r) => (
                     <tr key={r.id}>
                       <th scope="row">{formatDateTime(r.measured_at)}</th>
+                      <td>{r.source}</td>
                       {FINGERS.map((f, i) => (
                         <td key={f}>
                           {formatDeg(r.flexion_rad[i])} / {formatDeg(r.extension_rad[i])}
