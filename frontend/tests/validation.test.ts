@@ -17,7 +17,7 @@ import {
   localDateTime,
 } from "../src/lib/validation";
 import { parseDecimal, parseInteger } from "../src/lib/numbers";
-import { DEFAULT_MIRROR, mirrorParameters } from "../src/components/MirrorFields";
+import { DEFAULT_MIRROR, MIRROR_LIMITS, mirrorParameters } from "../src/components/MirrorFields";
 
 type Props = Record<string, Record<string, unknown>>;
 const props = (name: string): Props =>
@@ -168,12 +168,25 @@ describe("the other forms", () => {
       ok: true,
       value: { mode: "mirror", source: "camera" },
     });
-    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, takesPath: true, sourcesPath: true };
+    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: false, takesPath: true, sourcesPath: true };
     const take = mirrorParameters({ ...DEFAULT_MIRROR, kind: "take", takeId: "7" }, { ...caps, kinds: [...caps.kinds] });
     expect(take.ok && take.value).toEqual({ mode: "mirror", source: { kind: "take", take_id: 7 } });
     const lsl = mirrorParameters({ ...DEFAULT_MIRROR, kind: "lsl", lslName: "HealthyHand", duration_s: "60" }, { ...caps, kinds: [...caps.kinds] });
     expect(lsl.ok && lsl.value).toEqual({ mode: "mirror", source: { kind: "lsl", name: "HealthyHand" }, duration_s: 60 });
     expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "x" }, null).ok).toBe(false);
+  });
+  it("mirror settings: smoothing and the healthy hand's flexion, within the server's limits", () => {
+    const m = props("MirrorParameters");
+    expect(MIRROR_LIMITS.cutoffHz).toEqual({ min: m.cutoff_hz?.minimum, max: m.cutoff_hz?.maximum });
+    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: true, takesPath: true, sourcesPath: true };
+    const live = { ...DEFAULT_MIRROR, kind: "lsl" as const, lslName: "HealthyHand", cutoff_hz: "2", healthy_flexion_deg: "90" };
+    const ok = mirrorParameters(live, { ...caps, kinds: [...caps.kinds] });
+    expect(ok.ok && ok.value.cutoff_hz).toBe(2);
+    expect(ok.ok && (ok.value.healthy_flexion_rad as number[])[4]).toBeCloseTo(Math.PI / 2, 12);
+    const bad = mirrorParameters({ ...live, cutoff_hz: "20", healthy_flexion_deg: "250" }, { ...caps, kinds: [...caps.kinds] });
+    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["cutoff_hz", "healthy_flexion_deg"]);
+    const take = mirrorParameters({ ...live, kind: "take", takeId: "3" }, { ...caps, kinds: [...caps.kinds] });
+    expect(take.ok && "healthy_flexion_rad" in take.value).toBe(false); // a take has its own range
   });
   it("range of motion in degrees → rad, with its method and time", () => {
     const when = { method: "goniometer, passive" as const, date: "2026-12-16", time: "09:30" };

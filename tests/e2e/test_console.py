@@ -281,12 +281,19 @@ def test_mirror_mode_from_an_uploaded_take(
     expect(form.get_by_label("Take", exact=True)).to_have_value(
         re.compile(r"^\d+$")
     )  # the new take is chosen
+    # The mirror settings: which hand is the healthy one, and the smoothing.
+    form.get_by_text("Mirror settings").click()
+    expect(form.get_by_test_id("healthy-side")).to_contain_text("Healthy hand: left")
+    form.get_by_label("Smoothing (Hz)").fill("30")
+    form.get_by_test_id("start").click()
+    expect(form.get_by_test_id("error-start-cutoff")).to_contain_text("between 0.5 and 10 Hz")
+    form.get_by_label("Smoothing (Hz)").fill("3")
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
     expect(page.get_by_test_id("live-plots")).to_contain_text("healthy hand (mapped)")
     assert_plots_move(page)
+    run_id = _run_id(page)  # before the screenshot, which can outlast the 10 s take
     screenshot(page, "console-mirror")
-    run_id = _run_id(page)
     # Played back once: 10 s, then it ends by itself.
     expect(page.get_by_test_id("run-status")).not_to_have_text("RUNNING", timeout=30_000)
     run = e2e_server.get(f"/api/v1/sessions/{run_id}")
@@ -295,6 +302,7 @@ def test_mirror_mode_from_an_uploaded_take(
     expect(page.get_by_test_id("ended-panel")).to_be_visible()
     assert run["mode"] == "mirror"
     assert "take" in str(run["settings"]), run["settings"]
+    assert run["settings"]["parameters"]["cutoff_hz"] == 3, run["settings"]
 
     # Delete the take again.
     page.get_by_role("button", name="New session").click()

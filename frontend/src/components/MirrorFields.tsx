@@ -8,6 +8,7 @@
 import { useEffect, useRef, useState } from "preact/hooks";
 import { errorInfo } from "../api/client";
 import { getJson, sendRaw } from "../api/raw";
+import { DEG_PER_RAD } from "../lib/units";
 import { Field, TextField } from "./Field";
 
 export type SourceKind = "text" | "take" | "lsl" | "glove";
@@ -19,6 +20,11 @@ export interface MirrorForm {
   lslName: string;
   stationId: string;
   duration_s: string;
+  /** Smoothing of the healthy hand's angles, Hz (its delay is 1/(2π·cutoff)). */
+  cutoff_hz: string;
+  /** The healthy hand's full flexion, degrees, the same for every finger; "" for the
+   * server's default. Live sources only: a take's own range is used for a take. */
+  healthy_flexion_deg: string;
 }
 
 export const DEFAULT_MIRROR: MirrorForm = {
@@ -28,11 +34,17 @@ export const DEFAULT_MIRROR: MirrorForm = {
   lslName: "",
   stationId: "",
   duration_s: "300",
+  cutoff_hz: "4",
+  healthy_flexion_deg: "",
 };
+
+/** The server's limits for the mirror settings (`MirrorParameters`, `FiveAngles`). */
+export const MIRROR_LIMITS = { cutoffHz: { min: 0.5, max: 10 }, healthyFlexionRad: { min: 0, max: 3.5 } } as const;
 
 interface Capabilities {
   kinds: SourceKind[];
   hasDuration: boolean;
+  hasSettings: boolean;
   takesPath: boolean;
   sourcesPath: boolean;
 }
@@ -54,6 +66,7 @@ export function mirrorCapabilities(): Promise<Capabilities> {
     return {
       kinds: kinds.length ? kinds : ["text"],
       hasDuration: "duration_s" in props,
+      hasSettings: "cutoff_hz" in props && "healthy_flexion_rad" in props,
       takesPath: Boolean(s.paths?.["/api/v1/patients/{patient_id}/takes"]),
       sourcesPath: Boolean(s.paths?.["/api/v1/mirror/sources"]),
     };
@@ -95,7 +108,73 @@ export function mirrorParameters(
     if (!Number.isFinite(d) || d <= 0 || d > 3600) errors.duration_s = "must be between 0 and 3600 s";
     value.duration_s = d;
   }
+  if (caps?.hasSettings) {
+    const fc = Number(f.cutoff_hz.replace(",", "."));
+    const { cutoffHz, healthyFlexionRad } = MIRROR_LIMITS;
+    if (!f.cutoff_hz.trim() || !Number.isFinite(fc) || fc < cutoffHz.min || fc > cutoffHz.max) {
+      errors.cutoff_hz = `must be between ${cutoffHz.min} and ${cutoffHz.max} Hz`;
+    }
+    value.cutoff_hz = fc;
+    if (f.healthy_flexion_deg.trim() && f.kind !== "take") {
+      const deg = Number(f.healthy_flexion_deg.replace(",", "."));
+      const maxDeg = Math.floor(healthyFlexionRad.max * DEG_PER_RAD * 10) / 10;
+      if (!Number.isFinite(deg) || deg <= 0 || deg > maxDeg) errors.healthy_flexion_deg = `must be above 0 and at most ${maxDeg.toFixed(1)}°`;
+      value.healthy_flexion_rad = Array.from({ length: 5 }, () => deg / DEG_PER_RAD);
+    }
+  }
   return Object.keys(errors).length ? { ok: false, errors } : { ok: true, value };
+}
+
+/** The mirror settings: smoothing and, for live sources, the healthy hand's full flexion. */
+export function MirrorSettings({
+  form,
+  set,
+  errors,
+  healthySide,
+}: {
+  form: MirrorForm;
+  set: (f: MirrorForm) => void;
+  errors: Record<string, string>;
+  healthySide: "left" | "right" | null;
+}) {
+  const fc = Number(form.cutoff_hz.replace(",", "."));
+  const delayMs = Number.isFinite(fc) && fc > 0 ? 1000 / (2 * Math.PI * fc) : null;
+  return (
+    <details class="fold" open={Boolean(errors.cutoff_hz || errors.healthy_flexion_deg)}>
+      <summary>Mirror settings</summary>
+      {healthySide ? (
+        <p class="muted small" data-testid="healthy-side">
+          Healthy hand: {healthySide} (the patient's affected side is {healthySide === "left" ? "right" : "left"}).
+        </p>
+      ) : null}
+      <div class="row">
+        <TextField
+          id="start-cutoff"
+          label="Smoothing (Hz)"
+          value={form.cutoff_hz}
+          inputMode="decimal"
+          size={5}
+          onInput={(v) => set({ ...form, cutoff_hz: v })}
+          error={errors.cutoff_hz}
+          hint={`0.5–10 Hz; lower is smoother and later${delayMs !== null ? ` (delay ${delayMs.toFixed(0)} ms)` : ""}`}
+        />
+        {form.kind !== "take" ? (
+          <TextField
+            id="start-healthy-flexion"
+            label="Healthy hand's full flexion (°)"
+            value={form.healthy_flexion_deg}
+            inputMode="decimal"
+            size={6}
+            onInput={(v) => set({ ...form, healthy_flexion_deg: v })}
+            error={errors.healthy_flexion_deg}
+            hint="scales its movement onto the affected hand's range; empty: a fist (143.2°)"
+          />
+        ) : (
+          <p class="muted small">A take is scaled by its own range.</p>
+        )}
+      </div>
+    </details>
+  );
 }
 
 interface Take {
@@ -138,7 +217,7 @@ export function MirrorFields({
         setCaps(c);
         if (!c.kinds.includes(form.kind)) set({ ...form, kind: c.kinds[0] ?? "text" });
       })
-      .catch(() => setCaps({ kinds: ["text"], hasDuration: false, takesPath: false, sourcesPath: false }));
+      .catch(() => setCaps({ kinds: ["text"], hasDuration: false, hasSettings: false, takesPath: false, sourcesPath: false }));
   }, []);
 
   const loadTakes = () => {

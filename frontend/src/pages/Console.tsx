@@ -9,7 +9,14 @@ import { LIVE_STATUSES, type Patient, type Session, type SessionStart, type Stat
 import { EventsList } from "../components/Events";
 import { Field, FormMessage, TextField } from "../components/Field";
 import { LivePlots } from "../components/LivePlots";
-import { DEFAULT_MIRROR, MirrorFields, type MirrorForm, mirrorCapabilities, mirrorParameters } from "../components/MirrorFields";
+import {
+  DEFAULT_MIRROR,
+  MirrorFields,
+  type MirrorForm,
+  MirrorSettings,
+  mirrorCapabilities,
+  mirrorParameters,
+} from "../components/MirrorFields";
 import { DEFAULT_PASSIVE, PassiveFields, passiveField } from "../components/PassiveFields";
 import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
@@ -125,6 +132,10 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
   const [mode, setMode] = useState<"passive" | "mirror">("passive");
   const [passive, setPassive] = useState<PassiveForm>(DEFAULT_PASSIVE);
   const [mirror, setMirror] = useState<MirrorForm>(DEFAULT_MIRROR);
+  const [mirrorCaps, setMirrorCaps] = useState<Awaited<ReturnType<typeof mirrorCapabilities>> | null>(null);
+  useEffect(() => {
+    if (mode === "mirror") void mirrorCapabilities().then(setMirrorCaps, () => setMirrorCaps(null));
+  }, [mode]);
   const [controller, setController] = useState<ControllerForm>({ name: "pamdash", nodes: "10", seed: "0" });
   const [errors, setErrors] = useState<FieldErrors>({});
   const [message, setMessage] = useState("");
@@ -150,6 +161,8 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
       if (p === "parameters.mode") return "mode";
       if (p.startsWith("parameters.source")) return "source";
       if (p === "parameters.duration_s") return "duration_s";
+      if (p === "parameters.cutoff_hz") return "cutoff_hz";
+      if (p.startsWith("parameters.healthy_flexion_rad")) return "healthy_flexion_deg";
       if (p === "patient_id") return "patient";
       return passiveField(p) ?? controllerField(p);
     });
@@ -273,6 +286,14 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
                 station={station.id}
                 stations={stations}
               />
+              {mirrorCaps?.hasSettings ? (
+                <MirrorSettings
+                  form={mirror}
+                  set={setMirror}
+                  errors={errors}
+                  healthySide={patient ? (patient.affected_side === "left" ? "right" : "left") : null}
+                />
+              ) : null}
             </fieldset>
           )}
           <Field id="start-controller" label="Controller" error={errors.controller}>
