@@ -2,7 +2,7 @@ import { useMemo } from "preact/hooks";
 import type uPlot from "uplot";
 import type { Session } from "../api/types";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
-import { parseIso } from "../lib/time";
+import { formatDate, formatDateTime, parseIso } from "../lib/time";
 import { DEG_PER_RAD } from "../lib/units";
 import { Chart, COLORS } from "./Chart";
 
@@ -42,9 +42,13 @@ export function progressData(sessions: Session[]): {
 function options(yLabel: string): Omit<uPlot.Options, "width" | "height"> {
   return {
     scales: { x: { time: true } },
-    axes: [{}, { label: yLabel, values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)}°`) }],
+    // Dates as everywhere else on the page (yyyy-mm-dd, 24 h), not uPlot's own format.
+    axes: [
+      { values: (_u, ticks) => ticks.map((v) => formatDate(new Date(v * 1000))) },
+      { label: yLabel, values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)}°`) },
+    ],
     series: [
-      {},
+      { label: "session", value: (_u: uPlot, v: number | null) => (v === null ? "—" : formatDateTime(new Date(v * 1000).toISOString())) },
       ...FINGERS.map((f, i) => ({
         label: FINGER_LABEL[f],
         stroke: COLORS.fingers[i],

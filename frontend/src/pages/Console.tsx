@@ -511,6 +511,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
                 )
               : await unwrap(api.POST("/api/v1/sessions/{run_id}/reset", path));
       live.info.set({ ...live.info.get(), status: run.status, fault: run.fault ?? null, session: run.ended_at ? run : live.info.get().session });
+      void refreshStations(); // the station tabs say the same at once, not at the next poll
     } catch (e) {
       setCommandError(errorInfo(e).message);
     } finally {

@@ -50,6 +50,9 @@ function decimate(s: Samples, finger: number): uPlot.AlignedData {
 
 const SUMMARY_OPTIONS: Omit<uPlot.Options, "width" | "height"> = {
   scales: { x: { time: false } },
+  // The legend names the lines only: with live values it read "t (s): — desired: —"
+  // until the cursor was over the plot; the axes carry the units.
+  legend: { live: false },
   axes: [
     { values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)} s`) },
     { values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)}°`) },
