@@ -9,9 +9,12 @@ import math
 import re
 from pathlib import Path
 
+import numpy as np
 from playwright.sync_api import Dialog, Locator, Page, expect
 
+from pamcore.mirror import PAPER_MARKERS
 from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.mirror_helpers import grasp_take_points
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
@@ -328,4 +331,27 @@ def test_mirror_mode_from_an_uploaded_take(
     form.get_by_test_id("take-delete-confirm").click()
     expect(form.get_by_test_id("take-message")).to_contain_text("Deleted")
     assert dialogs == []
+    assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []
+
+    # A marker take with a filled gap and an occlusion: the page says what the import
+    # found and did, in the server's words, not only its length.
+    points, _ = grasp_take_points(3.0, 100.0)
+    points[40:45, PAPER_MARKERS.names.index("MIDDLE_PIP"), 2] = np.nan  # 0.05 s: filled
+    points[100:200, PAPER_MARKERS.names.index("THUMB_DIP")] = np.nan  # 1 s: left as a gap
+    head = ",".join(["time_s"] + [f"{m}_{a}" for m in PAPER_MARKERS.names for a in "xyz"])
+    rows = [
+        ",".join([f"{k / 100:.4f}"] + ["" if np.isnan(v) else f"{v:.4f}" for v in p.ravel()])
+        for k, p in enumerate(points)
+    ]
+    gappy = tmp_path / "gappy.csv"
+    gappy.write_text("\n".join([head, *rows]) + "\n")
+    takes.get_by_label(re.compile("^Upload a take")).set_input_files(gappy)
+    takes.get_by_label("Name (optional)").fill("gappy")
+    takes.get_by_test_id("take-upload").click()
+    report = takes.get_by_test_id("take-report")
+    expect(report).to_contain_text("THUMB_DIP occluded")
+    expect(report).to_contain_text("What the import did")
+    form.get_by_test_id("take-delete").click()
+    form.get_by_test_id("take-delete-confirm").click()
+    expect(takes.get_by_test_id("take-report")).to_have_count(0)
     assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []

@@ -8,7 +8,7 @@
 import { useEffect, useRef, useState } from "preact/hooks";
 import { errorInfo } from "../api/client";
 import { getJson, sendRaw } from "../api/raw";
-import { DEG_PER_RAD } from "../lib/units";
+import { DEG_PER_RAD, degreesInText } from "../lib/units";
 import { Field, TextField } from "./Field";
 
 export type SourceKind = "text" | "take" | "lsl" | "glove";
@@ -181,6 +181,9 @@ interface Take {
   id: number;
   name: string;
   duration_s: number;
+  /** What the import found wrong and what it did (gaps filled, units): the server's words. */
+  bad?: string[];
+  notes?: string[];
 }
 
 interface Stream {
@@ -435,6 +438,7 @@ function TakeManager({
   const [busy, setBusy] = useState(false);
   const [confirmDelete, setConfirmDelete] = useState(false);
   const [message, setMessage] = useState("");
+  const [uploaded, setUploaded] = useState<Take | null>(null);
   const [refusal, setRefusal] = useState("");
   const fileInput = useRef<HTMLInputElement>(null);
 
@@ -452,6 +456,7 @@ function TakeManager({
     try {
       const t = (await sendRaw("POST", `/api/v1/patients/${patientId}/takes`, body)) as Take;
       setMessage(`Uploaded “${t.name}”: ${t.duration_s.toFixed(1)} s.`);
+      setUploaded(t);
       setFile(null);
       setName("");
       if (fileInput.current) fileInput.current.value = "";
@@ -474,6 +479,7 @@ function TakeManager({
     try {
       await sendRaw("DELETE", `/api/v1/takes/${selected.id}`);
       setMessage(`Deleted “${selected.name}”.`);
+      setUploaded(null);
       onDeleted(selected.id);
     } catch (e) {
       setRefusal(errorInfo(e).message);
@@ -522,6 +528,32 @@ function TakeManager({
         <p class="muted" role="status" data-testid="take-message">
           {message}
         </p>
+      ) : null}
+      {uploaded && ((uploaded.bad ?? []).length > 0 || (uploaded.notes ?? []).length > 0) ? (
+        <div class="take-report" data-testid="take-report">
+          {(uploaded.bad ?? []).length > 0 ? (
+            <>
+              <p class="small">
+                <strong>Check before using it:</strong>
+              </p>
+              <ul class="small">
+                {(uploaded.bad ?? []).map((b) => (
+                  <li key={b}>{degreesInText(b)}</li>
+                ))}
+              </ul>
+            </>
+          ) : null}
+          {(uploaded.notes ?? []).length > 0 ? (
+            <>
+              <p class="small">What the import did:</p>
+              <ul class="small muted">
+                {(uploaded.notes ?? []).map((n) => (
+                  <li key={n}>{degreesInText(n)}</li>
+                ))}
+              </ul>
+            </>
+          ) : null}
+        </div>
       ) : null}
     </fieldset>
   );
