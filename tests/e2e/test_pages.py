@@ -7,7 +7,7 @@ from datetime import date, datetime, timedelta
 
 from playwright.sync_api import Browser, Page, Request, expect
 
-from tests.e2e.conftest import THERAPIST, E2EServer, log_in, screenshot
+from tests.e2e.conftest import ROOT, THERAPIST, E2EServer, log_in, screenshot
 
 
 def test_log_in_then_out(page: Page) -> None:
@@ -299,3 +299,55 @@ def test_a_plan_is_prescribed_on_the_patients_page_and_booked_from(
         page.get_by_test_id("schedule").locator("article.booking").filter(has_text="14:00–14:30")
     ).to_contain_text("peak 35.0°")
     screenshot(page, "schedule-from-plan")
+
+
+AXE = ROOT / "frontend" / "node_modules" / "axe-core" / "axe.min.js"
+
+
+def _axe_violations(page: Page) -> list[str]:
+    """Serious and critical accessibility violations axe-core finds on the page now."""
+    page.add_script_tag(path=str(AXE))
+    found = page.evaluate(
+        """async () => {
+            const r = await axe.run(document);
+            return {
+                checked: r.passes.length,
+                violations: r.violations
+                    .filter((v) => v.impact === "serious" || v.impact === "critical")
+                    .map((v) => `${v.id} (${v.impact}): ${v.nodes.length}× ${v.help}: `
+                         + v.nodes.slice(0, 3).map((n) => n.target.join(" ")).join(" | ")),
+            };
+        }"""
+    )
+    assert found["checked"] > 10, "axe-core checked nothing: not injected?"
+    return [str(v) for v in found["violations"]]
+
+
+def test_every_page_passes_axe_core(browser: Browser, e2e_server: E2EServer) -> None:
+    """axe-core (the npm package, injected here): no serious or critical violation on the
+    login page and on every page a therapist or an admin opens. The page's Content
+    Security Policy forbids inline scripts, so this context alone bypasses it to inject
+    axe; the page itself is served as always."""
+    context = browser.new_context(base_url=e2e_server.base, locale="en-GB", bypass_csp=True)
+    try:
+        _check_every_page(context.new_page(), e2e_server)
+    finally:
+        context.close()
+
+
+def _check_every_page(page: Page, e2e_server: E2EServer) -> None:
+    page.goto("/")
+    page.get_by_label("Username").wait_for()
+    problems = {"login": _axe_violations(page)}
+    log_in(page, "admin", e2e_server.admin_password)
+    for name, route, ready in (
+        ("console", "/#/console", "start-form"),
+        ("patients", "/#/patients", "patients-table"),
+        ("patient", f"/#/patients/{e2e_server.patient_id}", "rom-table"),
+        ("schedule", "/#/schedule", "booking-form"),
+        ("accounts", "/#/accounts", "accounts-table"),
+    ):
+        page.goto(route)
+        page.get_by_test_id(ready).wait_for()
+        problems[name] = _axe_violations(page)
+    assert all(not v for v in problems.values()), problems
