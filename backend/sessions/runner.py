@@ -39,6 +39,7 @@ from hardware.loop import LoopSample
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyEvent
 from pamcore.parameters import finger_index
+from pamcore.trajectories import PassiveTrajectory
 
 log = logging.getLogger(__name__)
 
@@ -76,6 +77,15 @@ def sample_message(s: LoopSample, status: str) -> dict[str, Any]:
         "safety_state": s.safety_state,
         "status": status,
     }
+
+
+def completed(spec: LoopSpec) -> str:
+    """Why a session that ran to its end ended, in the words of its mode."""
+    if spec.mirror is not None:
+        return f"the planned {spec.duration_s or 0:g} s of mirroring are over"
+    if isinstance(spec.trajectory, PassiveTrajectory):
+        return "all repetitions done"
+    return "the take played to its end"  # mirror mode from a recorded take
 
 
 def _readable(event: SafetyEvent, samples: list[LoopSample]) -> str:
@@ -171,7 +181,7 @@ class SessionRunner:
                     reason = (
                         f"ended faulted: {self.fault}"
                         if final == "faulted"
-                        else ("all repetitions done")
+                        else completed(self.spec)
                     )
                 self._finish(final, reason)
                 return

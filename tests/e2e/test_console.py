@@ -202,6 +202,7 @@ def test_a_session_to_its_end_then_its_summary_and_progress(
     assert csv.split(b"\n", 1)[0].startswith(b"t_s,")
     screenshot(page, "session-summary")
     run = e2e_server.get(f"/api/v1/sessions/{run_id}")
+    assert run["end_reason"] == "all repetitions done"
     index = next(s for s in run["statistics"] if s["finger"] == "index")
     shown = stats.locator('tr[data-finger="index"] td[data-col="rmse"]').inner_text()
     assert abs(float(shown.rstrip("°")) - index["rmse_rad"] * 57.29577951308232) < 0.006
@@ -306,6 +307,7 @@ def test_mirror_mode_from_an_uploaded_take(
     assert run["mode"] == "mirror"
     assert "take" in str(run["settings"]), run["settings"]
     assert run["settings"]["parameters"]["cutoff_hz"] == 3, run["settings"]
+    assert run["end_reason"] == "the take played to its end"  # not "all repetitions done"
 
     # Delete the take again.
     page.get_by_role("button", name="New session").click()
