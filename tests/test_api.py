@@ -270,6 +270,7 @@ def test_a_range_of_motion_says_how_and_when_it_was_measured(rig: ApiRig) -> Non
         ({"measured_at": (datetime.now(UTC) + timedelta(days=1)).isoformat()}, "measured_at"),
         ({"measured_at": earlier.isoformat()}, "measured_at"),  # before the newest
         ({"measured_at": "2026-12-17T10:00:00"}, "measured_at"),  # no time zone
+        ({"measured_at": "0001-01-01T00:00:00+14:00"}, "measured_at"),  # before year 1 in UTC
     ):
         refused = rig.client.post(url, headers=t, json={**rom, **bad})
         assert refused.status_code == 422, (bad, refused.text)

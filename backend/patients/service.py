@@ -121,7 +121,10 @@ def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotio
             newest is the one sessions are limited to, so it must be the latest taken).
     """
     now = utcnow()
-    measured_at = now if body.measured_at is None else body.measured_at.astimezone(UTC)
+    try:
+        measured_at = now if body.measured_at is None else body.measured_at.astimezone(UTC)
+    except OverflowError:  # year 1 at UTC+14, year 9999 at UTC-12: no such time in UTC
+        raise BadRequest("measured_at", "is outside the years a time can be stored for") from None
     if measured_at > now + ROM_CLOCK_SLACK:
         raise BadRequest("measured_at", "is in the future")
     if patient.ranges and measured_at < patient.ranges[-1].measured_at:
