@@ -5,10 +5,13 @@ from __future__ import annotations
 
 import time
 from collections.abc import Iterator
+from datetime import UTC, datetime, timedelta
 from pathlib import Path
 
 import pytest
 
+from backend.storage.database import make_engine
+from backend.storage.recorder import start_run
 from tests.api_helpers import ApiRig, api_rig
 
 SLOT = {"starts_at": "2026-12-15T09:00:00+01:00", "ends_at": "2026-12-15T09:30:00+01:00"}
@@ -204,3 +207,73 @@ def test_background_polling_does_not_keep_a_login_alive(database_url: str, tmp_p
             time.sleep(0.45)
             assert rig.client.get("/api/v1/stations", headers=other).status_code == 200
         assert rig.client.get("/api/v1/stations", headers=poll).status_code == 401
+
+
+def test_a_sessions_record_keeps_notes_and_pain_and_refuses_what_is_out_of_scale(
+    rig: ApiRig,
+) -> None:
+    therapist_id, t = rig.therapist("t.record")
+    pid = rig.patient(t, "P-REC")
+    _, stranger = rig.therapist("t.stranger")
+    engine = make_engine(rig.settings.resolved_database_url())
+    try:
+        run_id = start_run(
+            engine, "passive", "rbfnno", patient_id=pid, station_id=rig.station_id,
+            started_by_id=therapist_id,
+        )  # fmt: skip
+    finally:
+        engine.dispose()
+    url = f"/api/v1/sessions/{run_id}/record"
+    empty = rig.client.get(url, headers=t).json()
+    assert empty == {
+        "run_id": run_id, "notes": "", "pain_before_nrs": None, "pain_after_nrs": None,
+        "updated_at": None, "updated_by": None,
+    }  # fmt: skip
+    body = {"notes": "tolerated well; <b>not markup</b>", "pain_before_nrs": 3}
+    stored = rig.client.put(url, headers=t, json=body)
+    assert stored.status_code == 200, stored.text
+    assert stored.json()["updated_by"] == "T.Record"
+    after = {**body, "pain_after_nrs": 2}
+    assert rig.client.put(url, headers=t, json=after).json()["pain_after_nrs"] == 2
+    read = rig.client.get(url, headers=t).json()
+    assert (read["notes"], read["pain_before_nrs"], read["pain_after_nrs"]) == (body["notes"], 3, 2)
+    for bad, field in (({"pain_after_nrs": 11}, "pain_after_nrs"),
+                       ({"pain_before_nrs": -1}, "pain_before_nrs"),
+                       ({"notes": "x" * 4001}, "notes"), ({"mood": "fine"}, "mood")):  # fmt: skip
+        refused = rig.client.put(url, headers=t, json=bad)
+        assert refused.status_code == 422, bad
+        assert refused.json()["detail"][0]["loc"][-1] == field
+    assert rig.client.get(url, headers=t).json()["pain_after_nrs"] == 2  # nothing half-written
+    assert rig.client.get(url, headers=stranger).status_code in (403, 404)
+    assert rig.client.put(url, headers=stranger, json=body).status_code in (403, 404)
+    assert rig.client.get("/api/v1/sessions/999999/record", headers=t).status_code == 404
+
+
+def test_a_range_of_motion_says_how_and_when_it_was_measured(rig: ApiRig) -> None:
+    _, t = rig.therapist("t.rom")
+    pid = rig.patient(t, "P-ROM")
+    url = f"/api/v1/patients/{pid}/range-of-motion"
+    rom = {"flexion_rad": [1.5, 1.6, 1.7, 1.6, 1.5], "extension_rad": [0.3] * 5}
+    earlier = (datetime.now(UTC) - timedelta(days=3)).replace(microsecond=0)
+    first = rig.client.post(
+        url,
+        headers=t,
+        json={**rom, "source": "goniometer, passive", "measured_at": earlier.isoformat()},
+    )
+    assert first.status_code == 201, first.text
+    assert first.json()["source"] == "goniometer, passive"
+    assert datetime.fromisoformat(first.json()["measured_at"]) == earlier
+    later = rig.client.post(url, headers=t, json={**rom, "source": "glove, active"})
+    assert later.status_code == 201  # now, by default
+    for bad, field in (
+        ({"source": "guesswork"}, "source"),
+        ({"measured_at": (datetime.now(UTC) + timedelta(days=1)).isoformat()}, "measured_at"),
+        ({"measured_at": earlier.isoformat()}, "measured_at"),  # before the newest
+        ({"measured_at": "2026-12-17T10:00:00"}, "measured_at"),  # no time zone
+        ({"measured_at": "0001-01-01T00:00:00+14:00"}, "measured_at"),  # before year 1 in UTC
+    ):
+        refused = rig.client.post(url, headers=t, json={**rom, **bad})
+        assert refused.status_code == 422, (bad, refused.text)
+        assert refused.json()["detail"][0]["loc"][-1] == field, refused.json()
+    stored = rig.client.get(url, headers=t).json()
+    assert [r["source"] for r in stored] == ["goniometer, passive", "glove, active"]

@@ -4,17 +4,20 @@ import { FINGERS } from "../src/lib/fingers";
 import {
   CONTROLLER_NAMES,
   LIMITS,
+  checkAccount,
   checkCalibration,
+  newPassword,
   checkController,
   checkLogin,
   checkPassive,
   checkPatient,
   checkRange,
+  ROM_METHODS,
   checkSlot,
   localDateTime,
 } from "../src/lib/validation";
 import { parseDecimal, parseInteger } from "../src/lib/numbers";
-import { DEFAULT_MIRROR, mirrorParameters } from "../src/components/MirrorFields";
+import { DEFAULT_MIRROR, MIRROR_LIMITS, mirrorParameters } from "../src/components/MirrorFields";
 
 type Props = Record<string, Record<string, unknown>>;
 const props = (name: string): Props =>
@@ -28,6 +31,23 @@ describe("the limits are the server's (openapi.json)", () => {
     expect(LIMITS.fingerLengthMm).toEqual({ min: items.minimum, max: items.maximum });
     expect(LIMITS.notesMax).toBe(p.notes?.maxLength);
     expect(p.finger_lengths_mm?.minItems).toBe(FINGERS.length);
+  });
+
+  it("accounts", () => {
+    const u = props("UserCreate");
+    expect(LIMITS.usernamePattern.source).toBe(u.username?.pattern);
+    expect(LIMITS.fullNameMax).toBe(u.full_name?.maxLength);
+    expect(LIMITS.passwordMin).toBe(u.password?.minLength);
+    expect(newPassword().length).toBeGreaterThanOrEqual(LIMITS.passwordMin);
+    expect(newPassword()).not.toBe(newPassword());
+    expect(checkAccount({ username: "Bad Name", full_name: " ", role: "therapist" })).toEqual({
+      ok: false,
+      errors: expect.objectContaining({ username: expect.any(String), full_name: expect.any(String) }),
+    });
+    expect(checkAccount({ username: " t.lind ", full_name: " Tove ", role: "admin" })).toEqual({
+      ok: true,
+      value: { username: "t.lind", full_name: "Tove", role: "admin" },
+    });
   });
 
   it("range of motion", () => {
@@ -148,22 +168,43 @@ describe("the other forms", () => {
       ok: true,
       value: { mode: "mirror", source: "camera" },
     });
-    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, takesPath: true, sourcesPath: true };
+    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: false, takesPath: true, sourcesPath: true };
     const take = mirrorParameters({ ...DEFAULT_MIRROR, kind: "take", takeId: "7" }, { ...caps, kinds: [...caps.kinds] });
     expect(take.ok && take.value).toEqual({ mode: "mirror", source: { kind: "take", take_id: 7 } });
     const lsl = mirrorParameters({ ...DEFAULT_MIRROR, kind: "lsl", lslName: "HealthyHand", duration_s: "60" }, { ...caps, kinds: [...caps.kinds] });
     expect(lsl.ok && lsl.value).toEqual({ mode: "mirror", source: { kind: "lsl", name: "HealthyHand" }, duration_s: 60 });
     expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "x" }, null).ok).toBe(false);
   });
-  it("range of motion in degrees → rad", () => {
-    const r = checkRange({ flexion_deg: ["90", "100", "100", "100", "90"], extension_deg: ["0", "0", "0", "0", "10"] });
+  it("mirror settings: smoothing and the healthy hand's flexion, within the server's limits", () => {
+    const m = props("MirrorParameters");
+    expect(MIRROR_LIMITS.cutoffHz).toEqual({ min: m.cutoff_hz?.minimum, max: m.cutoff_hz?.maximum });
+    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: true, takesPath: true, sourcesPath: true };
+    const live = { ...DEFAULT_MIRROR, kind: "lsl" as const, lslName: "HealthyHand", cutoff_hz: "2", healthy_flexion_deg: "90" };
+    const ok = mirrorParameters(live, { ...caps, kinds: [...caps.kinds] });
+    expect(ok.ok && ok.value.cutoff_hz).toBe(2);
+    expect(ok.ok && (ok.value.healthy_flexion_rad as number[])[4]).toBeCloseTo(Math.PI / 2, 12);
+    const bad = mirrorParameters({ ...live, cutoff_hz: "20", healthy_flexion_deg: "250" }, { ...caps, kinds: [...caps.kinds] });
+    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["cutoff_hz", "healthy_flexion_deg"]);
+    const take = mirrorParameters({ ...live, kind: "take", takeId: "3" }, { ...caps, kinds: [...caps.kinds] });
+    expect(take.ok && "healthy_flexion_rad" in take.value).toBe(false); // a take has its own range
+  });
+  it("range of motion in degrees → rad, with its method and time", () => {
+    const when = { method: "goniometer, passive" as const, date: "2026-12-16", time: "09:30" };
+    const now = new Date(2026, 11, 17, 12, 0);
+    const r = checkRange({ flexion_deg: ["90", "100", "100", "100", "90"], extension_deg: ["0", "0", "0", "0", "10"], ...when }, now);
     expect(r.ok).toBe(true);
     if (r.ok) {
       expect(r.value.flexion_rad[0]).toBeCloseTo(Math.PI / 2, 12);
       expect(r.value.extension_rad[4]).toBeCloseTo(10 / 57.29577951308232, 12);
+      expect(r.value.source).toBe("goniometer, passive");
+      expect(new Date(r.value.measured_at).getTime()).toBe(new Date(2026, 11, 16, 9, 30).getTime());
     }
-    const bad = checkRange({ flexion_deg: ["150", "", "1", "1", "1"], extension_deg: ["60", "0", "0", "0", "0"] });
-    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["extension_rad.0", "flexion_rad.0", "flexion_rad.1"]);
+    const bad = checkRange({ flexion_deg: ["150", "", "1", "1", "1"], extension_deg: ["60", "0", "0", "0", "0"], ...when, date: "2026-12-18" }, now);
+    expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["extension_rad.0", "flexion_rad.0", "flexion_rad.1", "measured_at"]);
+  });
+  it("range-of-motion methods are the server's", () => {
+    const source = props("RangeOfMotionIn").source as { enum?: string[] };
+    expect([...ROM_METHODS, "manual"].sort()).toEqual([...(source.enum ?? [])].sort());
   });
   it("two-point calibration", () => {
     const r = checkCalibration({

@@ -9,9 +9,12 @@ import math
 import re
 from pathlib import Path
 
-from playwright.sync_api import Locator, Page, expect
+import numpy as np
+from playwright.sync_api import Dialog, Locator, Page, expect
 
+from pamcore.mirror import PAPER_MARKERS
 from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.mirror_helpers import grasp_take_points
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
@@ -83,9 +86,17 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     page.wait_for_timeout(1500)  # a little more of the trajectory on the screenshot
     screenshot(page, "console-running", figure="dashboard.png", full_page=False)
 
-    # The emergency stop from the keyboard, wherever the focus is.
-    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
+        "data-level", re.compile("^(pressurised|vented)$")
+    )
+    # The emergency stop from the keyboard, wherever the focus is: in the 3D hand's frame
+    # too (its own document, which the page listens in).
+    page.frame_locator('[data-testid="hand-frame"]').locator("body").press("Escape")
     expect(page.get_by_test_id("run-status")).to_have_text("FAULTED")
+    # The glove's state from its measured pressures, in words.
+    indicator = page.get_by_test_id("glove-indicator")
+    expect(indicator).to_have_attribute("data-level", "faulted")
+    expect(indicator).to_contain_text("vented: every chamber below 10 kPa")
     expect(page.get_by_test_id("fault-reason")).to_contain_text("emergency")
     expect(page.get_by_test_id("live-events")).to_contain_text("emergency stop")
     # Vented: every valve commanded to 0 kPa at once; the chambers' measured pressure
@@ -115,11 +126,27 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     screenshot(page, "console-tablet", full_page=False)
     page.set_viewport_size({"width": 1366, "height": 1000})
 
+    # The clinician's record during the session: pain before, a note.
+    record = page.get_by_test_id("session-record")
+    record.get_by_label("Pain before (0–10)").select_option("3")
+    record.get_by_label("Notes").fill("tolerated the first cycles; <i>as text</i>")
+    record.get_by_test_id("record-save").click()
+    expect(record.get_by_test_id("record-saved")).to_contain_text("Eve Therapist")
+
+    # Stopping asks why, in the page; the reason is the session's end reason.
     page.get_by_test_id("stop").click()
+    page.get_by_test_id("stop-reason").select_option("pain")
+    page.get_by_test_id("stop-detail").fill("index MCP")
     page.get_by_test_id("stop-confirm").click()
     expect(page.get_by_test_id("ended-panel")).to_contain_text("aborted")
-    events = [e["alarm"] for e in e2e_server.get(f"/api/v1/sessions/{_run_id(page)}/events")]
+    expect(page.get_by_test_id("ended-panel")).to_contain_text("pain (index MCP)")
+    expect(page.get_by_test_id("glove-indicator")).to_contain_text("NOT MEASURED")
+    run_id = _run_id(page)
+    events = [e["alarm"] for e in e2e_server.get(f"/api/v1/sessions/{run_id}/events")]
     assert "emergency_stop" in events and "reset" in events
+    stored = e2e_server.get(f"/api/v1/sessions/{run_id}/record")
+    assert stored["pain_before_nrs"] == 3 and "<i>as text</i>" in stored["notes"]
+    assert "pain (index MCP)" in e2e_server.get(f"/api/v1/sessions/{run_id}")["end_reason"]
 
 
 def _download(page: Page, link: Locator, content_type: str) -> bytes:
@@ -175,9 +202,19 @@ def test_a_session_to_its_end_then_its_summary_and_progress(
     assert csv.split(b"\n", 1)[0].startswith(b"t_s,")
     screenshot(page, "session-summary")
     run = e2e_server.get(f"/api/v1/sessions/{run_id}")
+    assert run["end_reason"] == "all repetitions done"
     index = next(s for s in run["statistics"] if s["finger"] == "index")
     shown = stats.locator('tr[data-finger="index"] td[data-col="rmse"]').inner_text()
     assert abs(float(shown.rstrip("°")) - index["rmse_rad"] * 57.29577951308232) < 0.006
+    # Pain after, recorded on the summary; a reload shows what was saved.
+    record = page.get_by_test_id("session-record")
+    record.get_by_label("Pain after (0–10)").select_option("1")
+    record.get_by_test_id("record-save").click()
+    expect(record.get_by_test_id("record-saved")).to_contain_text("Saved")
+    page.reload()
+    expect(page.get_by_test_id("session-record").get_by_label("Pain after (0–10)")).to_have_value(
+        "1"
+    )
 
     # The patient's page: the history links here, and progress has its charts.
     page.get_by_role("link", name=f"Patient {e2e_server.patient_code}").click()
@@ -248,12 +285,19 @@ def test_mirror_mode_from_an_uploaded_take(
     expect(form.get_by_label("Take", exact=True)).to_have_value(
         re.compile(r"^\d+$")
     )  # the new take is chosen
+    # The mirror settings: which hand is the healthy one, and the smoothing.
+    form.get_by_text("Mirror settings").click()
+    expect(form.get_by_test_id("healthy-side")).to_contain_text("Healthy hand: left")
+    form.get_by_label("Smoothing (Hz)").fill("30")
+    form.get_by_test_id("start").click()
+    expect(form.get_by_test_id("error-start-cutoff")).to_contain_text("between 0.5 and 10 Hz")
+    form.get_by_label("Smoothing (Hz)").fill("3")
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
     expect(page.get_by_test_id("live-plots")).to_contain_text("healthy hand (mapped)")
     assert_plots_move(page)
+    run_id = _run_id(page)  # before the screenshot, which can outlast the 10 s take
     screenshot(page, "console-mirror")
-    run_id = _run_id(page)
     # Played back once: 10 s, then it ends by itself.
     expect(page.get_by_test_id("run-status")).not_to_have_text("RUNNING", timeout=30_000)
     run = e2e_server.get(f"/api/v1/sessions/{run_id}")
@@ -262,6 +306,8 @@ def test_mirror_mode_from_an_uploaded_take(
     expect(page.get_by_test_id("ended-panel")).to_be_visible()
     assert run["mode"] == "mirror"
     assert "take" in str(run["settings"]), run["settings"]
+    assert run["settings"]["parameters"]["cutoff_hz"] == 3, run["settings"]
+    assert run["end_reason"] == "the take played to its end"  # not "all repetitions done"
 
     # Delete the take again.
     page.get_by_role("button", name="New session").click()
@@ -270,7 +316,44 @@ def test_mirror_mode_from_an_uploaded_take(
     form.get_by_label("Mirror").check()
     form.get_by_label("Where the healthy hand's angles come from").select_option("take")
     form.get_by_label("Take", exact=True).select_option(label="slow grasp (10 s)")
-    page.once("dialog", lambda d: d.accept())
+    dialogs: list[str] = []
+
+    def native_dialog(dialog: Dialog) -> None:
+        dialogs.append(dialog.message)
+        dialog.dismiss()
+
+    page.on("dialog", native_dialog)
     form.get_by_test_id("take-delete").click()
+    # Asked in the page, not in a native dialog: Escape still reaches the emergency stop.
+    page.keyboard.press("Escape")
+    expect(page.get_by_test_id("estop-result")).to_have_text("Nothing is running.")
+    form.get_by_test_id("take-delete-keep").click()
+    assert len(e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes")) == 1
+    form.get_by_test_id("take-delete").click()
+    form.get_by_test_id("take-delete-confirm").click()
     expect(form.get_by_test_id("take-message")).to_contain_text("Deleted")
+    assert dialogs == []
+    assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []
+
+    # A marker take with a filled gap and an occlusion: the page says what the import
+    # found and did, in the server's words, not only its length.
+    points, _ = grasp_take_points(3.0, 100.0)
+    points[40:45, PAPER_MARKERS.names.index("MIDDLE_PIP"), 2] = np.nan  # 0.05 s: filled
+    points[100:200, PAPER_MARKERS.names.index("THUMB_DIP")] = np.nan  # 1 s: left as a gap
+    head = ",".join(["time_s"] + [f"{m}_{a}" for m in PAPER_MARKERS.names for a in "xyz"])
+    rows = [
+        ",".join([f"{k / 100:.4f}"] + ["" if np.isnan(v) else f"{v:.4f}" for v in p.ravel()])
+        for k, p in enumerate(points)
+    ]
+    gappy = tmp_path / "gappy.csv"
+    gappy.write_text("\n".join([head, *rows]) + "\n")
+    takes.get_by_label(re.compile("^Upload a take")).set_input_files(gappy)
+    takes.get_by_label("Name (optional)").fill("gappy")
+    takes.get_by_test_id("take-upload").click()
+    report = takes.get_by_test_id("take-report")
+    expect(report).to_contain_text("THUMB_DIP occluded")
+    expect(report).to_contain_text("What the import did")
+    form.get_by_test_id("take-delete").click()
+    form.get_by_test_id("take-delete-confirm").click()
+    expect(takes.get_by_test_id("take-report")).to_have_count(0)
     assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []

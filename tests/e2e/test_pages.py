@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import re
-from datetime import date, timedelta
+from datetime import date, datetime, timedelta
 
-from playwright.sync_api import Page, Request, expect
+from playwright.sync_api import Browser, Page, Request, expect
 
-from tests.e2e.conftest import THERAPIST, E2EServer, log_in, screenshot
+from tests.e2e.conftest import ROOT, THERAPIST, E2EServer, log_in, screenshot
 
 
 def test_log_in_then_out(page: Page) -> None:
@@ -90,10 +90,19 @@ def test_record_a_range_of_motion_in_degrees(page: Page, e2e_server: E2EServer) 
     form.get_by_role("button", name="Record the range of motion").click()
     expect(form.get_by_text("must be between 0 and 143.2 °")).to_be_visible()
     form.get_by_label("Thumb flexion, degrees").fill("88")
+    form.get_by_label("Method").select_option("goniometer, passive")
+    form.get_by_label("Measured on").fill("2020-01-01")  # before the newest: refused
+    form.get_by_role("button", name="Record the range of motion").click()
+    expect(form.get_by_test_id("error-rom-date")).to_contain_text("before the newest")
+    expect(form.get_by_label("Thumb flexion, degrees")).to_have_value("88")  # nothing lost
+    form.get_by_label("Measured on").fill(date.today().isoformat())
+    form.get_by_label("at").fill(datetime.now().strftime("%H:%M"))
     form.get_by_role("button", name="Record the range of motion").click()
     expect(page.get_by_test_id("rom-table").locator("tbody tr").first).to_contain_text("88.0°")
+    expect(page.get_by_test_id("rom-table")).to_contain_text("goniometer, passive")
     rom = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}")["range_of_motion"]
     assert abs(rom["flexion_rad"][0] - 88 / 57.29577951308232) < 1e-9  # stored in rad
+    assert rom["source"] == "goniometer, passive"
 
 
 def _book(page: Page, code: str, day: date, time: str, minutes: int) -> None:
@@ -196,3 +205,149 @@ def test_an_admin_sees_the_same_dashboard(page: Page, e2e_server: E2EServer) -> 
     expect(
         page.get_by_test_id("patients-table").get_by_role("link", name="E2E-001")
     ).to_be_visible()
+
+
+def test_an_admin_creates_a_therapist_and_assigns_a_patient(
+    page: Page, browser: Browser, e2e_server: E2EServer
+) -> None:
+    """Accounts in the dashboard: a new therapist sees no patient and is told why; the
+    admin assigns one (from the accounts page and the patient's page), and they see it."""
+    log_in(page, "admin", e2e_server.admin_password)
+    page.get_by_role("link", name="Accounts").click()
+    form = page.get_by_test_id("new-account")
+    form.get_by_label("Username").fill("Bad Name")
+    form.get_by_test_id("create-account").click()
+    expect(form.get_by_test_id("error-username")).to_be_visible()
+    expect(form.get_by_test_id("error-full_name")).to_be_visible()
+    form.get_by_label("Username").fill("e2e.newcomer")
+    form.get_by_label("Full name").fill("New Comer")
+    form.get_by_test_id("create-account").click()
+    password = page.get_by_test_id("new-password").inner_text()
+    assert len(password) >= 12
+    expect(page.get_by_test_id("account-e2e.newcomer")).to_contain_text("therapist")
+    form.get_by_label("Username").fill("e2e.newcomer")  # taken: the server's 409, typed kept
+    form.get_by_label("Full name").fill("Someone Else")
+    form.get_by_test_id("create-account").click()
+    expect(form.get_by_test_id("form-message")).to_contain_text("taken")
+    expect(form.get_by_label("Full name")).to_have_value("Someone Else")
+    screenshot(page, "accounts")
+
+    newcomer = browser.new_context(base_url=e2e_server.base, locale="en-GB")
+    try:
+        other = newcomer.new_page()
+        log_in(other, "e2e.newcomer", password)
+        other.get_by_role("link", name="Patients").click()
+        expect(other.get_by_test_id("patients-empty")).to_contain_text("assigned to you")
+        expect(other.get_by_role("link", name="Accounts")).to_have_count(0)
+
+        page.get_by_role(
+            "checkbox", name=f"{e2e_server.patient_code} assigned to e2e.newcomer"
+        ).check()
+        expect(page.get_by_test_id("assign-message")).to_contain_text("now assigned")
+        other.reload()
+        link = other.get_by_test_id("patients-table").get_by_role(
+            "link", name=e2e_server.patient_code
+        )
+        link.click()
+        expect(other.get_by_test_id("assigned-therapists")).to_contain_text("Assigned to you")
+
+        # Unassigned again, from the patient's side.
+        page.goto(f"/#/patients/{e2e_server.patient_id}")
+        page.get_by_test_id("assigned-therapists").get_by_label(re.compile("^New Comer")).uncheck()
+        expect(page.get_by_test_id("assigned-therapists")).to_contain_text("Saved")
+        patient = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}")
+        assert len(patient["therapist_ids"]) == 1, "only the e2e therapist, who created it"
+    finally:
+        newcomer.close()
+
+
+def test_a_plan_is_prescribed_on_the_patients_page_and_booked_from(
+    page: Page, e2e_server: E2EServer
+) -> None:
+    log_in(page)
+    page.goto(f"/#/patients/{e2e_server.patient_id}")
+    page.get_by_role("button", name="New plan").click()
+    form = page.get_by_test_id("plan-form")
+    form.get_by_label("Plan", exact=True).fill("Passive, 4 weeks")
+    form.get_by_label("Sessions per week").fill("0")
+    form.get_by_label("Peak flexion (°)").fill("35")
+    form.get_by_label("Cycle period (s)").fill("6")
+    form.get_by_label("Repetitions").fill("8")
+    form.get_by_test_id("plan-save").click()
+    expect(form.get_by_test_id("error-plan-per-week")).to_contain_text("1 to 21")
+    expect(form.get_by_label("Plan", exact=True)).to_have_value("Passive, 4 weeks")  # kept
+    form.get_by_label("Sessions per week").fill("5")
+    form.get_by_test_id("plan-save").click()
+    plans = page.get_by_test_id("plans-table")
+    expect(plans).to_contain_text("peak 35.0° · 6 s × 8")
+    plan = e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/plans")[-1]
+    assert plan["sessions_per_week"] == 5
+    assert abs(plan["parameters"]["peak_rad"] - 35 / 57.29577951308232) < 1e-9
+
+    plans.get_by_role("link", name="Book from this plan").last.click()
+    booking = page.get_by_test_id("booking-form")
+    expect(booking.get_by_test_id("booking-from-plan")).to_contain_text("Passive, 4 weeks")
+    expect(booking.get_by_label("Peak flexion (°)")).to_have_value("35")
+    expect(booking.get_by_label("Repetitions")).to_have_value("8")
+    day = date.today() + timedelta(days=5)
+    booking.get_by_label("Patient", exact=True).select_option(label=e2e_server.patient_code)
+    booking.get_by_label("Date").fill(day.isoformat())
+    booking.get_by_label("Start").fill("14:00")
+    booking.get_by_label("Duration (min)").fill("30")
+    booking.get_by_role("button", name="Book").click()
+    expect(
+        page.get_by_test_id("schedule").locator("article.booking").filter(has_text="14:00–14:30")
+    ).to_contain_text("peak 35.0°")
+    screenshot(page, "schedule-from-plan")
+
+
+AXE = ROOT / "frontend" / "node_modules" / "axe-core" / "axe.min.js"
+
+
+def _axe_violations(page: Page) -> list[str]:
+    """Serious and critical accessibility violations axe-core finds on the page now."""
+    page.add_script_tag(path=str(AXE))
+    found = page.evaluate(
+        """async () => {
+            const r = await axe.run(document);
+            return {
+                checked: r.passes.length,
+                violations: r.violations
+                    .filter((v) => v.impact === "serious" || v.impact === "critical")
+                    .map((v) => `${v.id} (${v.impact}): ${v.nodes.length}× ${v.help}: `
+                         + v.nodes.slice(0, 3).map((n) => n.target.join(" ")).join(" | ")),
+            };
+        }"""
+    )
+    assert found["checked"] > 10, "axe-core checked nothing: not injected?"
+    return [str(v) for v in found["violations"]]
+
+
+def test_every_page_passes_axe_core(browser: Browser, e2e_server: E2EServer) -> None:
+    """axe-core (the npm package, injected here): no serious or critical violation on the
+    login page and on every page a therapist or an admin opens. The page's Content
+    Security Policy forbids inline scripts, so this context alone bypasses it to inject
+    axe; the page itself is served as always."""
+    context = browser.new_context(base_url=e2e_server.base, locale="en-GB", bypass_csp=True)
+    try:
+        _check_every_page(context.new_page(), e2e_server)
+    finally:
+        context.close()
+
+
+def _check_every_page(page: Page, e2e_server: E2EServer) -> None:
+    page.goto("/")
+    page.get_by_label("Username").wait_for()
+    problems = {"login": _axe_violations(page)}
+    log_in(page, "admin", e2e_server.admin_password)
+    for name, route, ready in (
+        ("console", "/#/console", "start-form"),
+        ("patients", "/#/patients", "patients-table"),
+        ("patient", f"/#/patients/{e2e_server.patient_id}", "rom-table"),
+        ("schedule", "/#/schedule", "booking-form"),
+        ("accounts", "/#/accounts", "accounts-table"),
+    ):
+        page.goto(route)
+        page.get_by_test_id(ready).wait_for()
+        problems[name] = _axe_violations(page)
+    assert all(not v for v in problems.values()), problems

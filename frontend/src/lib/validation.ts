@@ -28,6 +28,9 @@ export const LIMITS = {
   seed: { min: 0, max: 2 ** 31 - 1 },
   bookingMaxS: 4 * 3600,
   reasonMax: 500,
+  usernamePattern: /^[a-z0-9][a-z0-9._-]{1,63}$/,
+  fullNameMax: 128,
+  passwordMin: 12,
 } as const;
 
 function result<T>(errors: FieldErrors, build: () => T): Checked<T> {
@@ -68,6 +71,42 @@ export function checkLogin(f: LoginForm): Checked<LoginForm> {
   if (f.password === "") errors.password = "enter your password";
   else if (f.password.length > 256) errors.password = "at most 256 characters";
   return result(errors, () => ({ username: f.username.trim(), password: f.password }));
+}
+
+// -- accounts --------------------------------------------------------------------------
+
+export interface AccountForm {
+  username: string;
+  full_name: string;
+  role: "admin" | "therapist";
+}
+
+export function checkAccount(f: AccountForm): Checked<AccountForm> {
+  const errors: FieldErrors = {};
+  const username = f.username.trim();
+  const fullName = f.full_name.trim();
+  if (!LIMITS.usernamePattern.test(username)) {
+    errors.username = "2–64 characters: lower-case letters, digits, “.”, “_” or “-”, starting with a letter or digit";
+  }
+  if (!fullName) errors.full_name = "enter the person's name";
+  else if (fullName.length > LIMITS.fullNameMax) errors.full_name = `at most ${LIMITS.fullNameMax} characters`;
+  return result(errors, () => ({ username, full_name: fullName, role: f.role }));
+}
+
+// Letters and digits a person cannot misread (no 0/O, 1/l/I).
+const PASSWORD_ALPHABET = "abcdefghijkmnpqrstuvwxyzABCDEFGHJKLMNPQRSTUVWXYZ23456789";
+
+/** A new password from the browser's cryptographic generator: 16 characters (about 93 bits). */
+export function newPassword(length = 16): string {
+  const out: string[] = [];
+  const bytes = new Uint8Array(1);
+  while (out.length < Math.max(length, LIMITS.passwordMin)) {
+    crypto.getRandomValues(bytes);
+    const b = bytes[0] ?? 255;
+    // Rejection sampling: no character is likelier than another.
+    if (b < 256 - (256 % PASSWORD_ALPHABET.length)) out.push(PASSWORD_ALPHABET[b % PASSWORD_ALPHABET.length] ?? "");
+  }
+  return out.join("");
 }
 
 // -- patients --------------------------------------------------------------------------
@@ -111,19 +150,32 @@ export function checkPatient(f: PatientForm): Checked<PatientBody> {
 
 // -- range of motion (typed in degrees, sent in rad) -----------------------------------
 
+/** How a range of motion was measured (the server's `RomMethod`). */
+export const ROM_METHODS = ["goniometer, active", "goniometer, passive", "glove, active", "glove, passive"] as const;
+export type RomMethod = (typeof ROM_METHODS)[number];
+
 export interface RangeForm {
   flexion_deg: string[];
   extension_deg: string[];
+  method: RomMethod;
+  /** When it was measured: local date and time, as typed. */
+  date: string;
+  time: string;
 }
 
 export interface RangeBody {
   flexion_rad: number[];
   extension_rad: number[];
-  source: string;
+  source: RomMethod;
+  measured_at: string;
 }
 
-export function checkRange(f: RangeForm): Checked<RangeBody> {
+export function checkRange(f: RangeForm, now: Date = new Date()): Checked<RangeBody> {
   const errors: FieldErrors = {};
+  const at = localDateTime(f.date, f.time);
+  if (!at) errors.measured_at = "enter the date and the time of the measurement";
+  // The server allows a few minutes for the clocks of a tablet and the server.
+  else if (at.getTime() > now.getTime() + 5 * 60_000) errors.measured_at = "is in the future";
   const flexMax = floorDeg(LIMITS.flexionRad.max);
   const extMax = floorDeg(LIMITS.extensionRad.max);
   const flex = FINGERS.map((_, i) =>
@@ -135,7 +187,10 @@ export function checkRange(f: RangeForm): Checked<RangeBody> {
   return result(errors, () => ({
     flexion_rad: flex.map((d) => d / DEG_PER_RAD),
     extension_rad: ext.map((d) => d / DEG_PER_RAD),
-    source: "manual",
+    source: f.method,
+    // The time typed has minutes only: within the current minute it means now (a second
+    // measurement in the same minute is then not "before the newest").
+    measured_at: (at && now.getTime() - at.getTime() >= 0 && now.getTime() - at.getTime() < 60_000 ? now : (at as Date)).toISOString(),
   }));
 }
 

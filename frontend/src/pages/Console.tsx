@@ -9,15 +9,23 @@ import { LIVE_STATUSES, type Patient, type Session, type SessionStart, type Stat
 import { EventsList } from "../components/Events";
 import { Field, FormMessage, TextField } from "../components/Field";
 import { LivePlots } from "../components/LivePlots";
-import { DEFAULT_MIRROR, MirrorFields, type MirrorForm, mirrorCapabilities, mirrorParameters } from "../components/MirrorFields";
+import {
+  DEFAULT_MIRROR,
+  MirrorFields,
+  type MirrorForm,
+  MirrorSettings,
+  mirrorCapabilities,
+  mirrorParameters,
+} from "../components/MirrorFields";
 import { DEFAULT_PASSIVE, PassiveFields, passiveField } from "../components/PassiveFields";
+import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
 import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, type Finger, isFinger } from "../lib/fingers";
 import { href, navigate } from "../lib/router";
 import { useStore } from "../lib/store";
 import { addDays, formatTime, parseDay, formatDate } from "../lib/time";
-import { formatDeg, formatNumber } from "../lib/units";
+import { degreesInText, formatDeg, formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import {
   CONTROLLER_NAMES,
@@ -29,6 +37,29 @@ import {
 } from "../lib/validation";
 import type { LiveSession } from "../live/session";
 import { dismiss, follow, followed, refreshStations, stations as stationsStore } from "../state/live";
+import { watchingLive } from "../state/auth";
+import { ESTOP_KEY } from "../components/EStop";
+
+/**
+ * Keys pressed while the 3D hand has the focus go to its frame, not to this page: pass
+ * Escape on, so the emergency stop's key works there too. The frame is served by this
+ * server (the API's proxy), so the page may listen in it.
+ */
+function forwardEscape(frame: HTMLIFrameElement): void {
+  const inner = frame.contentWindow;
+  if (!inner) return;
+  try {
+    inner.addEventListener(
+      "keydown",
+      (e: KeyboardEvent) => {
+        if (e.key === ESTOP_KEY && !e.repeat) window.dispatchEvent(new KeyboardEvent("keydown", { key: ESTOP_KEY }));
+      },
+      { capture: true },
+    );
+  } catch {
+    /* another origin: nothing to listen to (the header's button still works) */
+  }
+}
 
 const CONTROLLER_LABEL: Record<string, string> = {
   pamdash: "pamdash (default)",
@@ -101,6 +132,10 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
   const [mode, setMode] = useState<"passive" | "mirror">("passive");
   const [passive, setPassive] = useState<PassiveForm>(DEFAULT_PASSIVE);
   const [mirror, setMirror] = useState<MirrorForm>(DEFAULT_MIRROR);
+  const [mirrorCaps, setMirrorCaps] = useState<Awaited<ReturnType<typeof mirrorCapabilities>> | null>(null);
+  useEffect(() => {
+    if (mode === "mirror") void mirrorCapabilities().then(setMirrorCaps, () => setMirrorCaps(null));
+  }, [mode]);
   const [controller, setController] = useState<ControllerForm>({ name: "pamdash", nodes: "10", seed: "0" });
   const [errors, setErrors] = useState<FieldErrors>({});
   const [message, setMessage] = useState("");
@@ -126,6 +161,8 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
       if (p === "parameters.mode") return "mode";
       if (p.startsWith("parameters.source")) return "source";
       if (p === "parameters.duration_s") return "duration_s";
+      if (p === "parameters.cutoff_hz") return "cutoff_hz";
+      if (p.startsWith("parameters.healthy_flexion_rad")) return "healthy_flexion_deg";
       if (p === "patient_id") return "patient";
       return passiveField(p) ?? controllerField(p);
     });
@@ -249,6 +286,14 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
                 station={station.id}
                 stations={stations}
               />
+              {mirrorCaps?.hasSettings ? (
+                <MirrorSettings
+                  form={mirror}
+                  set={setMirror}
+                  errors={errors}
+                  healthySide={patient ? (patient.affected_side === "left" ? "right" : "left") : null}
+                />
+              ) : null}
             </fieldset>
           )}
           <Field id="start-controller" label="Controller" error={errors.controller}>
@@ -319,6 +364,24 @@ function useNow(ms: number): number {
 
 const HAND_KEY = "pamdash.hand";
 
+/** Why a session was stopped early, as a clinician records it; the server keeps it as
+ * the session's end reason (at most 500 characters). */
+export const STOP_REASONS = [
+  "patient asked to stop",
+  "pain",
+  "fatigue",
+  "spasticity or cramp",
+  "glove fit or equipment",
+  "time (planned end)",
+  "other",
+] as const;
+const STOP_DETAIL_MAX = 400;
+
+function stopReason(why: string, detail: string): string {
+  const d = detail.trim().slice(0, STOP_DETAIL_MAX);
+  return `${why}${d ? ` (${d})` : ""}`;
+}
+
 const LINK_ALARMS = new Set(["link_lost", "frame_stale", "device_unhealthy"]);
 
 function gloveState(live: LiveSession, now: number, stream: string, status: string, lastLinkAlarm: string | null) {
@@ -331,6 +394,55 @@ function gloveState(live: LiveSession, now: number, stream: string, status: stri
   const missing = FINGERS.filter((_, i) => live.newest?.measured_rad[i] === null);
   if (missing.length) return { level: "warn", text: `no reading from: ${missing.join(", ")}` };
   return { level: "ok", text: "connected, readings arriving" };
+}
+
+/** A chamber below this measured pressure counts as vented, kPa gauge (sensor noise and
+ * the residue of a chamber that has just been opened stay below it). */
+export const VENTED_KPA = 10;
+
+/**
+ * The glove's state as seen from the door: vented, pressurised or faulted, from the
+ * measured chamber pressures (not from the session's status), with a word and a symbol
+ * beside the colour.
+ */
+function GloveIndicator({ live, now, stream, status }: { live: LiveSession; now: number; stream: string; status: string }) {
+  const m = live.newest;
+  const measured = m ? [...m.pressure_a_kpa, ...m.pressure_b_kpa].filter((x): x is number => x !== null) : [];
+  const peak = measured.length ? Math.max(...measured) : Number.NaN;
+  const age = (now - live.lastSampleAt) / 1000;
+  let level: "vented" | "pressurised" | "faulted" | "unknown";
+  let word: string;
+  let detail: string;
+  if (stream === "ended") {
+    level = "unknown";
+    word = "NOT MEASURED";
+    detail = `since the session ended; the server vents the glove at the end${Number.isFinite(peak) ? ` (last reading ${formatNumber(peak, 1, "kPa")})` : ""}`;
+  } else if (!m || !Number.isFinite(peak) || age > 1.5) {
+    level = "unknown";
+    word = "UNKNOWN";
+    detail = m ? `no pressure reading for ${age.toFixed(0)} s` : "waiting for the first reading";
+  } else if (status === "faulted") {
+    level = "faulted";
+    word = "FAULTED";
+    detail = peak < VENTED_KPA ? `vented: every chamber below ${VENTED_KPA} kPa` : `venting: up to ${formatNumber(peak, 1, "kPa")} still measured`;
+  } else if (peak < VENTED_KPA) {
+    level = "vented";
+    word = "VENTED";
+    detail = `every chamber below ${VENTED_KPA} kPa`;
+  } else {
+    level = "pressurised";
+    word = "PRESSURISED";
+    detail = `up to ${formatNumber(peak, 1, "kPa")} measured`;
+  }
+  const symbol = { vented: "○", pressurised: "▲", faulted: "✖", unknown: "?" }[level];
+  return (
+    <p class={`glove-indicator glove-indicator--${level}`} data-testid="glove-indicator" data-level={level} role="status">
+      <span class="glove-indicator-symbol" aria-hidden="true">
+        {symbol}
+      </span>{" "}
+      <strong>Glove {word}</strong> <span class="small">{detail}</span>
+    </p>
+  );
 }
 
 /** After a fault: are the valves really closed? From the newest sample's commands. */
@@ -355,6 +467,8 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
   const info = useStore(live.info);
   const now = useNow(500);
   const [confirmStop, setConfirmStop] = useState(false);
+  const [stopWhy, setStopWhy] = useState<string>(STOP_REASONS[0] ?? "");
+  const [stopDetail, setStopDetail] = useState("");
   const [showHand, setShowHandState] = useState(() => localStorage.getItem(HAND_KEY) !== "hidden");
   const setShowHand = (on: boolean) => {
     localStorage.setItem(HAND_KEY, on ? "shown" : "hidden");
@@ -378,6 +492,8 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
   const lastLink = [...info.events].reverse().find((e) => LINK_ALARMS.has(e.alarm))?.alarm ?? null;
   const glove = gloveState(live, now, info.stream, status, lastLink);
   const liveStatus = LIVE_STATUSES.includes(status) && !ended;
+  // A therapist watching a running session is present, hands on the keyboard or not.
+  useEffect(() => (liveStatus ? watchingLive() : undefined), [liveStatus]);
 
   const command = async (verb: "pause" | "resume" | "stop" | "reset") => {
     setCommandError("");
@@ -390,9 +506,12 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
           : verb === "resume"
             ? await unwrap(api.POST("/api/v1/sessions/{run_id}/resume", path))
             : verb === "stop"
-              ? await unwrap(api.POST("/api/v1/sessions/{run_id}/stop", path))
+              ? await unwrap(
+                  api.POST("/api/v1/sessions/{run_id}/stop", { ...path, body: { reason: stopReason(stopWhy, stopDetail) } }),
+                )
               : await unwrap(api.POST("/api/v1/sessions/{run_id}/reset", path));
       live.info.set({ ...live.info.get(), status: run.status, fault: run.fault ?? null, session: run.ended_at ? run : live.info.get().session });
+      void refreshStations(); // the station tabs say the same at once, not at the next poll
     } catch (e) {
       setCommandError(errorInfo(e).message);
     } finally {
@@ -435,6 +554,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             {session ? ` · ${session.controller}` : ""}
           </p>
         </div>
+        <GloveIndicator live={live} now={now} stream={info.stream} status={status} />
         <div class="connections" aria-label="Connections">
           <p class={`conn conn--${glove.level}`} data-testid="glove-state">
             <span class="dot" aria-hidden="true" /> Glove ({station.driver_type}): {glove.text}
@@ -462,8 +582,24 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             </button>
           ) : null}
           {liveStatus && confirmStop ? (
-            <span class="confirm">
-              End the session now?{" "}
+            <span class="confirm" role="group" aria-label="End the session">
+              End the session now? Why:{" "}
+              <select aria-label="Reason for stopping" value={stopWhy} onChange={(e) => setStopWhy((e.currentTarget as HTMLSelectElement).value)} data-testid="stop-reason">
+                {STOP_REASONS.map((r) => (
+                  <option key={r} value={r}>
+                    {r}
+                  </option>
+                ))}
+              </select>{" "}
+              <input
+                type="text"
+                aria-label="Details (optional)"
+                placeholder="details (optional)"
+                maxLength={STOP_DETAIL_MAX}
+                value={stopDetail}
+                onInput={(e) => setStopDetail((e.currentTarget as HTMLInputElement).value)}
+                data-testid="stop-detail"
+              />{" "}
               <button type="button" class="danger" onClick={() => void command("stop")} data-testid="stop-confirm">
                 End session
               </button>{" "}
@@ -483,7 +619,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
       {status === "faulted" && !ended ? (
         <section class="fault-panel" role="alert" aria-labelledby="fault-title" data-testid="fault-panel">
           <h2 id="fault-title">Faulted: the glove is vented</h2>
-          <p data-testid="fault-reason">{info.fault ?? "a latching safety alarm"}</p>
+          <p data-testid="fault-reason">{info.fault ? degreesInText(info.fault) : "a latching safety alarm"}</p>
           <VentState live={live} />
           <p>
             Check the patient and the glove. Resetting is your decision; the session then stays paused until you
@@ -499,7 +635,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
         <section class="ended-panel" aria-labelledby="ended-title" data-testid="ended-panel">
           <h2 id="ended-title">
             Session ended: {info.session?.status ?? status}
-            {info.session?.end_reason ? <span class="muted"> ({info.session.end_reason})</span> : null}
+            {info.session?.end_reason ? <span class="muted"> ({degreesInText(info.session.end_reason)})</span> : null}
           </h2>
           <a class="button primary big" href={href(["sessions", live.runId])} data-testid="open-summary">
             Open the summary
@@ -540,6 +676,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
                 <p class="muted small">Measured pose solid, desired pose as a ghost.</p>
                 <iframe
                   src={station.hand_view_path}
+                  onLoad={(e) => forwardEscape(e.currentTarget as HTMLIFrameElement)}
                   title={`3D hand of ${station.name}: measured pose, desired as a ghost`}
                   class="hand-frame"
                   data-testid="hand-frame"
@@ -548,6 +685,10 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             ) : (
               <p class="muted small">Hidden (it draws in software on a machine without a GPU).</p>
             )}
+          </section>
+          <section class="card" aria-labelledby="record-title">
+            <h2 id="record-title">Clinical record</h2>
+            <SessionRecordForm runId={live.runId} phase={ended ? "ended" : "live"} />
           </section>
           <section class="card" aria-labelledby="stats-title">
             <h2 id="stats-title">Tracking statistics</h2>

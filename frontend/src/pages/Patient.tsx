@@ -3,8 +3,10 @@ import { api, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
 import { CalibrationForm } from "../components/CalibrationForm";
 import { PatientForm } from "../components/PatientForm";
+import { PlansCard } from "../components/Plans";
 import { ProgressCharts } from "../components/Progress";
 import { RangeForm } from "../components/RangeForm";
+import { TherapistAssignment } from "../components/TherapistAssignment";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { href } from "../lib/router";
 import { addDays, formatDate, formatDateTime, parseDay, tzQuery } from "../lib/time";
@@ -75,6 +77,13 @@ export function PatientPage({ id }: { id: number }) {
         )}
       </section>
 
+      <PlansCard patient={p} />
+
+      <section class="card" aria-labelledby="therapists-title">
+        <h2 id="therapists-title">Therapists</h2>
+        <TherapistAssignment patient={p} onSaved={() => patient.reload()} />
+      </section>
+
       <section class="card" aria-labelledby="rom-title">
         <div class="section-head">
           <h2 id="rom-title">Range of motion</h2>
@@ -114,6 +123,7 @@ export function PatientPage({ id }: { id: number }) {
               <thead>
                 <tr>
                   <th scope="col">Measured</th>
+                  <th scope="col">Method</th>
                   {FINGERS.map((f) => (
                     <th key={f} scope="col">
                       {FINGER_LABEL[f]} flex / ext
@@ -128,6 +138,7 @@ export function PatientPage({ id }: { id: number }) {
                   .map((r) => (
                     <tr key={r.id}>
                       <th scope="row">{formatDateTime(r.measured_at)}</th>
+                      <td>{r.source}</td>
                       {FINGERS.map((f, i) => (
                         <td key={f}>
                           {formatDeg(r.flexion_rad[i])} / {formatDeg(r.extension_rad[i])}

@@ -7,11 +7,12 @@ import type uPlot from "uplot";
 import { api, unwrap } from "../api/client";
 import { Chart, COLORS } from "../components/Chart";
 import { EventsList } from "../components/Events";
+import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
 import { FINGERS, FINGER_LABEL, type Finger, isFinger } from "../lib/fingers";
 import { href } from "../lib/router";
 import { durationText, formatDateTime, parseIso, tzQuery } from "../lib/time";
-import { DEG_PER_RAD, formatDeg } from "../lib/units";
+import { DEG_PER_RAD, formatDeg, degreesInText } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 
 /** Above this many stored samples (about 33 min at 100 Hz) the plots are not loaded. */
@@ -49,6 +50,9 @@ function decimate(s: Samples, finger: number): uPlot.AlignedData {
 
 const SUMMARY_OPTIONS: Omit<uPlot.Options, "width" | "height"> = {
   scales: { x: { time: false } },
+  // The legend names the lines only: with live values it read "t (s): — desired: —"
+  // until the cursor was over the plot; the axes carry the units.
+  legend: { live: false },
   axes: [
     { values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)} s`) },
     { values: (_u, ticks) => ticks.map((v) => `${v.toFixed(0)}°`) },
@@ -126,7 +130,7 @@ export function SessionSummaryPage({ id }: { id: number }) {
           </div>
           <div>
             <dt>Why it ended</dt>
-            <dd>{r.end_reason || "—"}</dd>
+            <dd>{r.end_reason ? degreesInText(r.end_reason) : "—"}</dd>
           </div>
           <div>
             <dt>Mode</dt>
@@ -149,6 +153,10 @@ export function SessionSummaryPage({ id }: { id: number }) {
         ) : null}
       </section>
 
+      <section class="card" aria-labelledby="sum-record">
+        <h2 id="sum-record">Clinical record</h2>
+        <SessionRecordForm runId={id} phase={r.ended_at ? "ended" : "live"} />
+      </section>
       <section class="card" aria-labelledby="sum-stats">
         <h2 id="sum-stats">Tracking statistics</h2>
         {rows.length ? (
