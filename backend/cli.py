@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import logging
 import math
 import signal
 import sys
@@ -21,8 +22,8 @@ from sqlalchemy.engine import make_url
 from sqlalchemy.exc import SQLAlchemyError
 
 from backend.storage.database import DatabaseNotMigratedError
-from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
-from pamcore.exceptions import PamcoreError
+from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER, controller_settings
+from pamcore.exceptions import PamcoreError, ParameterError
 from pamcore.metrics import OSCILLATION_CUTOFF_HZ, WINDOW_S
 from pamcore.parameters import FINGERS
 from pamcore.plant_config import PlantConfig
@@ -66,6 +67,43 @@ def _number(kind: type[float] | type[int], low: float, high: float, *, open_low:
 POSITIVE_SECONDS = _number(float, 0.0, 1e6, open_low=True)
 
 
+def _setting(text: str) -> tuple[str, float]:
+    """An argparse type for ``--set NAME=VALUE``: the name and a finite number (the name
+    and the range are checked against the controller's settings once it is known)."""
+    name, sep, value = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"must be NAME=VALUE, got {text!r}")
+    try:
+        number = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{name}: must be a number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise argparse.ArgumentTypeError(f"{name}: must be a finite number, got {value!r}")
+    return name, number
+
+
+def _add_set(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
+                        dest="overrides", help="change one of the controller's documented "
+                        "settings (repeatable; docs/bench.md)")  # fmt: skip
+
+
+def _overrides(args: argparse.Namespace) -> dict[str, float]:
+    """The ``--set`` overrides, checked against the controller's settings (names, ranges).
+
+    Raises:
+        ParameterError: a setting given twice, unknown, or out of range.
+    """
+    overrides: dict[str, float] = {}
+    for name, value in args.overrides:
+        if name in overrides:
+            raise ParameterError(name, "given twice with --set")
+        overrides[name] = value
+    controller_settings(args.controller, overrides)
+    return overrides
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="pamdash", description=__doc__.splitlines()[0] if __doc__ else None)
     commands = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -92,6 +130,10 @@ def build_parser() -> argparse.ArgumentParser:
     tracking.add_argument("--json", action="store_true", help="print one JSON object")
     tracking.add_argument("--samples", type=Path, default=None, metavar="FILE.csv",
                           help="also write every step as the session samples CSV")  # fmt: skip
+    tracking.add_argument("--supervised", action="store_true",
+                          help="step the loop through the safety supervisor on the simulated "
+                          "glove, as a session does, and report its alarms")  # fmt: skip
+    _add_set(tracking)
 
     robust = bench_cmds.add_parser(
         "robustness", help="a seeded Monte-Carlo family of plants, passive protocol"
@@ -101,6 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     robust.add_argument("--plant", type=Path, default=None, help="base plant TOML file")
     robust.add_argument("--json", action="store_true", help="print one JSON object")
+    _add_set(robust)
 
     reproduce = bench_cmds.add_parser("reproduce", help="regenerate Figures 15-18 and Table 3")
     reproduce.add_argument("--out", type=Path, required=True, help="output directory")
@@ -140,6 +183,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _tracking(args: argparse.Namespace) -> int:
+    overrides = _overrides(args)
     plant = PlantConfig.paper_twin() if args.plant is None else PlantConfig.load(args.plant)
     experiment = TrackingExperiment(
         controller=args.controller,
@@ -149,8 +193,18 @@ def _tracking(args: argparse.Namespace) -> int:
         dt_s=args.dt,
         nodes=args.nodes,
         seed=args.seed,
+        settings=overrides,
     )
-    run = experiment.run()
+    alarms: list[dict[str, object]] | None = None
+    if args.supervised:
+        from hardware.supervised import run_supervised  # noqa: PLC0415 - the rig on demand
+
+        # Its alarms are in the output; not also on stderr by logging's last resort.
+        logging.getLogger("hardware").addHandler(logging.NullHandler())
+        supervised = run_supervised(experiment)
+        run, alarms = supervised.run, supervised.alarms_dict()
+    else:
+        run = experiment.run()
     if args.samples is not None:
         from backend.reports.exports import tracking_block, write_sample_csv  # noqa: PLC0415
 
@@ -178,13 +232,18 @@ def _tracking(args: argparse.Namespace) -> int:
             "seed": args.seed,
             "dt": args.dt,
             "duration_s": args.duration,
+            "settings": overrides,
+            "supervised": args.supervised,
             "wall_s": run.wall_s,
             "windows": windows,
             "fingers": stats,
+            **({} if alarms is None else {"alarms": alarms}),
         }))  # fmt: skip
         return 0
-    print(f"{args.controller} on {plant.source}, {args.trajectory}, {args.duration:g} s at "
-          f"dt {args.dt:g} s, seed {args.seed}: {run.wall_s:.2f} s wall; stable window "
+    changed = "".join(f", {k}={v:g}" for k, v in overrides.items())
+    how = ", supervised" if args.supervised else ""
+    print(f"{args.controller}{changed} on {plant.source}, {args.trajectory}, {args.duration:g} s "
+          f"at dt {args.dt:g} s, seed {args.seed}{how}: {run.wall_s:.2f} s wall; stable window "
           f"{windows['stable_s'][0]:g}-{end_s:g} s")  # fmt: skip
     print(f"{'finger':<8}{'window':<9}{'max/rad':>10}{'mean/rad':>10}{'rmse/rad':>10}")
     for name, s in stats.items():
@@ -201,12 +260,17 @@ def _tracking(args: argparse.Namespace) -> int:
                   f"{osc['dominant_hz']:>13.2f}")  # fmt: skip
         else:
             print(f"{name:<8}  (window too short)")
+    if alarms is not None:
+        print(f"safety supervisor: {len(alarms)} alarm{'' if len(alarms) == 1 else 's'}")
+        for a in alarms:
+            print(f"{a['t_s']:>10.2f} s  {a['alarm']:<16}{a['finger'] or '':<8}{a['message']}")
     return 0
 
 
 def _robustness(args: argparse.Namespace) -> int:
     from tqdm import tqdm  # noqa: PLC0415 - only this command draws a bar
 
+    overrides = _overrides(args)
     base = PlantConfig.paper_twin() if args.plant is None else PlantConfig.load(args.plant)
     name = args.controller
     with tqdm(total=args.plants, unit="plant", file=sys.stderr, disable=None) as bar:
@@ -214,12 +278,13 @@ def _robustness(args: argparse.Namespace) -> int:
         def advance(_done: int, _total: int) -> None:
             bar.update(1)
 
-        result = robustness(name, args.plants, args.seed, base, advance)
+        result = robustness(name, args.plants, args.seed, base, advance, overrides)
     if args.json:
         print(json.dumps(result))
         return 0
+    changed = "".join(f", {k}={v:g}" for k, v in overrides.items())
     print(
-        f"{name} on {args.plants} plants (seed {args.seed}), passive protocol "
+        f"{name}{changed} on {args.plants} plants (seed {args.seed}), passive protocol "
         f"{result['duration_s']:g} s, stable window the last {result['stable_window_s']:g} s"
     )
     print(f"{'finger':<8}{'rmse p50':>10}{'rmse p95':>10}{'ringing':>9}{'overshoot':>11}")

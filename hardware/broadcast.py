@@ -46,7 +46,10 @@ class Broadcast(Generic[T]):
         self._lock = threading.Lock()
 
     def subscribe(self, maxlen: int = 1024) -> Subscription[T]:
-        sub: Subscription[T] = Subscription(maxlen)
+        return self.attach(Subscription(maxlen))
+
+    def attach(self, sub: Subscription[T]) -> Subscription[T]:
+        """Add a subscription made elsewhere (one that keeps its items its own way)."""
         with self._lock:
             self._subs = (*self._subs, sub)
         return sub

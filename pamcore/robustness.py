@@ -23,7 +23,7 @@ no-limit-cycle criterion).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -88,7 +88,9 @@ class PlantOutcome:
     overshoot_rad: FloatArray
 
 
-def run_on_plant(controller: str, plant: PlantConfig, seed: int) -> PlantOutcome:
+def run_on_plant(
+    controller: str, plant: PlantConfig, seed: int, settings: Mapping[str, float] | None = None
+) -> PlantOutcome:
     """The passive protocol on one plant: stable RMSE, ringing, overshoot past the prescription.
 
     The RMSE is the finger's (the twin's true angle against the desired), as the
@@ -99,7 +101,9 @@ def run_on_plant(controller: str, plant: PlantConfig, seed: int) -> PlantOutcome
     up to three times the paper twin's, and noise is not motion) goes beyond the
     trajectory's peak or below its rest, over the whole run (0 if never).
     """
-    run = TrackingExperiment(controller, plant, "passive", DURATION_S, DT_S, seed=seed).run()
+    run = TrackingExperiment(
+        controller, plant, "passive", DURATION_S, DT_S, seed=seed, settings=settings or {}
+    ).run()
     stable = run.t_s > run.t_s[-1] - STABLE_S
     err = (run.desired_rad - run.measured_rad)[stable]
     true_err = (run.desired_rad - run.true_angle_rad)[stable]
@@ -119,8 +123,10 @@ def robustness(
     seed: int = 0,
     base: PlantConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
+    settings: Mapping[str, float] | None = None,
 ) -> dict[str, object]:
-    """The family's figures per finger (the ``bench robustness --json`` format).
+    """The family's figures per finger (the ``bench robustness --json`` format), the
+    controller's ``settings`` overridden by name on every plant (``--set``).
 
     Raises:
         ParameterError: if ``plants`` < 1.
@@ -129,10 +135,10 @@ def robustness(
         raise ParameterError("plants", f"must be at least 1, got {plants}")
     rng = np.random.default_rng(seed)
     twin = base or PlantConfig.paper_twin()
-    nominal = run_on_plant(controller, twin, seed)
+    nominal = run_on_plant(controller, twin, seed, settings)
     outcomes = []
     for k in range(plants):
-        outcomes.append(run_on_plant(controller, varied_plant(twin, rng), seed + k))
+        outcomes.append(run_on_plant(controller, varied_plant(twin, rng), seed + k, settings))
         if progress is not None:
             progress(k + 1, plants)
     rmse = np.array([o.rmse_rad for o in outcomes])
@@ -142,6 +148,7 @@ def robustness(
         "controller": controller,
         "plants": plants,
         "seed": seed,
+        "settings": dict(settings or {}),
         "duration_s": DURATION_S,
         "stable_window_s": STABLE_S,
         "fingers": {

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from pamcore.calibration import calibrate_finger_load, identify_hysteresis
-from pamcore.controllers import ControllerSetup, make_controller
+from pamcore.controllers import Controller, ControllerSetup, make_controller
 from pamcore.exceptions import ParameterError
 from pamcore.metrics import WINDOW_S, FingerStatistics
 from pamcore.model import FloatArray
@@ -98,7 +99,11 @@ def identified_hysteresis(plant: PlantConfig, seed: int = 0) -> FloatArray:
 
 @dataclass(frozen=True)
 class TrackingExperiment:
-    """One run's inputs; :meth:`run` gives the run."""
+    """One run's inputs; :meth:`run` gives the run.
+
+    ``settings`` overrides some of the controller's documented settings by name
+    (``--set NAME=VALUE``; :func:`pamcore.controllers.controller_settings`).
+    """
 
     controller: str
     plant: PlantConfig
@@ -107,8 +112,10 @@ class TrackingExperiment:
     dt_s: float = 0.01
     nodes: int = 10
     seed: int = 0
+    settings: Mapping[str, float] = field(default_factory=dict)
 
-    def run(self) -> TrackingRun:
+    def build(self) -> tuple[Controller, Trajectory]:
+        """The controller, set up as the bench sets it up, and the trajectory."""
         traj = trajectory_named(self.trajectory)
         setup = ControllerSetup(
             model=pam_model(self.plant),
@@ -117,7 +124,10 @@ class TrackingExperiment:
             seed=self.seed,
             hysteresis_n_m=identified_hysteresis(self.plant, self.seed),
         )
-        controller = make_controller(self.controller, setup)
+        return make_controller(self.controller, setup, self.settings), traj
+
+    def run(self) -> TrackingRun:
+        controller, traj = self.build()
         return simulate(controller, self.plant, traj, self.duration_s, self.dt_s, self.seed)
 
 

@@ -12,6 +12,7 @@ from hardware.driver import SupervisedCommand
 from hardware.drivers.simulated import SimulatedGlove
 from hardware.loop import ControlLoop, LoopSample
 from hardware.safety import SafetyLimits, SafetySupervisor
+from hardware.supervised import virtual_rig
 from pamcore.controllers import ControllerSetup, make_controller
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
@@ -57,14 +58,11 @@ def make_rig(
     trajectory: Trajectory | None = None,
     period_s: float = 0.01,
 ) -> Rig:
-    clock = VirtualClock()
-    glove = RecordingGlove(SimulatedGloveConfig(faults=faults or []), clock)
-    glove.connect()
+    glove = RecordingGlove(SimulatedGloveConfig(faults=faults or []), VirtualClock())
     traj = trajectory or PassiveTrajectory(period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, period_s))
-    supervisor = SafetySupervisor(glove, limits, clock, period_s)
-    loop = ControlLoop(glove, make_controller(controller, setup), traj, supervisor, period_s, clock)
-    return Rig(clock, glove, supervisor, loop)
+    rig = virtual_rig(make_controller(controller, setup), traj, limits, period_s, glove)
+    return Rig(rig.clock, glove, rig.supervisor, rig.loop)
 
 
 def vented(glove: SimulatedGlove) -> bool:

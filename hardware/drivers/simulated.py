@@ -29,8 +29,16 @@ MAX_STEP_S = 0.005
 class SimulatedGlove(GloveDriver):
     name = "simulated glove"
 
-    def __init__(self, config: SimulatedGloveConfig, clock: Clock | None = None) -> None:
+    def __init__(
+        self,
+        config: SimulatedGloveConfig,
+        clock: Clock | None = None,
+        plant: PlantConfig | None = None,
+    ) -> None:
+        """``plant``, if given, replaces ``config.plant``: a plant made in memory (the bench's
+        robustness family) has no file."""
         self.config = config
+        self._plant = plant
         self.clock = clock or MonotonicClock()
         self._twin: DigitalTwin | None = None
         self._lock = threading.Lock()
@@ -53,11 +61,13 @@ class SimulatedGlove(GloveDriver):
         return self._twin
 
     def connect(self) -> None:
-        plant = (
-            PlantConfig.paper_twin()
-            if self.config.plant is None
-            else PlantConfig.load(self.config.plant)
-        )
+        plant = self._plant
+        if plant is None:
+            plant = (
+                PlantConfig.paper_twin()
+                if self.config.plant is None
+                else PlantConfig.load(self.config.plant)
+            )
         with self._lock:
             self._twin = DigitalTwin(plant, self.config.seed)
             self._t0 = self._t_last = self.clock.now()

@@ -5,7 +5,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from typing import Any
 
 from pamcore.controllers.base import ChamberLimits, Controller
 from pamcore.controllers.bpnn import make_bpnn
@@ -14,9 +15,12 @@ from pamcore.controllers.fuzzy_pid import make_fuzzy_pid
 from pamcore.controllers.pamdash import make_pamdash
 from pamcore.controllers.pid import make_pid
 from pamcore.controllers.rbfnn import make_rbfnn, make_rbfnno
+from pamcore.controllers.settings import SETTINGS, controller_settings
 from pamcore.controllers.setup import ControllerSetup
 
-Factory = Callable[[ControllerSetup], Controller]
+Factory = Callable[[ControllerSetup, Any], Controller]
+"""``factory(setup, settings)``: ``settings`` of the controller's own class, ``None`` for its
+defaults."""
 
 CONTROLLERS: dict[str, Factory] = {
     "rbfnno": make_rbfnno,
@@ -35,11 +39,15 @@ DEFAULT_CONTROLLER = "pamdash"
 ``--controller default`` (``docs/control.md``)."""
 
 
-def make_controller(name: str, setup: ControllerSetup) -> Controller:
-    """Build the controller called ``name`` (``default``: :data:`DEFAULT_CONTROLLER`).
+def make_controller(
+    name: str, setup: ControllerSetup, overrides: Mapping[str, float] | None = None
+) -> Controller:
+    """Build the controller called ``name`` (``default``: :data:`DEFAULT_CONTROLLER`), with
+    some of its settings changed by ``overrides`` (:func:`controller_settings`).
 
     Raises:
         KeyError: naming the allowed controllers, if ``name`` is not one.
+        ParameterError: an override is not one of the controller's settings, or out of range.
     """
     if name == "default":
         name = DEFAULT_CONTROLLER
@@ -47,14 +55,18 @@ def make_controller(name: str, setup: ControllerSetup) -> Controller:
         factory = CONTROLLERS[name]
     except KeyError:
         raise KeyError(f"unknown controller {name!r}; allowed: {', '.join(CONTROLLERS)}") from None
-    return factory(setup)
+    return factory(setup, controller_settings(name, overrides) if overrides else None)
 
+
+assert SETTINGS.keys() == CONTROLLERS.keys(), "every controller has its settings"
 
 __all__ = [
     "CONTROLLERS",
     "DEFAULT_CONTROLLER",
+    "SETTINGS",
     "ChamberLimits",
     "Controller",
     "ControllerSetup",
+    "controller_settings",
     "make_controller",
 ]
