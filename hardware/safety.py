@@ -41,6 +41,9 @@ log = logging.getLogger(__name__)
 
 RANGE_BACKOFF_KPA_PER_RAD = 400.0
 """How much a chamber's pressure is cut per radian beyond the patient's range."""
+HOLD_RELEASE_BAND_RAD = 0.02
+"""A hold at an edge ends only with the finger this far back inside (four times the flex
+sensor's noise), so that noise about the edge does not release and re-engage it."""
 
 
 class Priority(StrEnum):
@@ -246,7 +249,11 @@ class SafetySupervisor:
         self._mismatch_since = np.full((N_FINGERS, 2), math.nan)
         self._missed_in_row = 0
         self._soft_limit_active = np.zeros((N_FINGERS, 2), dtype=bool)
+        self._range_level = np.full((N_FINGERS, 2), math.nan)
+        self._overshoot_holding = np.zeros((N_FINGERS, 2), dtype=bool)
+        self._prescription_level = np.full((N_FINGERS, 2), math.nan)
         self._overshoot_since = np.full((N_FINGERS, 2), math.nan)
+        self._setpoint: FloatArray | None = None
         self._oscillation.reset()
         self._capping = False
         self._raised_since_latch: set[tuple[Alarm, int | None]] = set()
@@ -391,6 +398,7 @@ class SafetySupervisor:
             if not frame.healthy:
                 self.trip(Alarm.DEVICE_UNHEALTHY, "the glove reports a fault")
             self._check_fingers(angles, pressures, prev if new else None, frame, now)
+            self._setpoint = None if desired_rad is None else np.asarray(desired_rad, np.float64)
             if new and not self.faulted:
                 self._check_oscillation(angles, pressures, desired_rad)
             if new:
@@ -430,10 +438,9 @@ class SafetySupervisor:
 
     def _first(self, alarm: Alarm, mask: np.ndarray, describe: Callable[[int], str]) -> bool:
         """Trip ``alarm`` on the first finger in ``mask``; whether any was."""
-        hits = np.flatnonzero(mask)
-        if hits.size == 0:
+        if not mask.any():  # the common case, without building the index array
             return False
-        i = int(hits[0])
+        i = int(np.flatnonzero(mask)[0])
         self.trip(alarm, f"{FINGERS[i]}: {describe(i)}", i)
         return True
 
@@ -556,53 +563,90 @@ class SafetySupervisor:
             self._last_command_s = now
             return command
 
-    def _hold(self, a: FloatArray, b: FloatArray, over_flex: FloatArray, over_ext: FloatArray,
-              measured_kpa: FloatArray | None) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-        """Past an edge (``over`` >= 0 rad), pressure in that direction may not rise above
-        what was last commanded nor above what the chamber holds now, and is cut in
-        proportion beyond it, so the finger comes back. Returns the masks held (A, B)."""
+    def _hold(self, a: FloatArray, b: FloatArray, over: tuple[FloatArray, FloatArray],
+              setpoint_over: tuple[FloatArray, FloatArray] | None,
+              measured_kpa: FloatArray | None, level: FloatArray
+              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        """Hold pressure in the direction of an edge the finger reached.
+
+        ``over`` is how far past the flexion and the extension edge each finger is, rad
+        (>= 0: at or past it), ``setpoint_over`` the same of the period's setpoint. At the
+        edge the chamber's pressure is held at a *level* (``level`` ``(5, 2)``, NaN where not
+        holding): what was last commanded, or less if the chamber holds less now. Past the
+        edge the command is the level less ``RANGE_BACKOFF_KPA_PER_RAD`` per rad beyond it, so
+        the finger comes back. The hold is released once the finger is back inside by
+        ``HOLD_RELEASE_BAND_RAD`` (clear of sensor noise: no chatter at the edge) and either
+        the controller asks for no more than the level or the setpoint is inside the edge:
+        a controller still pushing towards a setpoint past the edge is held where the
+        finger came to rest, instead of being let through and held again at each crossing
+        (a limit cycle of about 2.3 Hz with every controller, docs/safety.md). Returns
+        whether each chamber is held, (A, B)."""
         masks = []
-        for over, arr, last, col in ((over_flex, a, self._last_a, 0),
-                                     (over_ext, b, self._last_b, 1)):  # fmt: skip
-            mask = over >= 0.0
-            hold = last if measured_kpa is None else np.minimum(last, measured_kpa[:, col])
-            hold = np.maximum(hold - RANGE_BACKOFF_KPA_PER_RAD * np.maximum(over, 0.0), 0.0)
-            np.minimum(arr, np.where(mask, hold, np.inf), out=arr)
-            masks.append(mask)
+        for col, arr, last in ((0, a, self._last_a), (1, b, self._last_b)):
+            held = level[:, col]
+            past = over[col] >= 0.0
+            start = past & np.isnan(held)
+            if start.any():
+                now = last if measured_kpa is None else np.minimum(last, measured_kpa[:, col])
+                held[start] = now[start]
+            holding = ~np.isnan(held)
+            if holding.any():
+                done = arr <= held
+                if setpoint_over is not None:
+                    done |= setpoint_over[col] < 0.0
+                released = holding & (over[col] < -HOLD_RELEASE_BAND_RAD) & done
+                held[released] = np.nan
+                holding &= ~released
+                limit = np.maximum(held - RANGE_BACKOFF_KPA_PER_RAD * np.maximum(over[col], 0.0),
+                                   0.0)  # fmt: skip
+                np.minimum(arr, np.where(holding, limit, np.inf), out=arr)
+            masks.append(holding)
         return masks[0], masks[1]
 
     def _hold_at_range(self, a: FloatArray, b: FloatArray, angles: FloatArray,
                        measured_kpa: FloatArray | None) -> None:  # fmt: skip
         """At the edge of the patient's range, hold (``angle_soft_limit``)."""
         lim = self.limits
-        held = self._hold(a, b, angles - lim.flexion_limit_rad, -angles - lim.extension_limit_rad,
-                          measured_kpa)  # fmt: skip
+        d = self._setpoint
+        held = self._hold(
+            a, b, (angles - lim.flexion_limit_rad, -angles - lim.extension_limit_rad),
+            None if d is None else (d - lim.flexion_limit_rad, -d - lim.extension_limit_rad),
+            measured_kpa, self._range_level,
+        )  # fmt: skip
         for col, mask in enumerate(held):
-            for i in np.flatnonzero(mask & ~self._soft_limit_active[:, col]):
-                self._emit(Alarm.ANGLE_SOFT_LIMIT,
-                           f"{FINGERS[i]}: at the edge of its range, holding", int(i))  # fmt: skip
+            if mask.any():
+                for i in np.flatnonzero(mask & ~self._soft_limit_active[:, col]):
+                    message = f"{FINGERS[i]}: at the edge of its range, holding"
+                    self._emit(Alarm.ANGLE_SOFT_LIMIT, message, int(i))
             self._soft_limit_active[:, col] = mask
 
     def _hold_to_prescription(self, a: FloatArray, b: FloatArray, angles: FloatArray,
                               measured_kpa: FloatArray | None, now: float) -> bool:  # fmt: skip
-        """Past the prescribed peak or rest by the margin: hold (``overshoot_hold``), and
-        trip ``overshoot`` if it lasts ``overshoot_hold_s``. Returns whether it tripped."""
+        """Past the prescribed peak or rest by the margin: hold (``overshoot_hold``, as at the
+        range's edge), and trip ``overshoot`` if the finger stays past it for
+        ``overshoot_hold_s``. Returns whether it tripped."""
         if self._prescription is None:
             return False
         lim = self.limits
         peak, rest = self._prescription
         m = lim.overshoot_margin_rad
-        held = self._hold(a, b, angles - (peak + m), (rest - m) - angles, measured_kpa)
+        over = (angles - (peak + m), (rest - m) - angles)
+        d = self._setpoint
+        held = self._hold(a, b, over, None if d is None else (d - (peak + m), (rest - m) - d),
+                          measured_kpa, self._prescription_level)  # fmt: skip
         since = self._overshoot_since
         for col, (mask, edge, target) in enumerate(((held[0], "peak", peak),
                                                    (held[1], "rest", rest))):  # fmt: skip
-            for j in np.flatnonzero(mask & np.isnan(since[:, col])):
-                i = int(j)
-                self._emit(Alarm.OVERSHOOT_HOLD,
-                           f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
-                           f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
-            since[~mask, col] = np.nan
-            since[mask & np.isnan(since[:, col]), col] = now
+            if mask.any():
+                for j in np.flatnonzero(mask & ~self._overshoot_holding[:, col]):
+                    i = int(j)
+                    self._emit(Alarm.OVERSHOOT_HOLD,
+                               f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
+                               f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
+            self._overshoot_holding[:, col] = mask
+            past = over[col] >= 0.0
+            since[~past, col] = np.nan
+            since[past & np.isnan(since[:, col]), col] = now
             late = np.flatnonzero(now - since[:, col] >= lim.overshoot_hold_s)
             if late.size:
                 i = int(late[0])

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy.signal import butter, sosfilt
 
 from hardware.clock import MonotonicClock, VirtualClock
 from hardware.config import FaultSpec, SimulatedGloveConfig
@@ -177,33 +178,59 @@ def test_command_not_finite_trips() -> None:
     assert vented(rig.glove)
 
 
-def test_soft_limit_holds_an_overshoot_inside_range_plus_margin() -> None:
-    """The trajectory asks for just past the range: the edge holds inside range + margin,
-    the hard limit never trips. Known (docs/safety.md, open risks): a controller that keeps
-    pushing against the hold rings there at about 2.3 Hz, and the oscillation alarm vents."""
+@pytest.mark.parametrize("controller", ["pid", "fuzzy-pid", "bpnn", "pamdash"])
+def test_soft_limit_holds_an_overshoot_inside_range_plus_margin(controller: str) -> None:
+    """The trajectory asks for just past the range: the edge holds inside range + margin, the
+    hard limit never trips, and a controller that keeps pushing is held where the finger
+    came to rest, without ringing (the hold used to release and re-engage at each crossing,
+    a 2.3 Hz limit cycle with every controller that the oscillation alarm then vented).
+    ``rbfnno-ff`` is not among them: it rings in chamber A by itself, before the edge, and
+    is vented for that (docs/safety.md)."""
     flex = np.full(N_FINGERS, 0.6)
     just_past = PassiveTrajectory(np.full(N_FINGERS, 0.66), period_s=6.0)
-    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=flex), trajectory=just_past)
-    samples = rig.run(12.0)
-    peak = np.max([s.measured_rad for s in samples], axis=0)
-    assert np.all(peak < flex + 0.15)
-    assert np.all(peak > 0.5)
+    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=flex), trajectory=just_past,
+                   controller=controller)  # fmt: skip
+    samples = rig.run(18.0)
+    measured = np.array([s.measured_rad for s in samples])
+    assert np.all(measured.max(axis=0) < flex + 0.15)
+    assert np.all(measured.max(axis=0) > flex - 0.05)  # it did reach the edge
     assert any(e.alarm is Alarm.ANGLE_SOFT_LIMIT for e in rig.supervisor.history)
-    assert rig.supervisor.fault is not None
-    assert rig.supervisor.fault.alarm is Alarm.OSCILLATION  # the ringing at the edge
-    assert tripped_at(rig, Alarm.OSCILLATION) > 2.0  # not before the edge is reached
+    assert not rig.supervisor.faulted, rig.supervisor.fault
+    # Held, not ringing: at most two hold episodes per finger and cycle (at the edge; again
+    # once the setpoint is back inside and the controller brings the finger to the edge).
+    holds = [e.finger for e in rig.supervisor.history if e.alarm is Alarm.ANGLE_SOFT_LIMIT]
+    assert max(holds.count(f) for f in set(holds)) <= 2 * 3
+    # Within a hold the finger stays put: the 1 Hz high-passed error there is sensor noise.
+    near = np.abs(measured - flex) < 0.05
+    high = sosfilt(butter(2, 1.0, "highpass", fs=1.0 / PERIOD, output="sos"), measured, axis=0)
+    assert np.sqrt(np.mean(high[near] ** 2)) < 0.015
+
+
+def test_the_hold_keeps_a_trajectory_far_past_the_range_inside_range_plus_margin() -> None:
+    """A trajectory to 1.2 rad on a 0.6 rad range: the hold stops the finger inside the
+    hard limit's margin and keeps it there, cycle after cycle, with nothing latched. With
+    the product's controller: the plain PID winds its integral up against the hold, and its
+    little finger's chamber A then hunts at 1.5 Hz on the way down, which the oscillation
+    alarm vents (docs/safety.md)."""
+    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6)),
+                   controller="pamdash")  # fmt: skip
+    samples = rig.run(20.0)
+    peak = np.max([s.measured_rad for s in samples], axis=0)
+    assert np.all(peak < 0.6 + 0.15)
+    assert not rig.supervisor.faulted, rig.supervisor.fault
 
 
 def test_hard_limit_trips_when_driven_far_beyond_the_range() -> None:
-    """A trajectory to 1.2 rad on a 0.6 rad range: the hold cannot stop it in time. (The
-    hold rings there, which the oscillation alarm would catch first: it is set aside so
-    that this test sees the hard limit by itself.)"""
-    isolated = SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6),
-                            oscillation_error_rad=1e3, oscillation_pressure_kpa=1e3)  # fmt: skip
-    rig = make_rig(limits=isolated)
+    """The hard limit is the backstop for what the hold cannot stop: index's chamber-A valve
+    sticks while driving the finger up towards a 0.6 rad edge (the trajectory asks 1.2 rad),
+    the finger flexes past the range plus margin, and the hard limit trips, before the
+    stuck valve's pressure mismatch would."""
+    stuck = FaultSpec(kind="stuck_valve", start_s=2.5, finger=1)
+    rig = make_rig([stuck], SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6)))
     rig.run(6.0)
     assert rig.supervisor.fault is not None
     assert rig.supervisor.fault.alarm is Alarm.ANGLE_HARD_LIMIT
+    assert rig.supervisor.fault.finger == "index"
     assert_latched_safe(rig, Alarm.ANGLE_HARD_LIMIT)
 
 
