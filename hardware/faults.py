@@ -20,8 +20,6 @@ class FaultInjector:
         self._stuck_valve: dict[int, float] = {}
 
     def _active(self, kind: str, t_s: float) -> list[FaultSpec]:
-        if not self.faults:  # the common case: every period, on every read
-            return []
         return [f for f in self.faults if f.kind == kind and f.active(t_s)]
 
     def disconnected(self, t_s: float) -> bool:
@@ -31,6 +29,8 @@ class FaultInjector:
     def pressures(self, t_s: float, pressure_a_kpa: FloatArray) -> FloatArray:
         """Chamber-A pressures the valves really apply: stuck valves hold, leaks lose."""
         a = np.array(pressure_a_kpa, dtype=np.float64)
+        if not self.faults:
+            return a
         for f in self._active("stuck_valve", t_s):
             a[f.finger] = self._stuck_valve.setdefault(f.finger, float(a[f.finger]))
         for f in self._active("leaking_valve", t_s):
@@ -42,6 +42,8 @@ class FaultInjector:
     def angles(self, t_s: float, angles_rad: FloatArray) -> FloatArray:
         """What the flex sensors report: dropouts read NaN, stuck ones freeze, spikes add."""
         out = np.array(angles_rad, dtype=np.float64)
+        if not self.faults:
+            return out
         for f in self._active("sensor_dropout", t_s):
             out[f.finger] = np.nan
         for f in self._active("stuck_sensor", t_s):

@@ -251,10 +251,11 @@ class ControlLoop:
                                  None, late_s)  # fmt: skip
         sup.check_frame(frame, desired)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
+        finite = np.nan_to_num(angles)
         if not self._have_previous:
-            self._previous[:] = np.nan_to_num(angles)
+            self._previous[:] = finite
             self._have_previous = True
-        estimate_velocity(np.nan_to_num(angles), self._previous, self._velocity, self.period_s,
+        estimate_velocity(finite, self._previous, self._velocity, self.period_s,
                           VELOCITY_FILTER_S)  # fmt: skip
         pa, pb = self.controller.step(angles, self._velocity, desired, desired_vel, desired_acc,
                                       self.period_s)  # fmt: skip
