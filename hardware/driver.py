@@ -61,7 +61,8 @@ class SupervisedCommand:
             raise PermissionError("pressure commands come only from the safety supervisor")
         for name in ("pressure_a_kpa", "pressure_b_kpa"):
             arr = np.array(getattr(self, name), dtype=np.float64)  # a copy, then frozen
-            if arr.shape != (N_FINGERS,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
+            # min >= 0 and max < inf: no NaN (it fails both), no infinity, nothing negative.
+            if arr.shape != (N_FINGERS,) or not (arr.min() >= 0.0 and arr.max() < np.inf):
                 raise ValueError(f"{name} must be {N_FINGERS} finite pressures >= 0 kPa")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)

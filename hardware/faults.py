@@ -20,6 +20,8 @@ class FaultInjector:
         self._stuck_valve: dict[int, float] = {}
 
     def _active(self, kind: str, t_s: float) -> list[FaultSpec]:
+        if not self.faults:  # the common case, on every read
+            return []
         return [f for f in self.faults if f.kind == kind and f.active(t_s)]
 
     def disconnected(self, t_s: float) -> bool:

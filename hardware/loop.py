@@ -251,7 +251,7 @@ class ControlLoop:
                                  None, late_s)  # fmt: skip
         sup.check_frame(frame, desired)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
-        finite = np.nan_to_num(angles)
+        finite = np.where(np.isfinite(angles), angles, 0.0)  # a dropout trips the supervisor
         if not self._have_previous:
             self._previous[:] = finite
             self._have_previous = True

@@ -16,11 +16,11 @@ from __future__ import annotations
 import logging
 import math
 import threading
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
+from numba import njit
 
 from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
@@ -206,6 +206,146 @@ class SafetyLimits:
             raise ParameterError("missed_deadlines", "must be >= 1 (and stall_periods >= 2)")
 
 
+# Results of _finger_fault, in the order its checks run.
+FAULT_NONE = 0
+FAULT_NOT_FINITE = 1
+FAULT_OUT_OF_RANGE = 2
+FAULT_HARD_LIMIT = 3
+FAULT_JUMP = 4
+FAULT_STUCK = 5
+FAULT_MISMATCH = 6
+
+
+@njit(cache=True)
+def _finger_fault(angles: FloatArray, pressures: FloatArray, prev_angles: FloatArray,
+                  have_prev: bool, dt: float, now: float, hard_flexion: FloatArray,
+                  hard_extension: FloatArray, angle_low: float, angle_high: float,
+                  pressure_low: float, pressure_high: float, max_rate: float, jump_tolerance: float,
+                  last_a: FloatArray, last_b: FloatArray, frozen_since: FloatArray,
+                  frozen_command: FloatArray, stuck_s: float, stuck_kpa: float,
+                  mismatch_since: FloatArray, mismatch_kpa: float,
+                  mismatch_s: float) -> tuple[int, int]:  # fmt: skip
+    """The per-finger checks of one frame, in order; the first that fails, and on which
+    finger: ``(FAULT_..., finger)``, ``(FAULT_NONE, -1)`` if none. Each check looks at every
+    finger before the next check runs. Updates the stuck-sensor state (``frozen_since``,
+    ``frozen_command``) and the valve state (``mismatch_since``) in place, as the checks
+    reach them. Angles rad, pressures ``(5, 2)`` kPa, times s."""
+    n = angles.shape[0]
+    for i in range(n):
+        if not (math.isfinite(angles[i]) and math.isfinite(pressures[i, 0])
+                and math.isfinite(pressures[i, 1])):  # fmt: skip
+            return FAULT_NOT_FINITE, i
+    for i in range(n):
+        a = angles[i]
+        if a < angle_low or a > angle_high:
+            return FAULT_OUT_OF_RANGE, i
+        for c in range(2):
+            if pressures[i, c] < pressure_low or pressures[i, c] > pressure_high:
+                return FAULT_OUT_OF_RANGE, i
+    for i in range(n):
+        if angles[i] > hard_flexion[i] or -angles[i] > hard_extension[i]:
+            return FAULT_HARD_LIMIT, i
+    if not have_prev:
+        return FAULT_NONE, -1
+    allowed = max_rate * max(dt, 0.0) + jump_tolerance
+    for i in range(n):
+        if abs(angles[i] - prev_angles[i]) > allowed:
+            return FAULT_JUMP, i
+    # Stuck: bit-identical readings while the command for this finger moved.
+    for i in range(n):
+        if angles[i] - prev_angles[i] != 0.0 or math.isnan(frozen_since[i]):
+            frozen_since[i] = now
+            frozen_command[i, 0] = last_a[i]
+            frozen_command[i, 1] = last_b[i]
+    for i in range(n):
+        moved = max(abs(last_a[i] - frozen_command[i, 0]), abs(last_b[i] - frozen_command[i, 1]))
+        if now - frozen_since[i] >= stuck_s and moved >= stuck_kpa:
+            return FAULT_STUCK, i
+    # Valves: each chamber's measured pressure must follow its command.
+    for i in range(n):
+        for c in range(2):
+            command = last_a[i] if c == 0 else last_b[i]
+            if abs(pressures[i, c] - command) > mismatch_kpa:
+                if math.isnan(mismatch_since[i, c]):
+                    mismatch_since[i, c] = now
+            else:
+                mismatch_since[i, c] = math.nan
+    for i in range(n):
+        if now - mismatch_since[i, 0] >= mismatch_s or now - mismatch_since[i, 1] >= mismatch_s:
+            return FAULT_MISMATCH, i
+    return FAULT_NONE, -1
+
+
+COMMAND_OK = 0
+COMMAND_CAPPED = 1
+COMMAND_NOT_FINITE = 2
+
+
+@njit(cache=True)
+def _cap_and_rise(a: FloatArray, b: FloatArray, last_a: FloatArray, last_b: FloatArray,
+                  max_a: float, max_b: float, rise: float) -> int:  # fmt: skip
+    """Chamber pressures ``a``, ``b`` (kPa) clipped to ``[0, cap]`` and to at most ``rise``
+    above the last command, in place. Returns ``COMMAND_NOT_FINITE`` (nothing changed) if
+    any is NaN or infinite, else ``COMMAND_CAPPED`` if any was above its cap, else
+    ``COMMAND_OK``."""
+    for i in range(a.shape[0]):
+        if not (math.isfinite(a[i]) and math.isfinite(b[i])):
+            return COMMAND_NOT_FINITE
+    capped = False
+    for i in range(a.shape[0]):
+        capped = capped or a[i] > max_a or b[i] > max_b
+        a[i] = min(max(a[i], 0.0), max_a, last_a[i] + rise)
+        b[i] = min(max(b[i], 0.0), max_b, last_b[i] + rise)
+    return COMMAND_CAPPED if capped else COMMAND_OK
+
+
+@njit(cache=True)
+def _hold_kernel(a: FloatArray, b: FloatArray, last_a: FloatArray, last_b: FloatArray,
+                 angles: FloatArray, upper: FloatArray, lower: FloatArray, setpoint: FloatArray,
+                 measured: FloatArray, level: FloatArray, holding: np.ndarray, since: FloatArray,
+                 now: float, hold_s: float, backoff: float, band: float) -> int:  # fmt: skip
+    """Hold pressure in the direction of an edge a finger reached, in place on ``a``, ``b``.
+
+    Chamber A holds at the flexion edge ``upper``, chamber B at the extension edge
+    ``lower`` (``(5,)`` rad). At the edge the chamber's pressure is held at a *level*
+    (``level`` ``(5, 2)``, NaN where not holding): what was last commanded, or less if the
+    chamber holds less now (``measured``, NaN where unknown). Past the edge the command is
+    the level less ``backoff`` kPa per rad beyond it, so the finger comes back. The hold is
+    released once the finger is back inside by ``band`` rad (clear of sensor noise: no
+    chatter at the edge) and either the controller asks for no more than the level or the
+    setpoint (NaN: unknown) is inside the edge: a controller still pushing towards a setpoint
+    past the edge is held where the finger came to rest, instead of being let through and
+    held again at each crossing (a limit cycle of about 2.3 Hz with every controller,
+    docs/safety.md). ``holding`` gets which chambers are held. ``since`` times how long each
+    finger has been past each edge; returns the first channel (``chamber·5 + finger``) past
+    it for ``hold_s``, or -1."""
+    late = -1
+    for c in range(2):
+        arr = a if c == 0 else b
+        last = last_a if c == 0 else last_b
+        for i in range(angles.shape[0]):
+            over = angles[i] - upper[i] if c == 0 else lower[i] - angles[i]
+            setpoint_over = setpoint[i] - upper[i] if c == 0 else lower[i] - setpoint[i]
+            held = level[i, c]
+            past = over >= 0.0
+            if past and math.isnan(held):
+                m = measured[i, c]
+                held = last[i] if math.isnan(m) else min(last[i], m)
+            if not math.isnan(held) and over < -band and (arr[i] <= held or setpoint_over < 0.0):
+                held = math.nan
+            level[i, c] = held
+            holding[i, c] = not math.isnan(held)
+            if holding[i, c]:
+                arr[i] = min(arr[i], max(held - backoff * max(over, 0.0), 0.0))
+            if not past:
+                since[i, c] = math.nan
+            elif math.isnan(since[i, c]):
+                since[i, c] = now
+            if late < 0 and now - since[i, c] >= hold_s:
+                late = c * angles.shape[0] + i
+    return late
+
+
 class SafetySupervisor:
     """Checks, limits and forwards every pressure command; vents and latches on faults."""
 
@@ -232,6 +372,14 @@ class SafetySupervisor:
             period_s,
         )  # fmt: skip
         self._watched = np.full(3 * N_FINGERS, np.nan)
+        self._hard_flexion = lim.flexion_limit_rad + lim.angle_margin_rad
+        self._hard_extension = lim.extension_limit_rad + lim.angle_margin_rad
+        self._no_angles = np.zeros(N_FINGERS)
+        self._lowest_extension = -lim.extension_limit_rad
+        self._no_setpoint = np.full(N_FINGERS, math.nan)
+        self._no_pressures = np.full((N_FINGERS, 2), math.nan)
+        self._no_timer = np.full((N_FINGERS, 2), math.nan)
+        self._prescription_edges = (self._no_setpoint, self._no_setpoint)
         self._prescription: tuple[FloatArray, FloatArray] | None = None
         self._rearm()
         self._watchdog: threading.Thread | None = None
@@ -249,8 +397,10 @@ class SafetySupervisor:
         self._mismatch_since = np.full((N_FINGERS, 2), math.nan)
         self._missed_in_row = 0
         self._soft_limit_active = np.zeros((N_FINGERS, 2), dtype=bool)
+        self._range_holding = np.zeros((N_FINGERS, 2), dtype=bool)
         self._range_level = np.full((N_FINGERS, 2), math.nan)
         self._overshoot_holding = np.zeros((N_FINGERS, 2), dtype=bool)
+        self._overshoot_held = np.zeros((N_FINGERS, 2), dtype=bool)
         self._prescription_level = np.full((N_FINGERS, 2), math.nan)
         self._overshoot_since = np.full((N_FINGERS, 2), math.nan)
         self._setpoint: FloatArray | None = None
@@ -359,6 +509,8 @@ class SafetySupervisor:
             ):
                 raise ParameterError("prescription", f"needs {N_FINGERS} finite rest <= peak, rad")
             self._prescription = (peak, rest)
+            m = self.limits.overshoot_margin_rad
+            self._prescription_edges = (peak + m, rest - m)
 
     # -- per-period checks -----------------------------------------------------
 
@@ -380,12 +532,13 @@ class SafetySupervisor:
         given ``desired_rad`` ``(5,)``, the period's setpoint); a failure trips. Returns
         whether all is well.
 
-        Vectorised over fingers: it runs every period, up to 1 kHz.
+        Its per-finger checks are compiled (numba), as are :meth:`command`'s caps, rise
+        limit and holds: both run every period, up to 1 kHz.
         """
         lim = self.limits
         now = self.clock.now()
-        angles = np.asarray(frame.angles_rad, dtype=np.float64)
-        pressures = np.asarray(frame.pressures_kpa, dtype=np.float64)
+        angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
+        pressures = np.ascontiguousarray(frame.pressures_kpa, dtype=np.float64)
         with self._lock:
             prev = self._prev
             new = prev is None or frame.sequence > prev.sequence
@@ -436,14 +589,6 @@ class SafetySupervisor:
             finger,
         )
 
-    def _first(self, alarm: Alarm, mask: np.ndarray, describe: Callable[[int], str]) -> bool:
-        """Trip ``alarm`` on the first finger in ``mask``; whether any was."""
-        if not mask.any():  # the common case, without building the index array
-            return False
-        i = int(np.flatnonzero(mask)[0])
-        self.trip(alarm, f"{FINGERS[i]}: {describe(i)}", i)
-        return True
-
     def _check_fingers(
         self,
         angles: FloatArray,
@@ -452,71 +597,41 @@ class SafetySupervisor:
         frame: SensorFrame,
         now: float,
     ) -> None:
+        """The per-finger checks of the alarm table, in one compiled call
+        (:func:`_finger_fault`); the first finger failing the first check trips."""
         lim = self.limits
-        finite = np.isfinite(angles) & np.all(np.isfinite(pressures), axis=1)
-        if self._first(Alarm.SENSOR_NOT_FINITE, ~finite, lambda i: "sensor reads NaN or infinity"):
-            return
+        prev_angles = (
+            self._no_angles if prev is None else np.ascontiguousarray(prev.angles_rad, np.float64)
+        )
+        dt = 0.0 if prev is None else frame.timestamp_s - prev.timestamp_s
         lo, hi = lim.angle_bounds_rad
         plo, phi = lim.pressure_bounds_kpa
-        implausible = (
-            (angles < lo) | (angles > hi) | np.any((pressures < plo) | (pressures > phi), axis=1)
-        )
-        if self._first(
-            Alarm.SENSOR_OUT_OF_RANGE,
-            implausible,
-            lambda i: f"reading {angles[i]:.3f} rad, {pressures[i]} kPa is implausible",
-        ):
+        code, i = _finger_fault(
+            angles, pressures, prev_angles, prev is not None, dt, now, self._hard_flexion,
+            self._hard_extension, lo, hi, plo, phi, lim.max_angle_rate_rad_s,
+            lim.jump_tolerance_rad, self._last_a, self._last_b, self._frozen_since,
+            self._frozen_command, lim.stuck_s, lim.stuck_command_kpa, self._mismatch_since,
+            lim.mismatch_kpa, lim.mismatch_s,
+        )  # fmt: skip
+        if code == FAULT_NONE:
             return
-        beyond = (angles > lim.flexion_limit_rad + lim.angle_margin_rad) | (
-            -angles > lim.extension_limit_rad + lim.angle_margin_rad
-        )
-        if self._first(
-            Alarm.ANGLE_HARD_LIMIT,
-            beyond,
-            lambda i: f"{angles[i]:.3f} rad is beyond the range plus margin",
-        ):
-            return
-        if prev is None:
-            return
-        dt = frame.timestamp_s - prev.timestamp_s
-        step = angles - np.asarray(prev.angles_rad)
-        jump = np.abs(step) > lim.max_angle_rate_rad_s * max(dt, 0.0) + lim.jump_tolerance_rad
-        if self._first(
-            Alarm.SENSOR_JUMP,
-            jump,
-            lambda i: f"angle jumped {step[i]:+.3f} rad in {dt * 1e3:.1f} ms",
-        ):
-            return
-        # Stuck: bit-identical readings while the command for this finger moved.
-        command = np.column_stack([self._last_a, self._last_b])
-        moving = (step != 0.0) | np.isnan(self._frozen_since)
-        self._frozen_since[moving] = now
-        self._frozen_command[moving] = command[moving]
-        stuck = (now - self._frozen_since >= lim.stuck_s) & (
-            np.max(np.abs(command - self._frozen_command), axis=1) >= lim.stuck_command_kpa
-        )
-        if self._first(
-            Alarm.SENSOR_STUCK,
-            stuck,
-            lambda i: (
-                f"reading frozen at {angles[i]:.3f} "
-                f"rad for {now - self._frozen_since[i]:.2f} s while the command moved"
-            ),
-        ):
-            return
-        # Valves: each chamber's measured pressure must follow its command.
-        off = np.abs(pressures - command) > lim.mismatch_kpa
-        self._mismatch_since[~off] = np.nan
-        self._mismatch_since[off & np.isnan(self._mismatch_since)] = now
-        late = np.any(now - self._mismatch_since >= lim.mismatch_s, axis=1)
-        self._first(
-            Alarm.PRESSURE_MISMATCH,
-            late,
-            lambda i: (
-                f"chambers read {pressures[i]} kPa "
-                f"against {command[i]} commanded for {lim.mismatch_s:g} s"
-            ),
-        )
+        alarm, message = {
+            FAULT_NOT_FINITE: (Alarm.SENSOR_NOT_FINITE, "sensor reads NaN or infinity"),
+            FAULT_OUT_OF_RANGE: (Alarm.SENSOR_OUT_OF_RANGE,
+                                 f"reading {angles[i]:.3f} rad, {pressures[i]} kPa is implausible"),
+            FAULT_HARD_LIMIT: (Alarm.ANGLE_HARD_LIMIT,
+                               f"{angles[i]:.3f} rad is beyond the range plus margin"),
+            FAULT_JUMP: (Alarm.SENSOR_JUMP, f"angle jumped {angles[i] - prev_angles[i]:+.3f} "
+                                            f"rad in {dt * 1e3:.1f} ms"),
+            FAULT_STUCK: (Alarm.SENSOR_STUCK,
+                          f"reading frozen at {angles[i]:.3f} rad for "
+                          f"{now - self._frozen_since[i]:.2f} s while the command moved"),
+            FAULT_MISMATCH: (Alarm.PRESSURE_MISMATCH,
+                             f"chambers read {pressures[i]} kPa against "
+                             f"{np.array([self._last_a[i], self._last_b[i]])} commanded for "
+                             f"{lim.mismatch_s:g} s"),
+        }[code]  # fmt: skip
+        self.trip(alarm, f"{FINGERS[i]}: {message}", i)
 
     def command(self, pressure_a_kpa: FloatArray, pressure_b_kpa: FloatArray,
                 angles_rad: FloatArray, measured_kpa: FloatArray | None = None,
@@ -533,23 +648,23 @@ class SafetySupervisor:
             if self.faulted:
                 self.driver.vent()
                 return None
-            a = np.asarray(pressure_a_kpa, dtype=np.float64).copy()
-            b = np.asarray(pressure_b_kpa, dtype=np.float64).copy()
-            if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
-                self.trip(Alarm.COMMAND_NOT_FINITE, "the controller asked for NaN or infinity")
-                return None
-            capped = np.any(a > lim.max_a_kpa) or np.any(b > lim.max_b_kpa)
-            a = np.clip(a, 0.0, lim.max_a_kpa)
-            b = np.clip(b, 0.0, lim.max_b_kpa)
-            if capped and not self._capping:
-                self._emit(Alarm.PRESSURE_CAPPED, "a command above the cap was clipped")
-            self._capping = bool(capped)
+            a = np.array(pressure_a_kpa, dtype=np.float64)
+            b = np.array(pressure_b_kpa, dtype=np.float64)
+            if a.shape != (N_FINGERS,) or b.shape != (N_FINGERS,):
+                raise ValueError(f"pressure commands must be {N_FINGERS} per chamber, kPa")
             since = self.period_s if self._last_command_s is None else now - self._last_command_s
             rise = lim.max_rise_kpa_s * max(since, self.period_s)
-            a = np.minimum(a, self._last_a + rise)
-            b = np.minimum(b, self._last_b + rise)
-            angles = np.asarray(angles_rad, dtype=np.float64)
-            self._hold_at_range(a, b, angles, measured_kpa)
+            outcome = _cap_and_rise(a, b, self._last_a, self._last_b, lim.max_a_kpa,
+                                    lim.max_b_kpa, rise)  # fmt: skip
+            if outcome == COMMAND_NOT_FINITE:
+                self.trip(Alarm.COMMAND_NOT_FINITE, "the controller asked for NaN or infinity")
+                return None
+            capped = outcome == COMMAND_CAPPED
+            if capped and not self._capping:
+                self._emit(Alarm.PRESSURE_CAPPED, "a command above the cap was clipped")
+            self._capping = capped
+            angles = np.ascontiguousarray(angles_rad, dtype=np.float64)
+            self._hold_at_range(a, b, angles, measured_kpa, now)
             if self._hold_to_prescription(a, b, angles, measured_kpa, now):
                 return None
             command = SupervisedCommand.issue(a, b)
@@ -563,62 +678,37 @@ class SafetySupervisor:
             self._last_command_s = now
             return command
 
-    def _hold(self, a: FloatArray, b: FloatArray, over: tuple[FloatArray, FloatArray],
-              setpoint_over: tuple[FloatArray, FloatArray] | None,
-              measured_kpa: FloatArray | None, level: FloatArray
-              ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
-        """Hold pressure in the direction of an edge the finger reached.
-
-        ``over`` is how far past the flexion and the extension edge each finger is, rad
-        (>= 0: at or past it), ``setpoint_over`` the same of the period's setpoint. At the
-        edge the chamber's pressure is held at a *level* (``level`` ``(5, 2)``, NaN where not
-        holding): what was last commanded, or less if the chamber holds less now. Past the
-        edge the command is the level less ``RANGE_BACKOFF_KPA_PER_RAD`` per rad beyond it, so
-        the finger comes back. The hold is released once the finger is back inside by
-        ``HOLD_RELEASE_BAND_RAD`` (clear of sensor noise: no chatter at the edge) and either
-        the controller asks for no more than the level or the setpoint is inside the edge:
-        a controller still pushing towards a setpoint past the edge is held where the
-        finger came to rest, instead of being let through and held again at each crossing
-        (a limit cycle of about 2.3 Hz with every controller, docs/safety.md). Returns
-        whether each chamber is held, (A, B)."""
-        masks = []
-        for col, arr, last in ((0, a, self._last_a), (1, b, self._last_b)):
-            held = level[:, col]
-            past = over[col] >= 0.0
-            start = past & np.isnan(held)
-            if start.any():
-                now = last if measured_kpa is None else np.minimum(last, measured_kpa[:, col])
-                held[start] = now[start]
-            holding = ~np.isnan(held)
-            if holding.any():
-                done = arr <= held
-                if setpoint_over is not None:
-                    done |= setpoint_over[col] < 0.0
-                released = holding & (over[col] < -HOLD_RELEASE_BAND_RAD) & done
-                held[released] = np.nan
-                holding &= ~released
-                limit = np.maximum(held - RANGE_BACKOFF_KPA_PER_RAD * np.maximum(over[col], 0.0),
-                                   0.0)  # fmt: skip
-                np.minimum(arr, np.where(holding, limit, np.inf), out=arr)
-            masks.append(holding)
-        return masks[0], masks[1]
+    def _hold(self, a: FloatArray, b: FloatArray, angles: FloatArray, upper: FloatArray,
+              lower: FloatArray, measured_kpa: FloatArray | None, level: FloatArray,
+              holding: np.ndarray, now: float, since: FloatArray | None = None,
+              hold_s: float = math.inf) -> int:  # fmt: skip
+        """Hold pressure at the edges ``upper`` (flexion, chamber A) and ``lower`` (extension,
+        chamber B), ``(5,)`` rad, in place on ``a`` and ``b``: :func:`_hold_kernel`, with this
+        period's setpoint. Returns :func:`_hold_kernel`'s late channel (-1 for none)."""
+        setpoint = self._no_setpoint if self._setpoint is None else self._setpoint
+        measured = self._no_pressures if measured_kpa is None else measured_kpa
+        timer = self._no_timer if since is None else since
+        late = _hold_kernel(
+            a, b, self._last_a, self._last_b, angles, upper, lower, setpoint,
+            np.ascontiguousarray(measured, dtype=np.float64), level, holding, timer, now, hold_s,
+            RANGE_BACKOFF_KPA_PER_RAD, HOLD_RELEASE_BAND_RAD,
+        )  # fmt: skip
+        return int(late)
 
     def _hold_at_range(self, a: FloatArray, b: FloatArray, angles: FloatArray,
-                       measured_kpa: FloatArray | None) -> None:  # fmt: skip
+                       measured_kpa: FloatArray | None, now: float) -> None:  # fmt: skip
         """At the edge of the patient's range, hold (``angle_soft_limit``)."""
         lim = self.limits
-        d = self._setpoint
-        held = self._hold(
-            a, b, (angles - lim.flexion_limit_rad, -angles - lim.extension_limit_rad),
-            None if d is None else (d - lim.flexion_limit_rad, -d - lim.extension_limit_rad),
-            measured_kpa, self._range_level,
-        )  # fmt: skip
-        for col, mask in enumerate(held):
-            if mask.any():
-                for i in np.flatnonzero(mask & ~self._soft_limit_active[:, col]):
-                    message = f"{FINGERS[i]}: at the edge of its range, holding"
-                    self._emit(Alarm.ANGLE_SOFT_LIMIT, message, int(i))
-            self._soft_limit_active[:, col] = mask
+        held = self._range_holding
+        self._hold(a, b, angles, lim.flexion_limit_rad, self._lowest_extension, measured_kpa,
+                   self._range_level, held, now)  # fmt: skip
+        new = held & ~self._soft_limit_active
+        if new.any():
+            for _, j in zip(*np.nonzero(new.T), strict=True):  # chamber A's first, as B's
+                i = int(j)
+                self._emit(Alarm.ANGLE_SOFT_LIMIT, f"{FINGERS[i]}: at the edge of its range, "
+                           "holding", i)  # fmt: skip
+        self._soft_limit_active[:] = held
 
     def _hold_to_prescription(self, a: FloatArray, b: FloatArray, angles: FloatArray,
                               measured_kpa: FloatArray | None, now: float) -> bool:  # fmt: skip
@@ -629,33 +719,28 @@ class SafetySupervisor:
             return False
         lim = self.limits
         peak, rest = self._prescription
-        m = lim.overshoot_margin_rad
-        over = (angles - (peak + m), (rest - m) - angles)
-        d = self._setpoint
-        held = self._hold(a, b, over, None if d is None else (d - (peak + m), (rest - m) - d),
-                          measured_kpa, self._prescription_level)  # fmt: skip
-        since = self._overshoot_since
-        for col, (mask, edge, target) in enumerate(((held[0], "peak", peak),
-                                                   (held[1], "rest", rest))):  # fmt: skip
-            if mask.any():
-                for j in np.flatnonzero(mask & ~self._overshoot_holding[:, col]):
-                    i = int(j)
-                    self._emit(Alarm.OVERSHOOT_HOLD,
-                               f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
-                               f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
-            self._overshoot_holding[:, col] = mask
-            past = over[col] >= 0.0
-            since[~past, col] = np.nan
-            since[past & np.isnan(since[:, col]), col] = now
-            late = np.flatnonzero(now - since[:, col] >= lim.overshoot_hold_s)
-            if late.size:
-                i = int(late[0])
-                self.trip(Alarm.OVERSHOOT,
-                          f"{FINGERS[i]}: still {abs(angles[i] - target[i]):.3f} rad past its "
-                          f"prescribed {edge} ({target[i]:.3f} rad) after "
-                          f"{lim.overshoot_hold_s:g} s of holding", i)  # fmt: skip
-                return True
-        return False
+        upper, lower = self._prescription_edges
+        held = self._overshoot_held
+        late = self._hold(a, b, angles, upper, lower, measured_kpa, self._prescription_level, held,
+                          now, self._overshoot_since, lim.overshoot_hold_s)  # fmt: skip
+        new = held & ~self._overshoot_holding
+        if new.any():
+            for col, j in zip(*np.nonzero(new.T), strict=True):
+                i = int(j)
+                edge, target = ("peak", peak) if col == 0 else ("rest", rest)
+                self._emit(Alarm.OVERSHOOT_HOLD,
+                           f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
+                           f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
+        self._overshoot_holding[:] = held
+        if late < 0:
+            return False
+        col, i = divmod(late, N_FINGERS)
+        edge, target = ("peak", peak) if col == 0 else ("rest", rest)
+        self.trip(Alarm.OVERSHOOT,
+                  f"{FINGERS[i]}: still {abs(angles[i] - target[i]):.3f} rad past its "
+                  f"prescribed {edge} ({target[i]:.3f} rad) after "
+                  f"{lim.overshoot_hold_s:g} s of holding", i)  # fmt: skip
+        return True
 
     # -- watchdog ----------------------------------------------------------------
 
