@@ -179,7 +179,7 @@ class SafetyLimits:
     missed_deadlines: int = 3
     stall_periods: int = 5
     oscillation_error_rad: float = 0.03
-    oscillation_pressure_kpa: float = 5.0
+    oscillation_pressure_kpa: float = 10.0
     overshoot_margin_rad: float = 0.05
     overshoot_hold_s: float = 0.5
 

@@ -93,12 +93,12 @@ def test_a_well_behaved_passive_session_never_trips(seed: int) -> None:
 @pytest.mark.parametrize(
     ("angle", "pressure", "what", "seed"),
     [(0.05, 0.0, "tracking error", s) for s in range(4)]
-    + [(0.0, 10.0, "chamber A pressure", s) for s in range(4)],
+    + [(0.0, 20.0, "chamber A pressure", s) for s in range(4)],
 )
 def test_a_2_hz_oscillation_trips_within_2_s_naming_finger_frequency_amplitude(
     angle: float, pressure: float, what: str, seed: int
 ) -> None:
-    # At several phases of the blocks, where chamber A holds enough to swing ±10 kPa.
+    # At several phases of the blocks, where chamber A holds enough to swing ±20 kPa.
     onset = 30.0 + 3.7 * seed
     sup = _feed(onset + 3.0, seed, onset, angle, pressure, finger=seed % N_FINGERS,
                 phase=seed * 1.3)  # fmt: skip
@@ -143,7 +143,7 @@ def test_pid_on_the_simulated_glove_never_trips_on_the_passive_protocol() -> Non
     ("fault", "what"),
     [
         (FaultSpec(kind="angle_oscillation", start_s=5.0, finger=1, magnitude=0.05), "error"),
-        (FaultSpec(kind="pressure_oscillation", start_s=5.0, finger=3, magnitude=15.0),
+        (FaultSpec(kind="pressure_oscillation", start_s=5.0, finger=3, magnitude=40.0),
          "chamber A"),
     ],
     ids=["angle", "pressure"],

@@ -85,7 +85,7 @@ def _until(alarm: Alarm, supervisor: SafetySupervisor, timeout_s: float) -> floa
         (FaultSpec(kind="disconnect", start_s=1.5), Alarm.LINK_LOST, READ_TIMEOUT_S + 3 * PERIOD),
         (FaultSpec(kind="angle_oscillation", start_s=1.0, magnitude=0.05), Alarm.OSCILLATION,
          2.0),
-        (FaultSpec(kind="pressure_oscillation", start_s=1.0, magnitude=15.0), Alarm.OSCILLATION,
+        (FaultSpec(kind="pressure_oscillation", start_s=1.0, magnitude=40.0), Alarm.OSCILLATION,
          2.0),
     ],
     ids=lambda v: getattr(v, "kind", getattr(v, "value", str(v))),
