@@ -75,6 +75,10 @@ class LoopSample:
     pressure_kpa: FloatArray
     safety_state: str
     late_s: float
+    commanded: bool
+    """The supervisor sent the controller's command this period: the glove was tracking.
+    False while paused, faulted, vented or with the link lost; statistics count only
+    the periods where it is true."""
     clock_s: float = 0.0
     """When the sample was made, on the loop's clock (``time.perf_counter`` in real time,
     which is CLOCK_MONOTONIC: comparable across processes, for latency measurements)."""
@@ -294,6 +298,7 @@ class ControlLoop:
             pressure_kpa=np.asarray(pressures),
             safety_state=self.supervisor.state,
             late_s=late_s,
+            commanded=cmd is not None,
             clock_s=self.clock.now(),
         )
         self.samples.publish(sample)

@@ -7,6 +7,8 @@ its own, dropped at the end.
 
 from __future__ import annotations
 
+import struct
+import zlib
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -183,3 +185,59 @@ def test_repetitions_count_cycles_the_finger_made_once_each() -> None:
     desired[:, 0] = 0.0  # a finger left at rest
     got = repetitions(desired, measured)
     assert got.tolist() == [0, 2, 0, 1, 0]
+
+
+def test_statistics_count_only_the_time_the_glove_was_tracking(engine: Engine) -> None:
+    """A session paused half-way up a flexion (vented: the finger falls while the desired
+    angle stands still) and then faulted by an emergency stop: Table 3's numbers, the
+    reached flexion and ``active_s`` come from the tracking periods alone."""
+    rig = make_rig()
+    sub = rig.loop.samples.subscribe(1_000_000)
+    run_id = start_run(engine, "passive", "rbfnno-ff")
+    recorder = SampleRecorder(engine, run_id)
+    for k in range(150):  # 1.5 s tracking
+        rig.clock.advance(0.01)
+        rig.loop.tick(k)
+    rig.loop.pause()
+    for k in range(150, 450):  # 3 s paused and vented
+        rig.clock.advance(0.01)
+        rig.loop.tick(k)
+    rig.loop.resume()
+    for k in range(450, 600):  # 1.5 s tracking again
+        rig.clock.advance(0.01)
+        rig.loop.tick(k)
+    rig.supervisor.emergency_stop("test")
+    for k in range(600, 900):  # 3 s faulted, vented
+        rig.clock.advance(0.01)
+        rig.loop.tick(k)
+    samples = sub.drain()
+    recorder.add(samples)
+    recorder.flush()
+    finish_run(engine, run_id, "faulted")
+
+    tracking = np.array([s.commanded for s in samples])
+    assert tracking.sum() == 300 and not tracking[150:450].any() and not tracking[600:].any()
+    error = np.abs(np.array([s.error_rad for s in samples]))[:, 1]
+    assert error[~tracking].max() > error[tracking].max() + 0.2  # what the pauses would add
+    with Session(engine) as session:
+        run = session.get_one(SessionRun, run_id)
+        index = next(s for s in run.statistics if s.finger == "index")
+        assert run.active_s == pytest.approx(3.0)
+        assert index.samples == 300
+        assert index.max_error_rad == pytest.approx(float(error[tracking].max()), abs=1e-3)
+        assert index.mean_error_rad == pytest.approx(float(error[tracking].mean()), abs=1e-3)
+    assert load_samples(engine, run_id).tracked.tolist() == tracking.tolist()
+
+
+def test_chunks_from_before_the_tracking_bitmap_read_as_tracked_where_commanded() -> None:
+    """A chunk stored by an older pamdash (format PDS1, no tracking bitmap) still decodes;
+    its samples count as tracking where some chamber was commanded (migration 0006)."""
+    n = 4
+    channels = {name: np.zeros((n, 5)) for name, _ in CHANNELS}
+    channels["command_a_kpa"][:2, 1] = 50.0
+    new = encode(SampleBlock(np.arange(n, dtype=np.float64) / 100.0, channels))
+    header = struct.Struct("<4sIId")
+    _, count, n_channels, t0 = header.unpack_from(new)
+    body = zlib.decompress(new[header.size :])[: -((n + 7) // 8)]  # drop the bitmap
+    old = header.pack(b"PDS1", count, n_channels, t0) + zlib.compress(body)
+    assert decode(old).tracked.tolist() == [True, True, False, False]

@@ -161,7 +161,8 @@ STATISTIC_UNITS: dict[str, str] = {
     "planned_repetitions": "count",
     "peak_rad": "rad",
     "period_s": "s",
-    "duration_s": "s",
+    "duration_s": "s, wall time from start to end (start-up and pauses included)",
+    "active_s": "s, time the glove was tracking: what the statistics are over",
 }
 """Every column of the statistics export and its unit (or meaning)."""
 STATISTIC_COLUMNS: tuple[str, ...] = tuple(STATISTIC_UNITS)
@@ -179,6 +180,7 @@ def _session_rows(s: SessionRecord) -> Iterator[dict[str, Any]]:
         "peak_rad": s.peak_rad,
         "period_s": s.period_s,
         "duration_s": s.duration_s,
+        "active_s": s.active_s,
     }
     for r in s.statistics:
         yield {

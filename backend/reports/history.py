@@ -139,6 +139,8 @@ class SessionRecord:
     started_at: datetime
     ended_at: datetime | None
     end_reason: str
+    active_s: float | None
+    """Time the glove was tracking, s (the statistics' time); ``None`` until it ends."""
     settings: dict[str, Any] = field(hash=False)
     therapist: str
     station_id: int | None
@@ -260,7 +262,7 @@ class Adherence:
     """Aborted or faulted: ended before all repetitions."""
     in_progress: int
     minutes: float
-    """From start to end of each ended session, pauses included."""
+    """Time the glove was tracking in the ended sessions (start-up and pauses left out)."""
     repetitions: int
     planned_repetitions: int
 
@@ -300,7 +302,7 @@ class TherapyHistory:
             completed=sum(s.status == "completed" for s in self.sessions),
             stopped_early=sum(s.status in STOPPED_EARLY for s in self.sessions),
             in_progress=len(self.sessions) - len(ended),
-            minutes=sum((s.duration_s or 0.0) for s in ended) / 60.0,
+            minutes=sum((s.active_s or 0.0) for s in ended) / 60.0,
             repetitions=sum(s.repetitions for s in ended),
             planned_repetitions=sum(s.planned_repetitions or 0 for s in self.sessions),
         )
@@ -348,6 +350,7 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
             started_at=r.started_at,
             ended_at=r.ended_at,
             end_reason=r.end_reason,
+            active_s=r.active_s,
             settings=dict(r.settings or {}),
             therapist=names.get(r.started_by_id or -1, "–"),
             station_id=r.station_id,

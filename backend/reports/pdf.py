@@ -414,6 +414,7 @@ def session_report(
             f" ({_tz_name(tz)})",
         ),
         ("Duration", duration(session.duration_s)),
+        ("Tracking", f"{duration(session.active_s)} (the time the statistics are over)"),
         ("Therapist", session.therapist),
         ("Station", session.station),
         ("Booking", "ad hoc" if session.booking_id is None else f"booking {session.booking_id}"),
@@ -612,7 +613,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         ["   stopped early (aborted or faulted)", str(a.stopped_early)],
         ["   still in progress", str(a.in_progress)],
         ["Completed per scheduled", "–" if share is None else f"{100 * share:.0f} %"],
-        ["Minutes of therapy (start to end, pauses included)", f"{a.minutes:.0f}"],
+        ["Minutes of therapy (glove tracking; start-up and pauses left out)", f"{a.minutes:.0f}"],
         ["Repetitions done / planned", f"{a.repetitions} / {a.planned_repetitions}"],
     ]
     story.append(_table(adherence, [110 * mm, 30 * mm]))

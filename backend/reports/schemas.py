@@ -29,7 +29,8 @@ class StatisticRow(BaseModel):
     planned_repetitions: int | None
     peak_rad: float | None
     period_s: float | None
-    duration_s: float | None
+    duration_s: float | None = Field(description="wall time, start-up and pauses included, s")
+    active_s: float | None = Field(description="time the glove was tracking, s")
 
 
 class StatisticsExport(BaseModel):

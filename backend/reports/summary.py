@@ -87,8 +87,9 @@ def session_summary(s: SessionRecord) -> str:
         "aborted": "was stopped before the end",
         "faulted": "ended on a safety fault",
     }.get(s.status, f"ended {s.status}")
+    tracked = f" ({duration(s.active_s)} of it tracking)" if s.active_s is not None else ""
     parts = [
-        f"The session {how} after {duration(s.duration_s)} and moved "
+        f"The session {how} after {duration(s.duration_s)}{tracked} and moved "
         f"{_fingers_phrase(s.fingers)} through "
         + (
             f"{done} of {_plural(planned, 'planned repetition')}."

@@ -155,6 +155,11 @@ class SessionOut(BaseModel):
     started_at: datetime
     ended_at: datetime | None
     end_reason: str
+    active_s: float | None = Field(
+        description="time the glove was tracking (running, supervisor armed), s; the "
+        "statistics are over this time only. ended_at - started_at also holds start-up "
+        "and pauses. Set when the session ends."
+    )
     fault: str | None = Field(default=None, description="the alarm that latched, while faulted")
     statistics: list[FingerStatisticOut]
 

@@ -61,6 +61,7 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         started_at=run.started_at,
         ended_at=run.ended_at,
         end_reason=run.end_reason,
+        active_s=run.active_s,
         fault=None if runner is None else runner.fault,
         statistics=[
             FingerStatisticOut(

@@ -229,6 +229,9 @@ class SessionRun(Base):
     server_id: Mapped[str | None] = mapped_column(String(128), default=None)
     """The server that ran it (``Settings.server_id``); ``None`` for runs from before 0005."""
     end_reason: Mapped[str] = mapped_column(Text, default="")
+    active_s: Mapped[float | None] = mapped_column(Float, default=None)
+    """Time the glove was tracking (running, supervisor armed), s; set when the run ends.
+    The wall time from ``started_at`` to ``ended_at`` also holds start-up and pauses."""
     chunks: Mapped[list[SampleChunk]] = relationship(
         back_populates="run", order_by="SampleChunk.first_sequence", cascade="all, delete-orphan"
     )

@@ -16,7 +16,7 @@ import numpy as np
 from sqlalchemy import Engine, or_, select
 from sqlalchemy.orm import Session
 
-from backend.storage.codec import CHANNELS, SampleBlock, decode, encode
+from backend.storage.codec import SampleBlock, decode, encode, join_blocks
 from backend.storage.models import FingerStatistic, SampleChunk, SessionRun
 from hardware.loop import LoopSample
 from pamcore.parameters import FINGERS
@@ -37,7 +37,11 @@ def _columns(samples: list[LoopSample]) -> SampleBlock:
         "pressure_a_kpa": stack("pressure_kpa", 0),
         "pressure_b_kpa": stack("pressure_kpa", 1),
     }
-    return SampleBlock(np.array([s.t_s for s in samples], dtype=np.float64), channels)
+    return SampleBlock(
+        np.array([s.t_s for s in samples], dtype=np.float64),
+        channels,
+        np.array([s.commanded for s in samples], dtype=bool),
+    )
 
 
 class SampleRecorder:
@@ -99,14 +103,7 @@ def load_samples(engine: Engine, run_id: int) -> SampleBlock:
             .where(SampleChunk.run_id == run_id)
             .order_by(SampleChunk.first_sequence)
         ).all()
-        blocks = [decode(c.payload) for c in chunks]
-    if not blocks:
-        empty = np.zeros((0, 5))
-        return SampleBlock(np.zeros(0), {name: empty for name, _ in CHANNELS})
-    return SampleBlock(
-        np.concatenate([b.t_s for b in blocks]),
-        {name: np.concatenate([b.channels[name] for b in blocks]) for name, _ in CHANNELS},
-    )
+        return join_blocks([decode(c.payload) for c in chunks])
 
 
 def repetitions(desired_rad: np.ndarray, measured_rad: np.ndarray) -> np.ndarray:
@@ -147,38 +144,54 @@ def _rises(x: np.ndarray, high: float, low: float) -> list[int]:
     return out
 
 
-def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> None:
-    """End a run with ``status`` (and why); its per-finger statistics from what was stored.
+def tracked_statistics(block: SampleBlock) -> tuple[list[FingerStatistic], float]:
+    """Per-finger statistics (Table 3's errors, reached flexion, repetitions) and the
+    tracked time, s, over the samples where the glove was tracking (``block.tracked``).
 
-    Statistics ignore periods where a reading was missing (NaN); a finger with no
-    valid period gets empty statistics, not zeros.
+    Start-up, pauses, a mirror source's pause, faults and vents are left out: there the
+    desired angle stands still while the finger falls, and the error says nothing about
+    tracking. Periods where a reading was missing (NaN) are left out too; a finger with
+    no valid period gets empty statistics, not zeros.
     """
-    block = load_samples(engine, run_id)
-    error = block.channels["desired_rad"] - block.channels["measured_rad"]
-    reps = repetitions(block.channels["desired_rad"], block.channels["measured_rad"])
+    tracked = block.tracked
+    desired = block.channels["desired_rad"][tracked]
+    measured = block.channels["measured_rad"][tracked]
+    error = desired - measured
+    reps = repetitions(desired, measured)
+    period_s = float(np.median(np.diff(block.t_s))) if block.t_s.shape[0] >= 2 else 0.0
+    out = []
+    for i, name in enumerate(FINGERS):
+        valid = np.isfinite(error[:, i])
+        e = np.abs(error[valid, i])
+        reached = measured[valid, i]
+        out.append(
+            FingerStatistic(
+                finger=name,
+                samples=int(valid.sum()),
+                max_error_rad=float(e.max()) if e.size else None,
+                mean_error_rad=float(e.mean()) if e.size else None,
+                rmse_rad=float(np.sqrt(np.mean(e * e))) if e.size else None,
+                reached_flexion_rad=float(reached.max()) if reached.size else None,
+                repetitions=int(reps[i]),
+            )
+        )
+    return out, float(tracked.sum()) * period_s
+
+
+def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> None:
+    """End a run with ``status`` (and why); its per-finger statistics and tracked time
+    (``active_s``) from what was stored (:func:`tracked_statistics`)."""
+    statistics, active_s = tracked_statistics(load_samples(engine, run_id))
     with Session(engine) as session, session.begin():
         run = session.get_one(SessionRun, run_id)
         run.status = status
         run.ended_at = datetime.now(UTC)
+        run.active_s = active_s
         if reason:
             run.end_reason = reason
         run.statistics.clear()
         session.flush()
-        for i, name in enumerate(FINGERS):
-            valid = np.isfinite(error[:, i])
-            e = np.abs(error[valid, i])
-            reached = block.channels["measured_rad"][valid, i]
-            run.statistics.append(
-                FingerStatistic(
-                    finger=name,
-                    samples=int(valid.sum()),
-                    max_error_rad=float(e.max()) if e.size else None,
-                    mean_error_rad=float(e.mean()) if e.size else None,
-                    rmse_rad=float(np.sqrt(np.mean(e * e))) if e.size else None,
-                    reached_flexion_rad=float(reached.max()) if reached.size else None,
-                    repetitions=int(reps[i]),
-                )
-            )
+        run.statistics.extend(statistics)
 
 
 LIVE_STATUSES = ("running", "paused", "faulted")
