@@ -157,9 +157,12 @@ def write_c3d(
 
 
 @contextmanager
-def streaming_grasps(prefix: str, period_s: float, peak_rad: float) -> Iterator[str]:
+def streaming_grasps(
+    prefix: str, period_s: float, peak_rad: float, quiet: threading.Event | None = None
+) -> Iterator[str]:
     """A real LSL outlet in this process, five finger angles at 100 Hz, every finger
-    grasping from 0 to ``peak_rad`` and back every ``period_s``; yields its (unique) name."""
+    grasping from 0 to ``peak_rad`` and back every ``period_s``; yields its (unique) name.
+    While ``quiet`` is set, it sends nothing (a dropout)."""
     name = f"{prefix}-{uuid.uuid4().hex[:8]}"
     outlet = pylsl.StreamOutlet(
         pylsl.StreamInfo(name, "FingerAngles", N_FINGERS, 100.0, pylsl.cf_float32, name)
@@ -170,7 +173,8 @@ def streaming_grasps(prefix: str, period_s: float, peak_rad: float) -> Iterator[
         t0 = time.perf_counter()
         while not stop.is_set():
             phase = (time.perf_counter() - t0) / period_s
-            outlet.push_sample([float(0.5 * peak_rad * (1 - np.cos(2 * np.pi * phase)))] * 5)
+            if quiet is None or not quiet.is_set():
+                outlet.push_sample([float(0.5 * peak_rad * (1 - np.cos(2 * np.pi * phase)))] * 5)
             time.sleep(0.01)
 
     streamer = threading.Thread(target=stream, name="healthy-hand", daemon=True)

@@ -4,16 +4,21 @@ stream, on the simulated glove, ending with per-finger statistics like a passive
 
 from __future__ import annotations
 
+import asyncio
+import threading
+import time
+from datetime import datetime
 from pathlib import Path
 
 import httpx
 import numpy as np
+import pytest
 
 from backend.app import create_app
 from tests.api_helpers import prepare
 from tests.live_server import running
 from tests.mirror_helpers import grasp_take_points, streaming_grasps, write_c3d
-from tests.test_live import Server
+from tests.test_live import Server, _watch
 
 
 def _upload(s: Server, path: Path, name: str = "grasp") -> tuple[int, dict[str, object]]:
@@ -97,4 +102,45 @@ def test_a_live_lsl_stream_drives_a_mirror_session(tmp_path: Path) -> None:
         # the 6 s grasp varies, and the twin's hysteresis makes it stick and catch up).
         assert index["reached_flexion_rad"] > 0.8 and index["rmse_rad"] < 0.45
         assert float(np.max(measured)) > 0.7 * float(np.max(desired))
+        s.http.close()
+
+
+def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: Path) -> None:
+    """The healthy hand's stream goes quiet: the loop holds, ramps to rest and pauses;
+    REST and telemetry say ``paused`` with the reason, ``resume`` works once the stream
+    is back, and the paused time is neither tracking time nor statistics."""
+    settings, password, station_id = prepare(
+        f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
+    )
+    quiet = threading.Event()
+    with (
+        streaming_grasps("pamdash-drop", 4.0, 1.5, quiet) as name,
+        running(create_app(settings)) as base,
+    ):
+        s = Server(base, password, station_id)
+        r = _start_mirror(s, station_id, duration_s=8.0, source={"kind": "lsl", "name": name})
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        time.sleep(1.0)
+        quiet.set()  # hold after 0.25 s, ramp after 1 s, at rest (paused) 2 s later
+        watched = asyncio.run(_watch(base, run_id, s.auth, 6.0))
+        paused = s.get(f"/api/v1/sessions/{run_id}")
+        assert paused["status"] == "paused", paused
+        assert "healthy hand" in paused["pause_reason"]
+        statuses = [m for m in watched if m["type"] == "status"]
+        assert statuses and statuses[-1]["status"] == "paused"
+        assert "healthy hand" in statuses[-1]["reason"]
+        assert [m for m in watched if m["type"] == "sample"][-1]["status"] == "paused"
+        time.sleep(2.0)  # paused time does not run the session's clock down
+        assert s.get(f"/api/v1/sessions/{run_id}")["status"] == "paused"
+        quiet.clear()
+        resumed = s.post(f"/api/v1/sessions/{run_id}/resume")
+        assert resumed.status_code == 200, resumed.text
+        done = s.wait_status(run_id, "completed", 30.0)
+        wall = (
+            datetime.fromisoformat(done["ended_at"]) - datetime.fromisoformat(done["started_at"])
+        ).total_seconds()
+        assert 7.9 <= done["active_s"] <= 8.1 and wall > done["active_s"] + 4.0
+        index = next(f for f in done["statistics"] if f["finger"] == "index")
+        assert index["samples"] == pytest.approx(100 * done["active_s"], abs=2)
         s.http.close()

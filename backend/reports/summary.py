@@ -87,9 +87,8 @@ def session_summary(s: SessionRecord) -> str:
         "aborted": "was stopped before the end",
         "faulted": "ended on a safety fault",
     }.get(s.status, f"ended {s.status}")
-    tracked = f" ({duration(s.active_s)} of it tracking)" if s.active_s is not None else ""
     parts = [
-        f"The session {how} after {duration(s.duration_s)}{tracked} and moved "
+        f"The session {how} after {duration(s.duration_s)} and moved "
         f"{_fingers_phrase(s.fingers)} through "
         + (
             f"{done} of {_plural(planned, 'planned repetition')}."
@@ -97,6 +96,11 @@ def session_summary(s: SessionRecord) -> str:
             else f"{_plural(done, 'repetition')}."
         )
     ]
+    if s.active_s is not None:
+        parts.append(
+            f"The glove was tracking for {duration(s.active_s)} of it (start-up and pauses "
+            "left out); the statistics are over that time."
+        )
     reached = [r.reached_flexion_rad for r in s.exercised if r.reached_flexion_rad is not None]
     if reached:
         low, high = min(reached), max(reached)

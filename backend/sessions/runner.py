@@ -10,7 +10,8 @@ thread wakes at the display rate and
 * stores each safety event as it comes, and follows the run's status: a
   latching alarm makes it ``faulted``,
 * pauses the session (vented) when no viewer has watched for
-  ``unattended_pause_s``, and records why,
+  ``unattended_pause_s``, and records why; a pause the loop made itself (a mirror
+  source gone quiet) is a ``paused`` status too, with its reason, resumable,
 * finishes the run when the trajectory ends, with per-finger statistics.
 
 State changes requested through the API are checked here against the
@@ -37,7 +38,7 @@ from backend.storage.recorder import SampleRecorder, finish_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.loop import LoopSample
 from hardware.process import LoopProcess, LoopSpec
-from hardware.safety import SafetyEvent
+from hardware.safety import Alarm, SafetyEvent
 
 log = logging.getLogger(__name__)
 
@@ -110,6 +111,7 @@ class SessionRunner:
         self._thread: threading.Thread | None = None
         self.status = "running"
         self.fault: str | None = None
+        self.pause_reason: str | None = None
         self.ended = threading.Event()
         self._finishing = False
         self._pending: list[Callable[[Session], None]] = []
@@ -184,6 +186,11 @@ class SessionRunner:
         with self._lock:
             if event.latched and self.status in ("running", "paused"):
                 self._fault_locked(f"{event.alarm.value}: {event.message}")
+            elif event.alarm is Alarm.SOURCE_PAUSE and self.status == "running":
+                # The loop paused itself (the healthy hand's source is gone): say so.
+                self._proc.pause()
+                self.pause_reason = event.message
+                self._set_status("paused")
 
     def _fault_locked(self, reason: str) -> None:
         # The loop holds the trajectory while faulted (as paused): after the reset the
@@ -275,6 +282,7 @@ class SessionRunner:
                 "type": "status",
                 "status": self.status,
                 "fault": self.fault,
+                "reason": self.pause_reason if self.status == "paused" else None,
                 "run_id": self.run_id,
                 "at": datetime.now(UTC).isoformat(),
             }
@@ -327,6 +335,7 @@ class SessionRunner:
 
     def _pause_locked(self, reason: str, alarm: str = "paused") -> None:
         self._proc.pause()
+        self.pause_reason = reason
         self._set_status("paused")
         self._store_event(alarm, "medium", f"session paused, glove vented: {reason}")
 
@@ -343,6 +352,7 @@ class SessionRunner:
                 )
             self._require(("paused",), "resume")
             self._proc.resume()
+            self.pause_reason = None
             self._set_status("running")
             self._store_event("resumed", "low", f"session resumed by {by}")
 
@@ -360,6 +370,7 @@ class SessionRunner:
             self._proc.pause()
             self._proc.reset(by)
             self.fault = None
+            self.pause_reason = f"reset by {by} after a fault"
             self._set_status("paused")
 
     def stop(self, by: str, reason: str = "") -> None:

@@ -161,6 +161,11 @@ class SessionOut(BaseModel):
         "and pauses. Set when the session ends."
     )
     fault: str | None = Field(default=None, description="the alarm that latched, while faulted")
+    pause_reason: str | None = Field(
+        default=None,
+        description="why it is paused, while paused (a person, nobody watching, the mirror "
+        "source gone quiet, a reset after a fault)",
+    )
     statistics: list[FingerStatisticOut]
 
 
