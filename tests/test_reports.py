@@ -552,6 +552,15 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         _, t = rig.therapist("t.live")
         patient = rig.patient(t, "P-LIVE")
         c = rig.client
+        # A start that fails (no such LSL stream) is an attempt kept for the audit, not a
+        # session: out of the progress report, its minutes, the statistics and FHIR.
+        mirror = {"mode": "mirror", "source": {"kind": "lsl", "name": "no-such-stream"}}
+        failed = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
+                                                          "station_id": rig.station_id,
+                                                          "parameters": mirror})  # fmt: skip
+        assert failed.status_code == 409 and "no LSL stream" in failed.text
+        attempt = c.get(f"{V}/sessions/{failed.json()['detail']['run_id']}", headers=t).json()
+        assert attempt["status"] == "not_started" and "did not start" in attempt["end_reason"]
         r = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
                                                      "station_id": rig.station_id,
                                                      "parameters": passive})  # fmt: skip
@@ -572,7 +581,9 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         database = "sqlite" if database_url.startswith("sqlite") else "postgresql"
         save_first_page(report.content, f"session-report-real-page1-{database}.png")
         progress = c.get(f"{V}/patients/{patient}/report.pdf", headers=t)
-        assert "had 1 session (1 completed)" in " ".join(pdf_text(progress.content).split())
+        progress_text = " ".join(pdf_text(progress.content).split())
+        assert "had 1 session (1 completed)" in progress_text
+        assert "stopped early (aborted or faulted) 0" in progress_text
         table = c.get(f"{V}/patients/{patient}/statistics", headers=t, params={"format": "csv"})
         rows = list(csv.DictReader(io.StringIO(table.text)))
         assert {row["finger"]: float(row["rmse_rad"]) for row in rows} == {
@@ -583,3 +594,4 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         bundle = check_bundle(c.get(f"{V}/patients/{patient}/fhir", headers=t).text)
         kinds = [e["resource"]["resourceType"] for e in bundle["entry"]]
         assert kinds.count("Procedure") == 1 and kinds.count("Observation") == 10
+        assert {row["session_id"] for row in rows} == {str(run)}

@@ -32,7 +32,7 @@ from backend.storage.models import (
     Station,
     User,
 )
-from backend.storage.recorder import LIVE_STATUSES
+from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
 
@@ -94,7 +94,9 @@ def report_window(
         end = today or datetime.now(tz).date()
     if start is None:
         first = db.scalar(
-            select(func.min(SessionRun.started_at)).where(SessionRun.patient_id == patient_id)
+            select(func.min(SessionRun.started_at))
+            .where(SessionRun.patient_id == patient_id)
+            .where(SessionRun.status != NOT_STARTED)
         )
         start = min(end, first.astimezone(tz).date()) if first is not None else end
     if start > end:
@@ -385,6 +387,7 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
     runs = db.scalars(
         select(SessionRun)
         .where(SessionRun.patient_id == patient.id)
+        .where(SessionRun.status != NOT_STARTED)  # failed starts are not sessions
         .where(SessionRun.started_at >= start_at, SessionRun.started_at < end_at)
         .order_by(SessionRun.started_at, SessionRun.id)
         .options(selectinload(SessionRun.statistics))

@@ -86,6 +86,7 @@ def session_summary(s: SessionRecord) -> str:
         "completed": "ran to the end",
         "aborted": "was stopped before the end",
         "faulted": "ended on a safety fault",
+        "not_started": "never started (the glove or its source did not start)",
     }.get(s.status, f"ended {s.status}")
     parts = [
         f"The session {how} after {duration(s.duration_s)} and moved "

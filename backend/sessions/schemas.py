@@ -17,7 +17,10 @@ ControllerName = Literal["pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn
 assert set(ControllerName.__args__) == set(CONTROLLERS)  # type: ignore[attr-defined]
 assert Finger.__args__ == FINGERS  # type: ignore[attr-defined]
 
-RunStatus = Literal["running", "paused", "completed", "aborted", "faulted"]
+RunStatus = Literal["running", "paused", "completed", "aborted", "faulted", "not_started"]
+"""``not_started``: the glove or the mirror source could not be started; kept (with the
+reason in ``end_reason``) for the audit, but not a session: reports, adherence, minutes
+and FHIR leave it out."""
 
 
 class ControllerSettings(BaseModel):

@@ -32,7 +32,7 @@ from backend.sessions.schemas import (
 )
 from backend.settings import Settings
 from backend.storage.models import Booking, Patient, Station, TakeRecord, User
-from backend.storage.recorder import finish_run, start_run
+from backend.storage.recorder import NOT_STARTED, finish_run, start_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.config import load_driver_config
 from hardware.errors import HardwareError
@@ -269,7 +269,8 @@ class SessionRegistry:
             try:
                 runner.start()
             except HardwareError as exc:
-                finish_run(self.engine, run_id, "aborted", f"the glove did not start: {exc}")
+                # An attempt, not a session: kept for the audit, out of every report.
+                finish_run(self.engine, run_id, NOT_STARTED, f"the glove did not start: {exc}")
                 raise Conflict(
                     f"station {station.id}'s glove did not start: {exc}", run_id=run_id
                 ) from None

@@ -195,6 +195,9 @@ def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> No
 
 
 LIVE_STATUSES = ("running", "paused", "faulted")
+NOT_STARTED = "not_started"
+"""The status of a start that failed (the glove or the source did not start): an attempt
+kept for the audit, never counted as a session."""
 
 
 def abort_interrupted_runs(engine: Engine, server_id: str) -> list[int]:
