@@ -204,3 +204,39 @@ def test_background_polling_does_not_keep_a_login_alive(database_url: str, tmp_p
             time.sleep(0.45)
             assert rig.client.get("/api/v1/stations", headers=other).status_code == 200
         assert rig.client.get("/api/v1/stations", headers=poll).status_code == 401
+
+
+def test_a_booking_beyond_the_patient_s_range_is_refused_when_made(rig: ApiRig) -> None:
+    """The peak is checked against the newest range at booking time (and rescheduling),
+    not only at start: 422 naming the finger, in radians and degrees, nothing stored."""
+    _, t = rig.therapist("t.one")
+    c = rig.client
+    pid = rig.patient(t, "P-0001")
+    rom = {"flexion_rad": [0.96, 1.6, 1.7, 1.6, 1.5], "extension_rad": [0.3] * 5}
+    assert c.post(f"/api/v1/patients/{pid}/range-of-motion", headers=t, json=rom).status_code == 201
+    booking = {"patient_id": pid, "station_id": rig.station_id, **SLOT}
+    r = c.post(
+        "/api/v1/bookings", headers=t, json={**booking, "parameters": {**PASSIVE, "peak_rad": 1.2}}
+    )
+    assert r.status_code == 422, r.text
+    (error,) = r.json()["detail"]
+    assert error["loc"] == ["body", "parameters", "peak_rad"]
+    assert "thumb" in error["msg"] and "68.8°" in error["msg"] and "55.0°" in error["msg"]
+    assert c.get("/api/v1/bookings", headers=t, params={"day": "2026-12-15"}).json() == []
+    # Without the thumb the same peak is within range; raising it later is refused too.
+    fingers = ["index", "middle", "ring", "little"]
+    ok = c.post(
+        "/api/v1/bookings",
+        headers=t,
+        json={**booking, "parameters": {**PASSIVE, "peak_rad": 1.2, "fingers": fingers}},
+    )
+    assert ok.status_code == 201, ok.text
+    raised = c.patch(
+        f"/api/v1/bookings/{ok.json()['id']}",
+        headers=t,
+        json={"parameters": {**PASSIVE, "peak_rad": 1.65, "fingers": fingers}},
+    )
+    assert raised.status_code == 422 and "middle" not in raised.json()["detail"][0]["msg"]
+    assert "index" in raised.json()["detail"][0]["msg"]
+    kept = c.get("/api/v1/bookings", headers=t, params={"day": "2026-12-15"}).json()
+    assert [b["parameters"]["peak_rad"] for b in kept] == [1.2]

@@ -40,12 +40,13 @@ class Conflict(HTTPException):
 
 
 class BadRequest(HTTPException):
-    """422 for what pydantic cannot check alone (a peak beyond the patient's range)."""
+    """422 for what pydantic cannot check alone (a peak beyond the patient's range);
+    ``field`` dotted (``parameters.peak_rad``), its ``loc`` as pydantic gives one."""
 
     def __init__(self, field: str, message: str) -> None:
         super().__init__(
             status.HTTP_422_UNPROCESSABLE_CONTENT,
-            [{"loc": ["body", field], "msg": message, "type": "value_error"}],
+            [{"loc": ["body", *field.split(".")], "msg": message, "type": "value_error"}],
         )
 
 

@@ -4,7 +4,8 @@ Two bookings clash when they overlap in time (``[starts_at, ends_at)``) and shar
 a station or a patient; cancelled ones never clash. The check and the write
 happen in one transaction with the station's and patient's rows locked
 (``SELECT … FOR UPDATE`` on PostgreSQL; SQLite serialises writers anyway), so
-two clerks booking the same slot at once cannot both succeed.
+two clerks booking the same slot at once cannot both succeed. A booking's peak must be
+within the patient's newest range of motion when it is made (and again at start).
 """
 
 from __future__ import annotations
@@ -16,6 +17,8 @@ from sqlalchemy.orm import Session
 
 from backend.api.errors import Conflict, NotFound
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
+from backend.sessions.schemas import ModeParameters
+from backend.sessions.service import refuse_beyond_range
 from backend.storage.models import Booking, Patient, Station, User
 
 
@@ -76,8 +79,16 @@ def _refuse_clash(
         )
 
 
+def _refuse_beyond_range(db: Session, patient_id: int, params: ModeParameters) -> None:
+    patient = db.get(Patient, patient_id)
+    if patient is None:
+        raise NotFound("patient", patient_id)
+    refuse_beyond_range(patient, params)
+
+
 def create(db: Session, user: User, body: BookingCreate) -> Booking:
     _lock(db, body.patient_id, body.station_id)
+    _refuse_beyond_range(db, body.patient_id, body.parameters)
     _refuse_clash(db, body.patient_id, body.station_id, body.starts_at, body.ends_at)
     booking = Booking(
         patient_id=body.patient_id,
@@ -114,6 +125,7 @@ def reschedule(db: Session, booking: Booking, body: BookingUpdate) -> None:
     _refuse_clash(db, booking.patient_id, station, starts, ends, booking.id)
     booking.starts_at, booking.ends_at, booking.station_id = starts, ends, station
     if body.parameters is not None:
+        _refuse_beyond_range(db, booking.patient_id, body.parameters)
         booking.mode = body.parameters.mode
         booking.parameters = body.parameters.model_dump(mode="json")
 

@@ -9,6 +9,7 @@ parameters, and refuses a peak beyond the patient's range.
 from __future__ import annotations
 
 import asyncio
+import math
 import threading
 from collections.abc import Callable
 from typing import Any
@@ -60,6 +61,24 @@ def patient_range(patient: Patient) -> tuple[np.ndarray, np.ndarray]:
     return table2_arrays()
 
 
+def refuse_beyond_range(patient: Patient, params: PassiveParameters | MirrorParameters) -> None:
+    """A 422 naming the first finger whose planned peak is beyond the patient's newest
+    range, in radians and degrees (the dashboard shows degrees). Checked when a session
+    is booked and again when it starts (the range may have been measured since)."""
+    if not isinstance(params, PassiveParameters):
+        return  # a mirror session's setpoint is mapped into the range by construction
+    flexion, _ = patient_range(patient)
+    for name in params.fingers:
+        limit = float(flexion[FINGERS.index(name)])
+        if params.peak_rad > limit:
+            raise BadRequest(
+                "parameters.peak_rad",
+                f"{params.peak_rad:.3f} rad ({math.degrees(params.peak_rad):.1f}°) is beyond "
+                f"the {name}'s measured flexion range of {limit:.3f} rad "
+                f"({math.degrees(limit):.1f}°)",
+            )
+
+
 def passive_spec(
     driver: dict[str, Any],
     patient: Patient,
@@ -67,17 +86,11 @@ def passive_spec(
     controller: ControllerSettings,
 ) -> LoopSpec:
     """The loop of a passive session, or a 422 naming what is out of range."""
+    refuse_beyond_range(patient, params)
     flexion, extension = patient_range(patient)
     peak = np.zeros(N_FINGERS)
     for name in params.fingers:
-        i = FINGERS.index(name)
-        if params.peak_rad > flexion[i]:
-            raise BadRequest(
-                "parameters.peak_rad",
-                f"{params.peak_rad:.3f} rad is beyond the {name}'s measured flexion "
-                f"range of {flexion[i]:.3f} rad",
-            )
-        peak[i] = params.peak_rad
+        peak[FINGERS.index(name)] = params.peak_rad
     if params.hold_peak_s + params.hold_rest_s >= params.period_s:
         raise BadRequest("parameters.period_s", "must be longer than hold_peak_s + hold_rest_s")
     trajectory = PassiveTrajectory(
