@@ -40,6 +40,8 @@ from backend.reports import pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
 from backend.reports.fhir import FINGER_SITES, PROCEDURE_STATUS, UCUM, systems
 from backend.reports.history import (
+    BookingRecord,
+    FingerResult,
     PatientRecord,
     SessionRecord,
     TherapyHistory,
@@ -278,13 +280,14 @@ def test_the_progress_report_pdf_shows_adherence_trends_and_pooled_statistics(
         "Progress report",
         "01 Dec 2026 – 14 Dec 2026 (Europe/Berlin)",
         "Between 01 Dec 2026 and 14 Dec 2026, P-0007 had 4 sessions (3 completed, 1 stopped "
-        "early) of 4 scheduled sessions",
+        "early):",
+        "3 of 4 scheduled sessions held. 1 session was ad hoc (not booked).",
         "the flexion the glove reached rose",
         "There were 2 safety events; 1 of them stopped the glove until a person reset it.",
         "Scheduled sessions (bookings, not cancelled) 4",
         "Cancelled bookings 1",
-        "Completed per scheduled 75 %",
-        "Repetitions done / planned 8 / 8",
+        "Scheduled sessions held 75 %",
+        "Repetitions done / planned (passive sessions; mirror ones have no plan) 8 / 8",
         "sensor_implausible",
         "goniometer",
     ):
@@ -595,3 +598,50 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         kinds = [e["resource"]["resourceType"] for e in bundle["entry"]]
         assert kinds.count("Procedure") == 1 and kinds.count("Observation") == 10
         assert {row["session_id"] for row in rows} == {str(run)}
+
+
+def _record(
+    ident: int, mode: str, day: int, reached_rad: float, booking_id: int | None = None
+) -> SessionRecord:
+    start = datetime(2027, 1, 4 + day, 9, tzinfo=UTC)
+    params: dict[str, Any] = {"mode": mode}
+    if mode == "passive":
+        params |= {"peak_rad": 1.2, "period_s": 10.0, "repetitions": 3}
+    else:
+        params |= {"source": {"kind": "take", "take_id": 1}}
+    stats = tuple(FingerResult(f, 1000, 0.2, 0.1, 0.12, reached_rad, 3) for f in FINGERS)
+    return SessionRecord(
+        id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
+        ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
+        settings={"parameters": params}, therapist="T", station_id=1, station="Station 1",
+        booking_id=booking_id, statistics=stats, events=(),
+    )  # fmt: skip
+
+
+def test_adherence_and_trends_compare_like_with_like() -> None:
+    """A booking nobody started is not held, whatever ad-hoc session was completed; a
+    mirror session has no planned repetitions; trends are per mode, so passive sessions
+    at a steady 1.0 rad and mirror ones at a steady 1.5 rad make no "fall"."""
+    patient = PatientRecord(1, "P-0001", "left", ())
+    window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
+    sessions = (
+        _record(1, "mirror", 0, 1.5),
+        _record(2, "mirror", 1, 1.5),
+        _record(3, "passive", 2, 1.0),
+        _record(4, "passive", 3, 1.0),
+    )
+    booked = (BookingRecord(7, datetime(2027, 1, 5, 9, tzinfo=UTC), "booked"),)
+    history = TherapyHistory(patient, window, sessions, (), booked)
+    a = history.adherence
+    assert (a.scheduled, a.held, a.ad_hoc, a.held_share) == (1, 0, 4, 0.0)
+    assert (a.repetitions, a.planned_repetitions) == (6, 6)  # the passive sessions only
+    assert a.minutes == pytest.approx(4 * 45.0 / 60.0)  # tracking time, not wall time
+    text = " ".join(progress_summary(history))
+    assert "0 of 1 scheduled session held" in text and "4 sessions were ad hoc" in text
+    assert "fell" not in text and "rose" not in text
+    assert "Mirror sessions: comparing the first and the last session" in text
+    assert "Passive sessions: comparing the first and the last session" in text
+    flat = " ".join(pdf_text(pdf.progress_report(history)).split())
+    assert "Scheduled sessions held 0 %" in flat
+    assert "Change per finger, mirror sessions" in flat and "+0.0" in flat
+    assert "Repetitions done / planned (passive sessions; mirror ones have no plan) 6 / 6" in flat

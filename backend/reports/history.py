@@ -172,8 +172,10 @@ class SessionRecord:
 
     @property
     def planned_repetitions(self) -> int | None:
+        """Passive sessions plan their cycles; a mirror session follows the healthy hand
+        and has no plan."""
         value = self.parameters.get("repetitions")
-        return value if isinstance(value, int) else None
+        return value if self.mode == "passive" and isinstance(value, int) else None
 
     @property
     def peak_rad(self) -> float | None:
@@ -257,6 +259,10 @@ class Adherence:
     scheduled: int
     """Bookings in the window that were not cancelled."""
     cancelled: int
+    held: int
+    """Scheduled bookings a session was started from (whatever its end)."""
+    ad_hoc: int
+    """Sessions started without a booking: counted apart, never as a held booking."""
     sessions: int
     """Sessions held (booked or ad hoc), whatever their end."""
     completed: int
@@ -266,12 +272,14 @@ class Adherence:
     minutes: float
     """Time the glove was tracking in the ended sessions (start-up and pauses left out)."""
     repetitions: int
+    """Cycles done in the ended passive sessions (a mirror session has no plan to meet)."""
     planned_repetitions: int
+    """Cycles the same passive sessions planned."""
 
     @property
-    def completed_share(self) -> float | None:
-        """Completed sessions per scheduled one (may exceed 1 with ad-hoc sessions)."""
-        return self.completed / self.scheduled if self.scheduled else None
+    def held_share(self) -> float | None:
+        """Scheduled bookings held (a session started from them), at most 1."""
+        return self.held / self.scheduled if self.scheduled else None
 
 
 @dataclass(frozen=True)
@@ -295,18 +303,29 @@ class TherapyHistory:
         return tuple(s for s in self.sessions if s.ended and s.statistics)
 
     @property
+    def modes(self) -> tuple[str, ...]:
+        """The modes of the sessions with statistics, in the order they first appear:
+        trends compare sessions of one mode only (a mirror session's reach follows the
+        healthy hand, a passive one's the plan)."""
+        return tuple(dict.fromkeys(s.mode for s in self.ended_sessions))
+
+    @property
     def adherence(self) -> Adherence:
         ended = [s for s in self.sessions if s.ended]
+        passive = [s for s in ended if s.planned_repetitions is not None]
+        started_from = {s.booking_id for s in self.sessions if s.booking_id is not None}
         return Adherence(
             scheduled=len(self.scheduled),
             cancelled=len(self.bookings) - len(self.scheduled),
+            held=sum(b.id in started_from for b in self.scheduled),
+            ad_hoc=sum(s.booking_id is None for s in self.sessions),
             sessions=len(self.sessions),
             completed=sum(s.status == "completed" for s in self.sessions),
             stopped_early=sum(s.status in STOPPED_EARLY for s in self.sessions),
             in_progress=len(self.sessions) - len(ended),
             minutes=sum((s.active_s or 0.0) for s in ended) / 60.0,
-            repetitions=sum(s.repetitions for s in ended),
-            planned_repetitions=sum(s.planned_repetitions or 0 for s in self.sessions),
+            repetitions=sum(s.repetitions for s in passive),
+            planned_repetitions=sum(s.planned_repetitions or 0 for s in passive),
         )
 
 

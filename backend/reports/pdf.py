@@ -522,7 +522,7 @@ def _pooled(sessions: Sequence[SessionRecord]) -> list[FingerResult]:
     return pooled
 
 
-def _trend_rows(history: TherapyHistory) -> list[list[str]]:
+def _trend_rows(sessions: Sequence[SessionRecord]) -> list[list[str]]:
     rows = [
         [
             "Finger",
@@ -534,7 +534,7 @@ def _trend_rows(history: TherapyHistory) -> list[list[str]]:
             "Change (°)",
         ]
     ]
-    for t in finger_trends(history.ended_sessions):
+    for t in finger_trends(sessions):
         rc, ec = t.reached_change_rad, t.rmse_change_rad
         rows.append(
             [
@@ -580,6 +580,59 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[object]]:
     return rows
 
 
+def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> list[Any]:
+    """Reached flexion and RMSE session by session, and the change per finger, over the
+    sessions of one mode: a mirror session is not compared with a passive one."""
+    when = [s.started_at.astimezone(tz) for s in ended]
+
+    def series(attr: str) -> dict[str, list[float | None]]:
+        return {
+            f: [
+                getattr(s.result(f), attr) if f in s.fingers and s.result(f) else None
+                for s in ended
+            ]
+            for f in FINGERS
+        }
+
+    k = trend_sessions(len(ended))
+    story: list[Any] = [
+        KeepTogether(
+            [
+                _p(f"Flexion reached per finger, session by session{of_mode} (degrees)", "h2"),
+                _image(
+                    charts.per_finger_trend_chart(
+                        when, series("reached_flexion_rad"), "reached flexion (°)"
+                    )
+                ),
+            ]
+        ),
+        KeepTogether(
+            [
+                _p(
+                    f"Tracking error (RMSE) per finger, session by session{of_mode} (degrees)", "h2"
+                ),
+                _image(
+                    charts.per_finger_trend_chart(
+                        when, series("rmse_rad"), "RMSE (°)", height_in=2.4
+                    )
+                ),
+            ]
+        ),
+    ]
+    if k:
+        story += [
+            CondPageBreak(45 * mm),
+            _p(
+                f"Change per finger{of_mode}: mean of the first {k} against the last {k} sessions"
+                if k > 1
+                else f"Change per finger{of_mode}: first against last session",
+                "h2",
+            ),
+            _table(_trend_rows(ended), [22 * mm] + [(FRAME_W - 22 * mm) / 6] * 6),
+        ]
+    return story
+
+
 def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None = None) -> bytes:
     """The PDF of a patient's progress over ``history.window``: summary, adherence,
     reached flexion and tracking error per finger over time, Table 3 over the window, the
@@ -603,18 +656,23 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         *[_p(_text(text)) for text in progress_summary(history)],
         _p("Adherence", "h2"),
     ]
-    share = a.completed_share
+    share = a.held_share
     adherence = [
         ["", "Value"],
         ["Scheduled sessions (bookings, not cancelled)", str(a.scheduled)],
+        ["   held (a session was started from the booking)", str(a.held)],
         ["Cancelled bookings", str(a.cancelled)],
-        ["Sessions held", str(a.sessions)],
+        ["Sessions", str(a.sessions)],
+        ["   ad hoc (not booked)", str(a.ad_hoc)],
         ["   completed", str(a.completed)],
         ["   stopped early (aborted or faulted)", str(a.stopped_early)],
         ["   still in progress", str(a.in_progress)],
-        ["Completed per scheduled", "–" if share is None else f"{100 * share:.0f} %"],
+        ["Scheduled sessions held", "–" if share is None else f"{100 * share:.0f} %"],
         ["Minutes of therapy (glove tracking; start-up and pauses left out)", f"{a.minutes:.0f}"],
-        ["Repetitions done / planned", f"{a.repetitions} / {a.planned_repetitions}"],
+        [
+            "Repetitions done / planned (passive sessions; mirror ones have no plan)",
+            f"{a.repetitions} / {a.planned_repetitions}",
+        ],
     ]
     story.append(_table(adherence, [110 * mm, 30 * mm]))
     if history.sessions or history.scheduled:
@@ -635,51 +693,9 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             )
         )
     if ended:
-        when = [s.started_at.astimezone(tz) for s in ended]
-
-        def series(attr: str) -> dict[str, list[float | None]]:
-            return {
-                f: [
-                    getattr(s.result(f), attr) if f in s.fingers and s.result(f) else None
-                    for s in ended
-                ]
-                for f in FINGERS
-            }
-
-        k = trend_sessions(len(ended))
-        story += [
-            KeepTogether(
-                [
-                    _p("Flexion reached per finger, session by session (degrees)", "h2"),
-                    _image(
-                        charts.per_finger_trend_chart(
-                            when, series("reached_flexion_rad"), "reached flexion (°)"
-                        )
-                    ),
-                ]
-            ),
-            KeepTogether(
-                [
-                    _p("Tracking error (RMSE) per finger, session by session (degrees)", "h2"),
-                    _image(
-                        charts.per_finger_trend_chart(
-                            when, series("rmse_rad"), "RMSE (°)", height_in=2.4
-                        )
-                    ),
-                ]
-            ),
-        ]
-        if k:
-            story += [
-                CondPageBreak(45 * mm),
-                _p(
-                    f"Change per finger: mean of the first {k} against the last {k} sessions"
-                    if k > 1
-                    else "Change per finger: first against last session",
-                    "h2",
-                ),
-                _table(_trend_rows(history), [22 * mm] + [(FRAME_W - 22 * mm) / 6] * 6),
-            ]
+        for mode in history.modes:
+            of_mode = f", {mode} sessions" if len(history.modes) > 1 else ""
+            story += _mode_trends([s for s in ended if s.mode == mode], of_mode, tz)
         story += [
             CondPageBreak(45 * mm),
             _p("Tracking statistics per finger over the period (degrees)", "h2"),

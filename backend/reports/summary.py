@@ -184,6 +184,51 @@ def _change(change_deg: float, same: float, up: str, down: str, flat: str) -> st
     return up if change_deg > 0 else down
 
 
+def _sentence(text: str) -> str:
+    return text[:1].upper() + text[1:]
+
+
+def _trend_paragraphs(sessions: Sequence[SessionRecord], of_mode: str) -> list[str]:
+    """What changed between the first and the last sessions of one mode (``of_mode``
+    prefixes the sentences when the window has several)."""
+    paragraphs: list[str] = []
+    k = trend_sessions(len(sessions))
+    if not k:
+        return [_sentence(f"{of_mode}one session with statistics is too few to describe a change.")]
+    trends = [t for t in finger_trends(sessions) if t.reached_change_rad is not None]
+    changes = [math.degrees(t.reached_change_rad or 0.0) for t in trends]
+    if changes:
+        mean_change = sum(changes) / len(changes)
+        early = _mean([t.early_reached_rad for t in trends])
+        late = _mean([t.late_reached_rad for t in trends])
+        most = max(trends, key=lambda t: abs(t.reached_change_rad or 0.0))
+        compared = "the first and the last session"
+        if k > 1:
+            compared = f"the first {k} sessions and the last {k}"
+        verb = _change(mean_change, SAME_FLEXION_DEG, "rose", "fell", "stayed about the same")
+        text = (
+            f"{of_mode}comparing {compared}, the flexion the glove reached {verb}: on average "
+            f"from {deg(early)} to {deg(late)} ({mean_change:+.1f}°)"
+        )
+        most_change = math.degrees(most.reached_change_rad or 0.0)
+        if abs(most_change) >= SAME_FLEXION_DEG and len(trends) > 1:
+            text += f"; the {most.finger} changed most ({most_change:+.1f}°)"
+        paragraphs.append(_sentence(text + "."))
+    early_e = _mean([t.early_rmse_rad for t in trends])
+    late_e = _mean([t.late_rmse_rad for t in trends])
+    if early_e is not None and late_e is not None:
+        change = math.degrees(late_e - early_e)
+        how = _change(
+            change, SAME_ERROR_DEG, "less closely than", "more closely than", "about as well as"
+        )
+        text = (
+            f"{of_mode}the glove followed the planned movement {how} at the start "
+            f"(RMS error {deg(early_e)} → {deg(late_e)})."
+        )
+        paragraphs.append(_sentence(text))
+    return paragraphs
+
+
 def progress_summary(history: TherapyHistory) -> list[str]:
     """The progress report's summary: a few short paragraphs."""
     a = history.adherence
@@ -199,50 +244,26 @@ def progress_summary(history: TherapyHistory) -> list[str]:
         outcome.append(f"{a.stopped_early} stopped early")
     if a.in_progress:
         outcome.append(f"{a.in_progress} in progress")
-    of = f" of {_plural(a.scheduled, 'scheduled session')}" if a.scheduled else ""
-    paragraphs = [
+    cycles = (
+        f" and {_plural(a.repetitions, 'flexion-extension cycle')} in passive sessions"
+        if a.planned_repetitions
+        else ""
+    )
+    text = (
         f"Between {span}, {history.patient.code} had "
-        f"{_plural(a.sessions, 'session')} ({', '.join(outcome)}){of}: "
-        f"{duration(a.minutes * 60)} of therapy on the glove and "
-        f"{_plural(a.repetitions, 'flexion-extension cycle')}."
-    ]
-    sessions = history.ended_sessions
-    k = trend_sessions(len(sessions))
-    if k:
-        trends = [t for t in finger_trends(sessions) if t.reached_change_rad is not None]
-        changes = [math.degrees(t.reached_change_rad or 0.0) for t in trends]
-        if changes:
-            mean_change = sum(changes) / len(changes)
-            early = _mean([t.early_reached_rad for t in trends])
-            late = _mean([t.late_reached_rad for t in trends])
-            most = max(trends, key=lambda t: abs(t.reached_change_rad or 0.0))
-            compared = (
-                "the first and the last session"
-                if k == 1
-                else f"the first {k} sessions and the last {k}"
-            )
-            verb = _change(mean_change, SAME_FLEXION_DEG, "rose", "fell", "stayed about the same")
-            text = (
-                f"Comparing {compared}, the flexion the glove reached {verb}: on average "
-                f"from {deg(early)} to {deg(late)} ({mean_change:+.1f}°)"
-            )
-            most_change = math.degrees(most.reached_change_rad or 0.0)
-            if abs(most_change) >= SAME_FLEXION_DEG and len(trends) > 1:
-                text += f"; the {most.finger} changed most ({most_change:+.1f}°)"
-            paragraphs.append(text + ".")
-        early_e = _mean([t.early_rmse_rad for t in trends])
-        late_e = _mean([t.late_rmse_rad for t in trends])
-        if early_e is not None and late_e is not None:
-            change = math.degrees(late_e - early_e)
-            how = _change(
-                change, SAME_ERROR_DEG, "less closely than", "more closely than", "about as well as"
-            )
-            paragraphs.append(
-                f"The glove followed the planned movement {how} at the start "
-                f"(RMS error {deg(early_e)} → {deg(late_e)})."
-            )
-    elif sessions:
-        paragraphs.append("One session with statistics is too few to describe a change.")
+        f"{_plural(a.sessions, 'session')} ({', '.join(outcome)}): "
+        f"{duration(a.minutes * 60)} of therapy on the glove (while it was tracking){cycles}."
+    )
+    if a.scheduled:
+        text += f" {a.held} of {_plural(a.scheduled, 'scheduled session')} held."
+    if a.ad_hoc:
+        text += f" {_plural(a.ad_hoc, 'session was', 'sessions were')} ad hoc (not booked)."
+    paragraphs = [text]
+    modes = history.modes
+    for mode in modes:
+        sessions = [s for s in history.ended_sessions if s.mode == mode]
+        of_mode = f"{mode} sessions: " if len(modes) > 1 else ""
+        paragraphs += _trend_paragraphs(sessions, of_mode)
     events = [e for s in history.sessions for e in s.events]
     paragraphs.append(events_phrase(len(events), sum(e.latched for e in events)))
     paragraphs.append(
