@@ -19,7 +19,7 @@ import math
 import re
 import statistics
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, date, datetime, timedelta
@@ -33,6 +33,7 @@ import pypdfium2  # type: ignore[import-untyped]
 import pytest
 from fhir.resources.R4B.bundle import Bundle
 from pypdf import PdfReader
+from reportlab.pdfbase import pdfmetrics  # type: ignore[import-untyped]
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
@@ -40,9 +41,12 @@ from backend.reports import pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
 from backend.reports.fhir import FINGER_SITES, PROCEDURE_STATUS, UCUM, systems
 from backend.reports.history import (
+    AngleSeries,
     BookingRecord,
     FingerResult,
     PatientRecord,
+    RangeRecord,
+    SafetyEvent,
     SessionRecord,
     TherapyHistory,
     Window,
@@ -601,20 +605,29 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
 
 
 def _record(
-    ident: int, mode: str, day: int, reached_rad: float, booking_id: int | None = None
+    ident: int,
+    mode: str,
+    day: int,
+    reached_rad: float,
+    booking_id: int | None = None,
+    source: dict[str, Any] | None = None,
+    events: tuple[SafetyEvent, ...] = (),
 ) -> SessionRecord:
     start = datetime(2027, 1, 4 + day, 9, tzinfo=UTC)
     params: dict[str, Any] = {"mode": mode}
     if mode == "passive":
-        params |= {"peak_rad": 1.2, "period_s": 10.0, "repetitions": 3}
+        params |= {"peak_rad": 1.2, "period_s": 15.0, "repetitions": 3}
     else:
-        params |= {"source": {"kind": "take", "take_id": 1}}
+        params |= {"source": source or {"kind": "take", "take_id": 1}, "cutoff_hz": 4.0,
+                   "duration_s": 300.0, "healthy_flexion_rad": None,
+                   "healthy_extension_rad": None}  # fmt: skip
     stats = tuple(FingerResult(f, 1000, 0.2, 0.1, 0.12, reached_rad, 3) for f in FINGERS)
     return SessionRecord(
         id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
         ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
-        settings={"parameters": params}, therapist="T", station_id=1, station="Station 1",
-        booking_id=booking_id, statistics=stats, events=(),
+        settings={"parameters": params, "take_name": "grasp, left hand"}, therapist="T",
+        station_id=1, station="Station 1", booking_id=booking_id, statistics=stats,
+        events=events,
     )  # fmt: skip
 
 
@@ -645,3 +658,83 @@ def test_adherence_and_trends_compare_like_with_like() -> None:
     assert "Scheduled sessions held 0 %" in flat
     assert "Change per finger, mirror sessions" in flat and "+0.0" in flat
     assert "Repetitions done / planned (passive sessions; mirror ones have no plan) 6 / 6" in flat
+
+
+def text_boxes(content: bytes) -> list[tuple[int, float, float, float, float, str]]:
+    """Each run of text the PDF draws: page, x from, x to, baseline y, size (pt), text."""
+    pdf._register_fonts()
+    boxes: list[tuple[int, float, float, float, float, str]] = []
+    for n, page in enumerate(PdfReader(io.BytesIO(content)).pages):
+
+        def visit(text: str, cm: list[float], tm: list[float], font: Any, size: float,
+                  n: int = n) -> None:  # fmt: skip
+            text = text.strip()
+            if not text:
+                return
+            face = pdf.BOLD if font and "Bold" in str(font.get("/BaseFont", "")) else pdf.FONT
+            x, y, pt = tm[4] * cm[0] + cm[4], tm[5] * cm[3] + cm[5], size * cm[0]
+            boxes.append((n, x, x + pdfmetrics.stringWidth(text, face, pt), y, pt, text))
+
+        page.extract_text(visitor_text=visit)
+    return boxes
+
+
+def assert_no_overprint(content: bytes) -> list[str]:
+    """No two runs of text on one line overlap; the runs, to check words against."""
+    boxes = text_boxes(content)
+    for i, (page, x0, x1, y, size, text) in enumerate(boxes):
+        for other in boxes[i + 1 :]:
+            same_line = other[0] == page and abs(other[3] - y) < 0.6 * min(size, other[4])
+            if same_line:
+                assert other[1] >= x1 - 0.5 or other[2] <= x0 + 0.5, (text, other[5])
+    return [b[5] for b in boxes]
+
+
+def _whole_words(runs: list[str], header: Sequence[str]) -> None:
+    words = {w for run in runs for w in run.split()}
+    for label in header:
+        for word in label.split():
+            assert word in words, f"{word!r} of {label!r} broken or missing"
+
+
+def test_pdf_tables_are_laid_out_from_their_content() -> None:
+    """Every table of both reports: no column prints over the next, no header breaks
+    inside a word; a mirror session's settings in words; the cycle chart for exactly
+    three 15 s cycles (44.99 s from first to last sample at 100 Hz)."""
+    at = datetime(2027, 1, 5, 1, 45, 19, tzinfo=UTC)
+    events = (
+        SafetyEvent(at, "source_hold", "medium",
+                    "no sample from the healthy hand for 0.26 s: holding", None, False),
+        SafetyEvent(at, "sensor_implausible", "high", "the ring finger's sensor jumped by "
+                    "0.9 rad in one period, faster than a finger moves", "ring", True),
+    )  # fmt: skip
+    lsl = {"kind": "lsl", "name": "HealthyHand", "stream_type": None}
+    mirror = _record(2, "mirror", 1, 1.5, source=lsl, events=events)
+    patient = PatientRecord(1, "P-0001", "left", ("Therapist With A Long Name",))
+    session_pdf = pdf.session_report(mirror, patient, None)
+    runs = assert_no_overprint(session_pdf)
+    _whole_words(runs, pdf.STATISTICS_HEADER)
+    _whole_words(runs, ["Time", "Alarm", "Priority", "Finger", "Latched", "Message"])
+    flat = " ".join(pdf_text(session_pdf).split())
+    assert "live LSL stream named “HealthyHand”" in flat
+    assert "low-pass at 4 Hz (delay 40 ms)" in flat and "onto 90 % of the patient" in flat
+    assert "None" not in flat and "{'kind'" not in flat
+    take = pdf_text(pdf.session_report(_record(3, "mirror", 2, 1.5), patient, None))
+    assert "take “grasp, left hand” (id 1), played back once" in " ".join(take.split())
+
+    t = np.arange(4500) / 100.0  # 3 × 15 s
+    desired = np.tile((0.5 * (1 - np.cos(2 * np.pi * t / 15.0)))[:, None], (1, 5))
+    series = AngleSeries(t, desired, desired * 0.9)
+    passive = _record(4, "passive", 3, 1.0, booking_id=7, events=events)
+    with_chart = pdf_text(pdf.session_report(passive, patient, series))
+    assert "cycle by cycle" in with_chart
+
+    ranges = (RangeRecord(at, (1.2,) * 5, (0.1,) * 5, "goniometer"),)
+    booked = (BookingRecord(7, at, "started"),)
+    sessions = (_record(1, "mirror", 0, 1.5), mirror, passive, _record(5, "passive", 4, 1.1))
+    window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
+    progress = pdf.progress_report(TherapyHistory(patient, window, sessions, ranges, booked))
+    runs = assert_no_overprint(progress)
+    _whole_words(runs, ["Session", "Date", "Status", "Duration", "Repetitions", "Events"])
+    _whole_words(runs, ["Session", "Time", "Alarm", "Priority", "Finger", "Latched"])
+    _whole_words(runs, ["Measured", "Source"])

@@ -19,6 +19,7 @@ from typing import Any
 from xml.sax.saxutils import escape
 
 import matplotlib
+import numpy as np
 from reportlab.lib import colors  # type: ignore[import-untyped]
 from reportlab.lib.enums import TA_LEFT, TA_RIGHT  # type: ignore[import-untyped]
 from reportlab.lib.pagesizes import A4  # type: ignore[import-untyped]
@@ -53,6 +54,11 @@ from backend.reports.summary import (
     progress_summary,
     session_summary,
     trend_sessions,
+)
+from backend.sessions.service import (
+    DEFAULT_HEALTHY_EXTENSION_RAD,
+    DEFAULT_HEALTHY_FLEXION_RAD,
+    MIRROR_RANGE_FRACTION,
 )
 from pamcore.parameters import FINGERS
 
@@ -122,6 +128,9 @@ _STYLES: dict[str, Any] = {
     "head_right": ParagraphStyle(
         "head_right", fontName=BOLD, fontSize=8, leading=9.5, alignment=TA_RIGHT
     ),
+    "cell_right": ParagraphStyle(
+        "cell_right", fontName=FONT, fontSize=8, leading=9.5, alignment=TA_RIGHT
+    ),
 }
 
 
@@ -155,28 +164,58 @@ _GRID = [
     ("VALIGN", (0, 0), (-1, -1), "TOP"),
     ("TOPPADDING", (0, 0), (-1, -1), 2),
     ("BOTTOMPADDING", (0, 0), (-1, -1), 2),
+    ("LEFTPADDING", (0, 0), (-1, -1), 3),
+    ("RIGHTPADDING", (0, 0), (-1, -1), 3),
 ]
 
 
-def _table(
-    rows: Sequence[Sequence[object]],
-    widths: Sequence[float] | None = None,
-    numeric_from: int = 1,
-) -> Table:
-    """A table with a bold header row (wrapped to the column), repeated on each page;
-    columns from ``numeric_from`` right-aligned."""
-    header = [
-        _p(_text(h), "head_right" if i >= numeric_from else "head") if isinstance(h, str) else h
-        for i, h in enumerate(rows[0])
-    ]
-    body = [list(r) for r in rows[1:]]
-    table = Table([header, *body], colWidths=widths, repeatRows=1, hAlign="LEFT")
-    style = [
-        *_GRID,
-        ("ALIGN", (numeric_from, 0), (-1, -1), "RIGHT"),
-        ("VALIGN", (0, 0), (-1, 0), "BOTTOM"),
-    ]
-    table.setStyle(TableStyle(style))
+CELL_PAD = 6.0 + 0.5
+"""A cell's left plus right padding (``_GRID``: 3 pt each side), pt, and half a point
+for rounding: a word exactly as wide as its column would still be split."""
+
+
+def _words_width(text: str, font: str, size: float) -> tuple[float, float]:
+    """The width of ``text``'s widest word and of the whole text on one line, pt."""
+    widest = max((pdfmetrics.stringWidth(w, font, size) for w in text.split()), default=0.0)
+    return widest, pdfmetrics.stringWidth(text, font, size)
+
+
+def column_widths(rows: Sequence[Sequence[str]], frame_w: float = FRAME_W) -> list[float]:
+    """Column widths from the content: each column at least its widest word (header in
+    bold), so no word breaks and no text runs into the next column; the room left is
+    shared in proportion to how much more each column would need to fit on one line.
+    The table never exceeds ``frame_w``, and fills it only when its text needs it."""
+    n = len(rows[0])
+    least = [0.0] * n
+    whole = [0.0] * n
+    for k, row in enumerate(rows):
+        font = BOLD if k == 0 else FONT
+        for i, text in enumerate(row):
+            word, line = _words_width(text, font, 8)
+            least[i] = max(least[i], word + CELL_PAD)
+            whole[i] = max(whole[i], line + CELL_PAD)
+    if sum(whole) <= frame_w:
+        return whole
+    spare = frame_w - sum(least)
+    if spare <= 0:  # more columns than the page holds: shrink them all alike
+        return [w * frame_w / sum(least) for w in least]
+    need = [w - m for w, m in zip(whole, least, strict=True)]
+    return [m + spare * d / sum(need) for m, d in zip(least, need, strict=True)]
+
+
+def _table(rows: Sequence[Sequence[str]], numeric_from: int = 1) -> Table:
+    """A table with a bold header row, repeated on each page, laid out from its content
+    (:func:`column_widths`); every cell wraps at word boundaries; columns from
+    ``numeric_from`` right-aligned."""
+    widths = column_widths(rows)
+
+    def cell(text: str, k: int, i: int) -> Paragraph:
+        style = ("head" if k == 0 else "cell") + ("_right" if i >= numeric_from else "")
+        return _p(_text(text), style)
+
+    cells = [[cell(text, k, i) for i, text in enumerate(row)] for k, row in enumerate(rows)]
+    table = Table(cells, colWidths=widths, repeatRows=1, hAlign="LEFT")
+    table.setStyle(TableStyle([*_GRID, ("VALIGN", (0, 0), (-1, 0), "BOTTOM")]))
     return table
 
 
@@ -249,7 +288,7 @@ def _events_table(
     if not events:
         return [_p("No safety events.")]
     with_session = any(run is not None for run, _ in events)
-    header: list[object] = [
+    header: list[str] = [
         *(["Session"] if with_session else []),
         "Time",
         "Alarm",
@@ -258,23 +297,20 @@ def _events_table(
         "Latched",
         "Message",
     ]
-    rows: list[list[object]] = [header]
+    rows: list[list[str]] = [header]
     for run, e in events[:limit]:
         rows.append(
             [
                 *([str(run)] if with_session else []),
                 _when(e.at, tz, "%d %b %H:%M:%S"),
-                _p(_text(e.alarm), "cell"),
+                e.alarm,
                 e.priority,
                 e.finger or "–",
                 "yes" if e.latched else "no",
-                _p(_text(e.message), "cell"),
+                e.message,
             ]
         )
-    fixed = [22 * mm, 24 * mm, 14 * mm, 13 * mm, 13 * mm]
-    widths = ([13 * mm] if with_session else []) + fixed
-    widths.append(FRAME_W - sum(widths))
-    out: list[Any] = [_table(rows, widths, numeric_from=len(header))]
+    out: list[Any] = [_table(rows, numeric_from=len(header))]
     if len(events) > limit:
         out.append(
             _p(f"… and {len(events) - limit} more (all are in the session reports).", "note")
@@ -344,20 +380,56 @@ def _settings_pairs(s: SessionRecord) -> list[tuple[str, str]]:
     ]
     if holds:
         pairs.append(("Holds", ", ".join(holds)))
-    for key, value in p.items():
-        if key not in {
-            "mode",
-            "peak_rad",
-            "period_s",
-            "repetitions",
-            "fingers",
-            "hold_peak_s",
-            "hold_rest_s",
-        }:
-            pairs.append((key.replace("_", " "), str(value)))
+    if s.mode == "mirror":
+        pairs += _mirror_pairs(s)
     ctrl = str(c.get("name", s.controller))
     extra = ", ".join(f"{k} {v}" for k, v in c.items() if k != "name")
     pairs.append(("Controller", f"{ctrl} ({extra})" if extra else ctrl))
+    return pairs
+
+
+def _quoted(value: object) -> str:
+    return f"“{value}”"
+
+
+def _mirror_pairs(s: SessionRecord) -> list[tuple[str, str]]:
+    """A mirror session's settings in words: where the healthy hand came from, how its
+    range maps onto the affected hand's, how it was smoothed."""
+    p = s.parameters
+    given = p.get("source")
+    source: dict[str, Any] = given if isinstance(given, dict) else {}
+    kind = source.get("kind")
+    pairs: list[tuple[str, str]] = []
+    if kind == "take":
+        name = s.settings.get("take_name")
+        what = f"take {_quoted(name)}" if name else "a recorded take"
+        pairs.append(("Source", f"{what} (id {source.get('take_id')}), played back once"))
+    elif kind == "lsl":
+        named = [
+            f"named {_quoted(source['name'])}" if source.get("name") else "",
+            f"of type {_quoted(source['stream_type'])}" if source.get("stream_type") else "",
+        ]
+        pairs.append(("Source", "live LSL stream " + " and ".join(n for n in named if n)))
+    elif kind == "glove":
+        pairs.append(("Source", f"live: the glove of station {source.get('station_id')}"))
+    if kind in ("lsl", "glove") and isinstance(p.get("duration_s"), int | float):
+        pairs.append(("Planned duration", duration(float(p["duration_s"]))))
+    healthy = p.get("healthy_flexion_rad")
+    if kind == "take":
+        span = "the take's own range"
+    elif isinstance(healthy, list):
+        span = "the healthy hand's calibrated range (" + ", ".join(deg(v, 0) for v in healthy) + ")"
+    else:
+        span = (
+            f"a healthy hand's usual range (flexion {deg(DEFAULT_HEALTHY_FLEXION_RAD, 0)}, "
+            f"extension {deg(DEFAULT_HEALTHY_EXTENSION_RAD, 0)})"
+        )
+    share = f"{100 * MIRROR_RANGE_FRACTION:.0f} %"
+    pairs.append(("Mapping", f"{span} onto {share} of the patient's measured range"))
+    cutoff = p.get("cutoff_hz")
+    if isinstance(cutoff, int | float) and cutoff > 0:
+        delay_ms = 1000.0 / (2 * math.pi * cutoff)
+        pairs.append(("Smoothing", f"low-pass at {cutoff:g} Hz (delay {delay_ms:.0f} ms)"))
     return pairs
 
 
@@ -379,7 +451,10 @@ def _session_charts(samples: AngleSeries | None, session: SessionRecord) -> list
         )
     ]
     cycle = session.period_s
-    if samples.t_s[-1] - samples.t_s[0] >= 3 * (cycle or 10.0):
+    # n samples a period dt apart span (n - 1)·dt: three whole cycles of 15 s at 100 Hz
+    # end at 44.99 s, one sample short of 45.
+    dt = float(np.median(np.diff(samples.t_s)))
+    if samples.t_s[-1] - samples.t_s[0] + dt >= 3 * (cycle or 10.0) - 1e-9:
         out.append(
             KeepTogether(
                 [
@@ -432,10 +507,7 @@ def session_report(
     ]
     if session.statistics:
         story += [
-            _table(
-                statistics_rows(session.statistics, session.fingers),
-                [34 * mm] + [(FRAME_W - 34 * mm) / 6] * 6,
-            ),
+            _table(statistics_rows(session.statistics, session.fingers)),
             _p(
                 "As the paper's Table 3: the largest, the mean and the root-mean-square "
                 "absolute difference between desired and measured angle over the session; "
@@ -550,8 +622,8 @@ def _trend_rows(sessions: Sequence[SessionRecord]) -> list[list[str]]:
     return rows
 
 
-def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[object]]:
-    rows: list[list[object]] = [
+def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
+    rows: list[list[str]] = [
         [
             "Session",
             "Date",
@@ -628,7 +700,7 @@ def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> li
                 else f"Change per finger{of_mode}: first against last session",
                 "h2",
             ),
-            _table(_trend_rows(ended), [22 * mm] + [(FRAME_W - 22 * mm) / 6] * 6),
+            _table(_trend_rows(ended)),
         ]
     return story
 
@@ -674,7 +746,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             f"{a.repetitions} / {a.planned_repetitions}",
         ],
     ]
-    story.append(_table(adherence, [110 * mm, 30 * mm]))
+    story.append(_table(adherence))
     if history.sessions or history.scheduled:
         story.append(
             KeepTogether(
@@ -699,9 +771,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         story += [
             CondPageBreak(45 * mm),
             _p("Tracking statistics per finger over the period (degrees)", "h2"),
-            _table(
-                statistics_rows(_pooled(ended), FINGERS), [34 * mm] + [(FRAME_W - 34 * mm) / 6] * 6
-            ),
+            _table(statistics_rows(_pooled(ended), FINGERS)),
             _p(
                 "Table 3's measures over every sample of the period's sessions: the largest "
                 "error, and the mean and RMS error weighted by each session's samples.",
@@ -712,11 +782,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         story += [
             CondPageBreak(40 * mm),
             _p("Sessions", "h2"),
-            _table(
-                _session_rows(history, tz),
-                [15 * mm, 30 * mm, 20 * mm, 22 * mm, 23 * mm, 22 * mm, 20 * mm, 16 * mm],
-                numeric_from=3,
-            ),
+            _table(_session_rows(history, tz), numeric_from=3),
             _p("Reached and RMSE: the mean over the fingers the session moved.", "note"),
         ]
     latest = ended[-1] if ended else None
@@ -742,9 +808,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             )
         )
     if history.ranges:
-        rows: list[list[object]] = [
-            ["Measured", "Source", *(f"{f} flex / ext (°)" for f in FINGERS)]
-        ]
+        rows: list[list[str]] = [["Measured", "Source", *(f"{f} flex / ext (°)" for f in FINGERS)]]
         for r in history.ranges:
             rows.append(
                 [
@@ -759,7 +823,7 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         story += [
             CondPageBreak(40 * mm),
             _p("Range of motion assessments in the period (degrees)", "h2"),
-            _table(rows, [28 * mm, 18 * mm] + [(FRAME_W - 46 * mm) / 5] * 5, numeric_from=2),
+            _table(rows, numeric_from=2),
         ]
     events = [(s.id, e) for s in history.sessions for e in s.events]
     story += [CondPageBreak(40 * mm), _p("Safety events", "h2"), *_events_table(events, tz)]

@@ -245,10 +245,13 @@ class SessionRegistry:
             spec = passive_spec(station.driver, patient, params, body.controller)
         self._claim(station.id, patient.id)
         try:
-            settings = {
+            settings: dict[str, Any] = {
                 "parameters": params.model_dump(mode="json"),
                 "controller": body.controller.model_dump(mode="json"),
             }
+            if isinstance(params, MirrorParameters) and isinstance(params.source, TakeSource):
+                take = db.get(TakeRecord, params.source.take_id)  # checked by mirror_spec
+                settings["take_name"] = None if take is None else take.name
             run_id = start_run(
                 self.engine,
                 params.mode,
