@@ -205,7 +205,9 @@ def _walk_parameters(r: _Reader, start: int, end: int, where: str) -> dict[tuple
         if name_end + 2 > end:
             raise corrupt(i, "a name runs past the end of the section")
         name_bytes = r.data[i + 2 : name_end]
-        if not all(0x21 <= b <= 0x7E for b in name_bytes):
+        # Printable ASCII, spaces included: Qualisys QTM names parameters
+        # "Uncropped Measurement Length", and ezc3d reads them.
+        if not all(0x20 <= b <= 0x7E for b in name_bytes) or not name_bytes.strip():
             raise corrupt(i, f"a name is not printable ASCII ({name_bytes!r})")
         name = name_bytes.decode("ascii").upper()
         step = r.i16(name_end)
@@ -486,7 +488,7 @@ def _take_from_markers(
         why = f" ({', '.join(never)} never seen)" if never else ""
         raise TakeError(f"{where}: no finger angle can be computed in any frame{why}.")
     n = points.shape[0]
-    notes = [report.summary(), *notes]
+    notes = [report.summary(), *report.filled_notes(), *notes]
     return Take(np.arange(n) / rate_hz, angles, rate_hz, report.problems(), where, notes)
 
 

@@ -422,6 +422,20 @@ class GapReport:
                 out.append(f"{who}: {marker} {what}, left as gap")
         return out
 
+    def filled_notes(self) -> list[str]:
+        """One sentence per gap interpolated, naming the marker, frames and times, e.g.
+        ``"INDEX_PIP (index PIP): gap at frames 100-110 (0.500-0.550 s, 0.055 s) filled"``."""
+        out: list[str] = []
+        for marker in self.marker_set.names:
+            for g in self.filled.get(marker, []):
+                t0, t1 = g.start_frame / self.rate_hz, g.end_frame / self.rate_hz
+                out.append(
+                    f"{marker} ({self.marker_set.role(marker)}): gap at frames "
+                    f"{g.start_frame}-{g.end_frame} ({t0:.3f}-{t1:.3f} s, "
+                    f"{g.duration_s(self.rate_hz):.3f} s) filled"
+                )
+        return out
+
     def summary(self) -> str:
         """One line on what was filled, e.g. ``"filled 3 gaps ≤ 0.1 s in 2 markers"``."""
         n = sum(len(v) for v in self.filled.values())

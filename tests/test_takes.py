@@ -94,6 +94,29 @@ def test_occlusions_short_filled_long_flagged(
         "index: INDEX_PIP occluded at frames 300-400 (1.500-2.000 s, 0.505 s), left as gap",
     ]
     assert "filled 2 gaps" in take.notes[0]
+    assert "INDEX_PIP (index PIP): gap at frames 100-110 (0.500-0.550 s, 0.055 s) filled" in (
+        take.notes
+    )
+    assert "RING_DIP (ring DIP): gap at frames 500-519 (2.500-2.595 s, 0.100 s) filled" in (
+        take.notes
+    )
+
+
+def test_a_qualisys_take_with_spaces_in_parameter_names_is_read(tmp_path: Path) -> None:
+    """QTM names parameters with spaces ("Uncropped Measurement Length") and may write
+    metres at another frame rate: read as ezc3d reads it, angles as true as ever."""
+    import ezc3d  # type: ignore[import-untyped]  # noqa: PLC0415
+
+    points, truth = grasp_take_points(2.0, 150.0)
+    path = write_c3d(tmp_path / "qtm.c3d", points / 1000.0, 150.0, units="m")
+    c3d = ezc3d.c3d(str(path))
+    c3d.add_parameter("TRIAL", "Uncropped Measurement Length", [300])
+    c3d.add_parameter("QTM INFO", "Software Version", ["2023.1"])
+    c3d.write(str(path))
+    take = read_c3d(path)
+    assert take.rate_hz == 150.0 and take.angles_rad.shape == (300, 5)
+    assert np.max(np.abs(take.angles_rad - truth)) < 1e-3
+    assert "marker units: m" in take.notes
 
 
 def test_vicon_subject_prefixes_and_lab_marker_names(
