@@ -56,6 +56,14 @@ from pamcore.parameters import FINGERS, N_FINGERS
 MAX_TAKE_BYTES = 50_000_000
 """Largest take file read (50 MB); a 10-minute 200 Hz C3D of 16 markers is about 31 MB."""
 
+MARKER_NOISE_WARN_MM = 0.5
+"""Marker noise (RMS per axis) above which a take is flagged: on a hand's short
+segments 0.5 mm already makes the bending angles noisy by about 2° RMS, and 1 mm by
+3-5° (``docs/mirror.md``)."""
+
+MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
+"""POINT:UNITS a take may give its markers in; anything else is taken as mm, and said."""
+
 DEFAULT_MAX_GAP_S = 0.1
 """Occlusions up to this long are interpolated; longer ones stay NaN and are flagged."""
 
@@ -93,6 +101,9 @@ class Take:
             ``"index: INDEX_PIP occluded at frames 120-180 (...), left as gap"``.
         source: where it came from (file name, stream name).
         notes: what was done to it that is not a problem (gaps filled, units).
+        marker_noise_mm: per marker, its estimated noise (:func:`noise_rms`), mm;
+            empty for an angle take.
+        angle_noise_rad: per finger, the noise those markers put into its angle.
     """
 
     t_s: FloatArray
@@ -101,6 +112,8 @@ class Take:
     bad: list[str]
     source: str
     notes: list[str] = field(default_factory=list)
+    marker_noise_mm: dict[str, float] = field(default_factory=dict)
+    angle_noise_rad: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         t = np.array(self.t_s, dtype=np.float64)
@@ -469,6 +482,37 @@ def _match_labels(labels: Sequence[str], marker_set: MarkerSet, where: str) -> l
     return out
 
 
+def noise_rms(x: FloatArray) -> FloatArray:
+    """The RMS of the white noise on ``x`` ``(n, ...)`` along axis 0, from its third
+    differences: for noise of RMS σ they have RMS σ·√20, while a hand's smooth movement
+    adds only its jerk × (frame period)³, far below a tenth of a millimetre (or of a
+    degree) at capture rates. NaN where fewer than four consecutive frames are seen."""
+    d3 = np.diff(np.asarray(x, dtype=np.float64), n=3, axis=0)
+    seen = np.isfinite(d3)
+    count = seen.sum(axis=0)
+    total = np.where(seen, d3 * d3, 0.0).sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.asarray(np.where(count > 0, np.sqrt(total / np.maximum(count, 1) / 20.0), np.nan))
+
+
+def _noise_warning(marker_mm: dict[str, float], angle_rad: dict[str, float]) -> str | None:
+    noisy = {m: v for m, v in marker_mm.items() if v > MARKER_NOISE_WARN_MM}
+    if not noisy:
+        return None
+    worst = max(noisy, key=lambda m: noisy[m])
+    finger = max(angle_rad, key=lambda f: angle_rad[f]) if angle_rad else None
+    implied = (
+        f"; the angles are noisy by up to {math.degrees(angle_rad[finger]):.1f}° RMS ({finger})"
+        if finger is not None
+        else ""
+    )
+    return (
+        f"marker noise above {MARKER_NOISE_WARN_MM:g} mm RMS on {len(noisy)} of "
+        f"{len(marker_mm)} markers, up to {noisy[worst]:.2f} mm ({worst}){implied}: "
+        "smooth the take in the capture software or record it again"
+    )
+
+
 def _take_from_markers(
     points: FloatArray,
     rate_hz: float,
@@ -476,11 +520,23 @@ def _take_from_markers(
     max_gap_s: float,
     where: str,
     notes: list[str],
+    mm_per_unit: float = 1.0,
 ) -> Take:
-    """Gap-fill ``(n, 16, 3)`` markers, compute the angles, and flag what is bad."""
+    """Gap-fill ``(n, 16, 3)`` markers, compute the angles, estimate the markers' noise
+    (and what it does to the angles), and flag what is bad."""
     markers = {name: points[:, k, :] for k, name in enumerate(marker_set.names)}
     filled, report = fill_marker_gaps(markers, marker_set, rate_hz, max_gap_s)
     angles = bending_angles_from_points(stack_markers(filled, marker_set))
+    per_axis = noise_rms(points) * mm_per_unit  # (16, 3), the raw (unfilled) markers
+    marker_mm = {
+        m: round(float(np.sqrt(np.nanmean(per_axis[k] ** 2))), 4)
+        for k, m in enumerate(marker_set.names)
+        if np.any(np.isfinite(per_axis[k]))
+    }
+    finger_rad = {
+        f: round(float(v), 5) for f, v in zip(FINGERS, noise_rms(angles), strict=True)
+        if math.isfinite(v)
+    }  # fmt: skip
     if np.all(np.isnan(angles)):
         never = [
             m for m in marker_set.names if np.all(np.isnan(points[:, marker_set.names.index(m)]))
@@ -489,7 +545,14 @@ def _take_from_markers(
         raise TakeError(f"{where}: no finger angle can be computed in any frame{why}.")
     n = points.shape[0]
     notes = [report.summary(), *report.filled_notes(), *notes]
-    return Take(np.arange(n) / rate_hz, angles, rate_hz, report.problems(), where, notes)
+    if marker_mm:
+        worst = max(marker_mm, key=lambda m: marker_mm[m])
+        notes.append(f"marker noise at most {marker_mm[worst]:.2f} mm RMS ({worst})")
+    bad = report.problems()
+    warning = _noise_warning(marker_mm, finger_rad)
+    if warning is not None:
+        bad.append(warning)
+    return Take(np.arange(n) / rate_hz, angles, rate_hz, bad, where, notes, marker_mm, finger_rad)
 
 
 def read_c3d(
@@ -555,7 +618,11 @@ def read_c3d(
     xyz[~np.isfinite(xyz)] = np.nan
     units = layout.units or "not given (POINT:UNITS missing)"
     notes = [f"marker units: {units}", f"{n_frames} frames at {rate_hz:g} Hz, {layout.processor}"]
-    return _take_from_markers(xyz, rate_hz, marker_set, max_gap_s, where, notes)
+    mm_per_unit = MM_PER_UNIT.get((layout.units or "mm").strip().lower())
+    if mm_per_unit is None:
+        notes.append(f"unknown marker units {layout.units!r}: the noise is given as if in mm")
+    return _take_from_markers(xyz, rate_hz, marker_set, max_gap_s, where, notes,
+                              mm_per_unit or 1.0)  # fmt: skip
 
 
 # -- CSV -----------------------------------------------------------------------------

@@ -69,6 +69,27 @@ def test_marker_noise_stays_within_a_degree(tmp_path: Path) -> None:
     take = read_c3d(write_c3d(tmp_path / "noisy.c3d", points, RATE))
     rms = np.sqrt(np.mean((take.angles_rad - truth) ** 2, axis=0))
     assert np.all(rms < ONE_DEGREE), np.degrees(rms)
+    assert set(take.marker_noise_mm) == set(PAPER_MARKERS.names)
+    assert all(0.08 < v < 0.12 for v in take.marker_noise_mm.values()), take.marker_noise_mm
+    assert take.bad == []  # below the warning level
+
+
+@pytest.mark.parametrize(("units", "scale"), [("mm", 1.0), ("m", 1e-3)])
+def test_noisy_markers_are_estimated_and_flagged_with_the_angle_error_they_imply(
+    tmp_path: Path, units: str, scale: float
+) -> None:
+    """1 mm of marker noise puts degrees of noise into the angles: the import says so,
+    per marker in mm (whatever the file's units) and per finger in degrees."""
+    points, truth = grasp_take_points(5.0, 100.0, noise_mm=1.0, seed=3)
+    take = read_c3d(write_c3d(tmp_path / "noisy.c3d", points * scale, 100.0, units=units))
+    assert all(0.85 < v < 1.15 for v in take.marker_noise_mm.values()), take.marker_noise_mm
+    error = np.sqrt(np.nanmean((take.angles_rad - truth) ** 2, axis=0))
+    estimate = np.array([take.angle_noise_rad[f] for f in FINGERS])
+    assert np.all(estimate > 0.7 * error) and np.all(estimate < 1.2 * error)
+    (warning,) = [b for b in take.bad if "marker noise" in b]
+    assert "above 0.5 mm RMS on 16 of 16 markers" in warning
+    worst = max(take.angle_noise_rad, key=lambda f: take.angle_noise_rad[f])
+    assert f"{np.degrees(take.angle_noise_rad[worst]):.1f}° RMS ({worst})" in warning
 
 
 def test_occlusions_short_filled_long_flagged(

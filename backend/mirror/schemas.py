@@ -7,6 +7,8 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from hardware.sources import MARKER_NOISE_WARN_MM
+
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
@@ -20,6 +22,15 @@ class TakeOut(BaseModel):
     duration_s: float
     bad: list[str] = Field(description="what is wrong in the data, one sentence each")
     notes: list[str] = Field(description="what the import did (gaps filled, units)")
+    marker_noise_mm: dict[str, float] = Field(
+        default_factory=dict,
+        description="per marker, its estimated noise (RMS per axis, mm); above "
+        f"{MARKER_NOISE_WARN_MM:g} mm the take is flagged in `bad`. Empty for angle takes",
+    )
+    angle_noise_rad: dict[str, float] = Field(
+        default_factory=dict,
+        description="per finger, the noise the markers put into its bending angle (RMS, rad)",
+    )
     created_at: datetime
 
 

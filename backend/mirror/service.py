@@ -53,6 +53,8 @@ def store(db: Session, user: User, patient_id: int, name: str, take: Take) -> Ta
     rec = TakeRecord(patient_id=patient_id, name=name, source=take.source[:256],
                      rate_hz=take.rate_hz, frames=take.n_frames, duration_s=take.duration_s,
                      bad=list(take.bad), notes=list(take.notes), payload=buf.getvalue(),
+                     noise={"marker_mm": take.marker_noise_mm, "angle_rad": take.angle_noise_rad}
+                     if take.marker_noise_mm else None,
                      created_by_id=user.id)  # fmt: skip
     db.add(rec)
     db.flush()
@@ -65,9 +67,12 @@ def angles(rec: TakeRecord) -> tuple[FloatArray, FloatArray]:
 
 
 def out(rec: TakeRecord) -> TakeOut:
+    noise = rec.noise or {}
     return TakeOut(id=rec.id, patient_id=rec.patient_id, name=rec.name, source=rec.source,
                    rate_hz=rec.rate_hz, frames=rec.frames, duration_s=rec.duration_s,
-                   bad=rec.bad, notes=rec.notes, created_at=rec.created_at)  # fmt: skip
+                   bad=rec.bad, notes=rec.notes, created_at=rec.created_at,
+                   marker_noise_mm=noise.get("marker_mm", {}),
+                   angle_noise_rad=noise.get("angle_rad", {}))  # fmt: skip
 
 
 def preview(rec: TakeRecord) -> TakePreview:

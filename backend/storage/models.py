@@ -330,6 +330,10 @@ class TakeRecord(Base):
     duration_s: Mapped[float] = mapped_column(Float)
     bad: Mapped[list[str]] = mapped_column(JSON)
     notes: Mapped[list[str]] = mapped_column(JSON)
+    noise: Mapped[dict[str, Any] | None] = mapped_column(JSON, default=None)
+    """``{"marker_mm": {marker: mm}, "angle_rad": {finger: rad}}``: the estimated marker
+    noise and what it does to the angles (``hardware.sources.noise_rms``); ``None`` for
+    angle takes and takes from before 0008."""
     payload: Mapped[bytes] = mapped_column(LargeBinary)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     created_by_id: Mapped[int | None] = mapped_column(
