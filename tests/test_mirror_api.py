@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from backend.app import create_app
-from tests.api_helpers import prepare
+from pamcore.parameters import FINGERS
+from tests.api_helpers import api_rig, prepare
 from tests.live_server import running
 from tests.mirror_helpers import grasp_take_points, streaming_grasps, write_c3d
 from tests.test_live import Server, _watch
@@ -144,3 +145,72 @@ def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: P
         index = next(f for f in done["statistics"] if f["finger"] == "index")
         assert index["samples"] == pytest.approx(100 * done["active_s"], abs=2)
         s.http.close()
+
+
+LAB_NAMES = ["RWRA", *(f"R{f}{k}" for f in ("THM", "IDX", "MID", "RNG", "LIT") for k in (1, 2, 3))]
+LAB_TOML = b"""
+wrist = "RWRA"
+
+[fingers]        # MCP, PIP, DIP
+thumb  = ["RTHM1", "RTHM2", "RTHM3"]
+index  = ["RIDX1", "RIDX2", "RIDX3"]
+middle = ["RMID1", "RMID2", "RMID3"]
+ring   = ["RRNG1", "RRNG2", "RRNG3"]
+little = ["RLIT1", "RLIT2", "RLIT3"]
+"""
+
+
+def test_a_lab_s_marker_set_is_uploaded_by_an_admin_and_chosen_at_upload(
+    database_url: str, tmp_path: Path
+) -> None:
+    """Another lab's names: an admin uploads its TOML marker set, a therapist chooses it
+    when uploading a take; the take answers with its marker noise, and a noisy one is
+    flagged. Every refusal names the field and stores nothing."""
+    with api_rig(database_url, tmp_path) as rig:
+        c = rig.client
+        _, t = rig.therapist("t.lab")
+        patient = rig.patient(t, "P-LAB")
+        admin = rig.admin()
+
+        def upload_set(name: str, data: bytes, headers: dict[str, str]) -> httpx.Response:
+            files = {"file": ("lab.toml", data, "application/toml")}
+            return c.post("/api/v1/marker-sets", headers=headers, data={"name": name},
+                          files=files)  # type: ignore[return-value]  # fmt: skip
+
+        assert upload_set("lab", LAB_TOML, t).status_code == 403
+        bad = upload_set("lab", LAB_TOML.replace(b"little", b"pinky"), admin)
+        assert bad.status_code == 422 and "pinky" in bad.text
+        assert bad.json()["detail"][0]["loc"] == ["body", "file"]
+        broken = upload_set("lab", b"wrist = ", admin)
+        assert broken.status_code == 422 and "not valid TOML" in broken.text
+        made = upload_set("lab", LAB_TOML, admin)
+        assert made.status_code == 201, made.text
+        assert made.json()["markers"][:2] == ["RWRA", "RTHM1"]
+        assert upload_set("lab", LAB_TOML, admin).status_code == 409
+        assert upload_set("paper", LAB_TOML, admin).status_code == 409
+        listed = c.get("/api/v1/marker-sets", headers=t).json()
+        assert [(m["name"], m["shipped"]) for m in listed] == [("paper", True), ("lab", False)]
+
+        points, _ = grasp_take_points(3.0, 100.0, noise_mm=1.0, seed=2)
+        path = write_c3d(tmp_path / "lab.c3d", points, 100.0, labels=LAB_NAMES)
+
+        def upload_take(**form: str) -> httpx.Response:
+            with path.open("rb") as f:
+                return c.post(f"/api/v1/patients/{patient}/takes", headers=t, data=form,
+                              files={"file": ("lab.c3d", f, "application/octet-stream")})  # type: ignore[return-value]  # fmt: skip
+
+        refused = upload_take()
+        assert refused.status_code == 400 and "lacks marker(s) WRIST" in refused.text
+        unknown = upload_take(marker_set="nope")
+        assert unknown.status_code == 422 and unknown.json()["detail"][0]["loc"] == [
+            "body",
+            "marker_set",
+        ]
+        assert "paper, lab" in unknown.text
+        assert c.get(f"/api/v1/patients/{patient}/takes", headers=t).json() == []
+        take = upload_take(marker_set="lab")
+        assert take.status_code == 201, take.text
+        noise = take.json()["marker_noise_mm"]
+        assert set(noise) == set(LAB_NAMES) and all(0.8 < v < 1.2 for v in noise.values())
+        assert set(take.json()["angle_noise_rad"]) == set(FINGERS)
+        assert any("marker noise above 0.5 mm" in b for b in take.json()["bad"])

@@ -34,6 +34,14 @@ class TakeOut(BaseModel):
     created_at: datetime
 
 
+class MarkerSetOut(BaseModel):
+    """A marker set a take may be uploaded with (``marker_set`` of the upload)."""
+
+    name: str
+    shipped: bool = Field(description="comes with pamdash (else uploaded by an admin)")
+    markers: list[str] = Field(description="the 16 names: wrist, then MCP, PIP, DIP per finger")
+
+
 class TakePreview(TakeOut):
     """The take's angles, rad, thinned to at most ``points`` frames for a chart."""
 

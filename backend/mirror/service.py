@@ -8,24 +8,101 @@ file that does not import is refused with the importer's sentence
 from __future__ import annotations
 
 import io
+import tomllib
 
 import numpy as np
+from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.mirror.schemas import TakeOut, TakePreview
-from backend.storage.models import TakeRecord, User
+from backend.mirror.schemas import MarkerSetOut, TakeOut, TakePreview
+from backend.storage.models import MarkerSetRecord, TakeRecord, User
 from hardware.sources import Take, TakeError, read_angle_csv, read_c3d, read_marker_csv
-from pamcore.mirror import MirrorMapping, contralateral, healthy_range
+from pamcore.exceptions import ParameterError
+from pamcore.mirror import PAPER_MARKERS, MarkerSet, MirrorMapping, contralateral, healthy_range
 from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
 from pamcore.trajectories import RecordedTrajectory
 
 FORMATS = ("c3d", "marker-csv", "angle-csv")
 PREVIEW_POINTS = 500
+SHIPPED_MARKER_SETS: dict[str, MarkerSet] = {"paper": PAPER_MARKERS}
+"""Marker sets every installation has; a lab adds its own (``POST /marker-sets``)."""
 
 
-def import_take(data: bytes, filename: str, fmt: str | None) -> Take:
-    """Read an uploaded file; the format from ``fmt`` or the file's extension.
+class MarkerSetError(ValueError):
+    """A marker set cannot be used: unknown name, a name taken, or a bad TOML file."""
+
+
+def marker_set_named(db: Session, name: str) -> MarkerSet:
+    """A shipped or uploaded marker set by its name.
+
+    Raises:
+        MarkerSetError: no set has that name (the message lists those that exist).
+    """
+    if name in SHIPPED_MARKER_SETS:
+        return SHIPPED_MARKER_SETS[name]
+    rec = db.scalars(select(MarkerSetRecord).where(MarkerSetRecord.name == name)).first()
+    if rec is None:
+        known = [*SHIPPED_MARKER_SETS, *db.scalars(select(MarkerSetRecord.name))]
+        raise MarkerSetError(f"no marker set is named {name!r}; there are: {', '.join(known)}")
+    return MarkerSet.from_mapping(rec.definition, f"marker set {name!r}")
+
+
+def parse_marker_set(data: bytes, filename: str) -> MarkerSet:
+    """A marker set from an uploaded TOML file (layout in ``docs/mirror.md``).
+
+    Raises:
+        MarkerSetError: one sentence naming the file and the line or field.
+    """
+    try:
+        table = tomllib.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise MarkerSetError(f"{filename!r} is not UTF-8 text") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MarkerSetError(f"{filename!r} is not valid TOML: {exc}") from None
+    try:
+        return MarkerSet.from_mapping(table, filename)
+    except ParameterError as exc:
+        raise MarkerSetError(f"{filename!r}: {exc}") from None
+
+
+def store_marker_set(db: Session, user: User, name: str, marker_set: MarkerSet) -> MarkerSetRecord:
+    """Keep an uploaded marker set under ``name``.
+
+    Raises:
+        MarkerSetError: the name is taken (by a shipped or an uploaded set).
+    """
+    taken = (
+        name in SHIPPED_MARKER_SETS
+        or db.scalars(select(MarkerSetRecord.id).where(MarkerSetRecord.name == name)).first()
+    )
+    if taken:
+        raise MarkerSetError(f"a marker set is already named {name!r}")
+    rec = MarkerSetRecord(name=name, definition=marker_set.model_dump(mode="json"),
+                          created_by_id=user.id)  # fmt: skip
+    db.add(rec)
+    db.flush()
+    return rec
+
+
+def marker_sets(db: Session) -> list[MarkerSetOut]:
+    """Every marker set a take may be uploaded with: the shipped ones, then the lab's."""
+    shipped = [MarkerSetOut(name=n, shipped=True, markers=list(m.names))
+               for n, m in SHIPPED_MARKER_SETS.items()]  # fmt: skip
+    stored = db.scalars(select(MarkerSetRecord).order_by(MarkerSetRecord.name))
+    return shipped + [
+        MarkerSetOut(
+            name=r.name, shipped=False, markers=list(MarkerSet.from_mapping(r.definition).names)
+        )
+        for r in stored
+    ]
+
+
+def import_take(
+    data: bytes, filename: str, fmt: str | None, marker_set: MarkerSet = PAPER_MARKERS
+) -> Take:
+    """Read an uploaded file; the format from ``fmt`` or the file's extension; marker
+    files with ``marker_set``'s names.
 
     Raises:
         TakeError: naming what is wrong (and which marker or frame).
@@ -39,9 +116,9 @@ def import_take(data: bytes, filename: str, fmt: str | None) -> Take:
             raise TakeError(f"{filename!r}: say the format ({', '.join(FORMATS)}); "
                             "the file name does not end in .c3d or .csv")  # fmt: skip
     if fmt == "c3d":
-        return read_c3d(data, name=filename)
+        return read_c3d(data, marker_set, name=filename)
     if fmt == "marker-csv":
-        return read_marker_csv(data, name=filename)
+        return read_marker_csv(data, marker_set, name=filename)
     if fmt == "angle-csv":
         return read_angle_csv(data, name=filename)
     raise TakeError(f"unknown format {fmt!r}; allowed: {', '.join(FORMATS)}")

@@ -9,10 +9,18 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, File, Form, HTTPException, Request, Response, UploadFile, status
 from sqlalchemy import select
 
-from backend.api.deps import CurrentUser, SessionDep, patient_for
-from backend.api.errors import NotFound
+from backend.api.deps import AdminUser, CurrentUser, SessionDep, patient_for
+from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.audit import audit
 from backend.mirror import service
-from backend.mirror.schemas import LslStreamOut, SourcesOut, TakeOut, TakePreview, TakeRecording
+from backend.mirror.schemas import (
+    LslStreamOut,
+    MarkerSetOut,
+    SourcesOut,
+    TakeOut,
+    TakePreview,
+    TakeRecording,
+)
 from backend.sessions.service import SessionRegistry
 from backend.storage.models import Station, TakeRecord
 from hardware.errors import HardwareError
@@ -59,14 +67,27 @@ async def upload_take(
     format_: Annotated[
         Literal["c3d", "marker-csv", "angle-csv"] | None, Form(alias="format")
     ] = None,
+    marker_set: Annotated[
+        str,
+        Form(
+            max_length=64,
+            description="the marker names of C3D and marker CSV files: a "
+            "shipped set or one an admin uploaded (GET /marker-sets)",
+        ),
+    ] = "paper",
 ) -> TakeOut:
     patient_for(db, user, patient_id, "create", "take")
+    try:
+        markers = service.marker_set_named(db, marker_set)
+    except service.MarkerSetError as exc:
+        db.rollback()
+        raise BadRequest("marker_set", str(exc)) from None
     data = await file.read(MAX_TAKE_BYTES + 1)
     filename = file.filename or "upload"
     if len(data) > MAX_TAKE_BYTES:
         raise _refuse(f"{filename!r} is larger than {MAX_TAKE_BYTES // 1_000_000} MB")
     try:
-        take = await asyncio.to_thread(service.import_take, data, filename, format_)
+        take = await asyncio.to_thread(service.import_take, data, filename, format_, markers)
     except TakeError as exc:
         db.rollback()  # the access was audited above; nothing else is stored
         raise _refuse(str(exc)) from None
@@ -132,6 +153,42 @@ def delete_take(db: SessionDep, user: CurrentUser, take_id: int) -> Response:
     db.delete(rec)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.get("/marker-sets", summary="Marker sets a take may be uploaded with")
+def list_marker_sets(db: SessionDep, user: CurrentUser) -> list[MarkerSetOut]:
+    return service.marker_sets(db)
+
+
+MARKER_SET_BYTES = 64_000
+
+
+@router.post(
+    "/marker-sets",
+    status_code=status.HTTP_201_CREATED,
+    summary="Upload a lab's marker set (TOML, docs/mirror.md); admins only",
+)
+async def upload_marker_set(
+    db: SessionDep,
+    user: AdminUser,
+    name: Annotated[str, Form(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9 ._-]+$")],
+    file: Annotated[UploadFile, File(description="a TOML file, at most 64 kB")],
+) -> MarkerSetOut:
+    data = await file.read(MARKER_SET_BYTES + 1)
+    filename = file.filename or "upload.toml"
+    if len(data) > MARKER_SET_BYTES:
+        raise BadRequest("file", f"{filename!r} is larger than {MARKER_SET_BYTES // 1000} kB")
+    try:
+        markers = service.parse_marker_set(data, filename)
+    except service.MarkerSetError as exc:
+        raise BadRequest("file", str(exc)) from None
+    try:
+        rec = service.store_marker_set(db, user, name, markers)
+    except service.MarkerSetError as exc:
+        raise Conflict(str(exc), name=name) from None
+    audit(db, user, "create", "marker_set", detail=name)
+    db.commit()
+    return MarkerSetOut(name=rec.name, shipped=False, markers=list(markers.names))
 
 
 @router.get("/mirror/sources", summary="Live sources a mirror session could use now")

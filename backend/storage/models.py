@@ -339,3 +339,19 @@ class TakeRecord(Base):
     created_by_id: Mapped[int | None] = mapped_column(
         ForeignKey("app_user.id", ondelete="SET NULL"), default=None
     )
+
+
+class MarkerSetRecord(Base):
+    """A lab's marker names (``pamcore.mirror.MarkerSet``), uploaded by an admin as TOML,
+    chosen by name when a take is uploaded."""
+
+    __tablename__ = "marker_set"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    definition: Mapped[dict[str, Any]] = mapped_column(JSON)
+    """``{"wrist": …, "fingers": {finger: [MCP, PIP, DIP]}}``, validated."""
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    created_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("app_user.id", ondelete="SET NULL"), default=None
+    )
