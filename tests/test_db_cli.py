@@ -97,3 +97,17 @@ def test_users_create_prints_a_generated_password_that_logs_in(tmp_path: Path) -
     engine.dispose()
     again = pamdash(*args, env=env)
     assert again.returncode == 2 and "taken" in again.stderr and "Traceback" not in again.stderr
+
+
+def test_serve_in_a_folder_without_its_data_folder_says_what_to_run(tmp_path: Path) -> None:
+    """A fresh folder (no ./data): one sentence naming the fix, never a traceback."""
+    out = pamdash("serve", "--port", "1", env={"PAMDASH_DATA_DIR": str(tmp_path / "data")})
+    assert out.returncode == 2, out.stderr
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr
+    assert "data folder" in lines[0] and "run: pamdash db upgrade" in lines[0]
+    assert not (tmp_path / "data").exists()  # nothing half-made
+    unreachable = pamdash("serve", env={"DATABASE_URL": "postgresql+psycopg://127.0.0.1:1/x"})
+    assert unreachable.returncode == 2 and "Traceback" not in unreachable.stderr
+    assert len(unreachable.stderr.strip().splitlines()) == 1
+    assert "cannot be opened" in unreachable.stderr

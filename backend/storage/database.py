@@ -10,6 +10,7 @@ from alembic.config import Config
 from alembic.runtime.migration import MigrationContext
 from alembic.script import ScriptDirectory
 from sqlalchemy import Engine, create_engine, event
+from sqlalchemy.exc import OperationalError
 
 ROOT = Path(__file__).resolve().parents[2]
 ALEMBIC_INI = ROOT / "alembic.ini"
@@ -63,11 +64,29 @@ def require_current(engine: Engine) -> None:
     """Refuse to go on with a database that is not fully migrated.
 
     Raises:
-        DatabaseNotMigratedError: naming the command that fixes it.
+        DatabaseNotMigratedError: naming the command that fixes it (also when there is
+            no database yet, or it cannot be opened).
     """
-    if not is_current(engine):
+    shown = engine.url.render_as_string(hide_password=True)
+    file = engine.url.database
+    if engine.dialect.name == "sqlite" and file and file != ":memory:":
+        folder = Path(file).parent
+        if not folder.is_dir():
+            raise DatabaseNotMigratedError(
+                f"there is no database yet: the data folder {folder} does not exist; "
+                "run: pamdash db upgrade (it creates the folder and the database)"
+            )
+    try:
+        current = is_current(engine)
+    except OperationalError as exc:
+        first = str(exc.orig or exc).strip().splitlines()[0]
         raise DatabaseNotMigratedError(
-            f"the database at {engine.url.render_as_string(hide_password=True)} is not "
+            f"the database at {shown} cannot be opened ({first}); check the URL or the "
+            "data folder, then run: pamdash db upgrade"
+        ) from None
+    if not current:
+        raise DatabaseNotMigratedError(
+            f"the database at {shown} is not "
             "migrated to this version of pamdash; run: pamdash db upgrade"
         )
 
