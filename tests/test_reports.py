@@ -39,7 +39,13 @@ from sqlalchemy.orm import Session
 
 from backend.reports import pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
-from backend.reports.fhir import FINGER_SITES, PROCEDURE_STATUS, UCUM, systems
+from backend.reports.fhir import (
+    ENCOUNTER_STATUS,
+    FINGER_SITES,
+    PROCEDURE_STATUS,
+    UCUM,
+    systems,
+)
 from backend.reports.history import (
     AngleSeries,
     BookingRecord,
@@ -214,6 +220,10 @@ def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
         kind = resource["resourceType"]
         if kind == "Procedure":
             assert resource["status"] in set(PROCEDURE_STATUS.values())
+            assert resource["encounter"]["reference"] in full_urls
+            assert not re.search(r"\b1 (repetitions|safety events)\b", str(resource))
+        if kind == "Encounter":
+            assert resource["status"] in set(ENCOUNTER_STATUS.values())
         if kind == "Observation":
             assert resource["status"] == "final"
             quantities = [resource.get("valueQuantity")] + [
@@ -408,6 +418,17 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
     assert patient["meta"]["security"][0]["code"] == "PSEUDED"
     procedures = [x for x in resources if x["resourceType"] == "Procedure"]
     assert [p["identifier"][0]["value"] for p in procedures] == [str(r) for r in clinic.runs]
+    # An Encounter per session, one Practitioner (the therapist) who performed each.
+    by_url = {e["fullUrl"]: e["resource"] for e in data["entry"]}
+    encounters = [x for x in resources if x["resourceType"] == "Encounter"]
+    assert [e["identifier"][0]["value"] for e in encounters] == [str(r) for r in clinic.runs]
+    (therapist,) = [x for x in resources if x["resourceType"] == "Practitioner"]
+    assert therapist["name"] == [{"text": "T.Own"}]
+    for p in procedures:
+        encounter = by_url[p["encounter"]["reference"]]
+        assert encounter["identifier"][0]["value"] == p["identifier"][0]["value"]
+        assert by_url[p["performer"][0]["actor"]["reference"]] == therapist
+        assert encounter["class"]["code"] == "AMB" and encounter["status"] == "finished"
     assert [p["status"] for p in procedures] == ["completed", "completed", "stopped", "completed"]
     assert procedures[0]["code"]["coding"][0] == {
         "system": "http://snomed.info/sct", "code": "229065009",
@@ -418,6 +439,14 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
                     if x["resourceType"] == "Observation"}  # fmt: skip
     # 3 sessions × 5 fingers + 1 × 4 (thumb at rest), two kinds each; 5 assessments
     assert len(observations) == 2 * (3 * 5 + 4) + 5
+    assessed = [o for o in observations.values() if o["category"][0]["coding"][0]["code"] == "exam"]
+    assert len(assessed) == 5 and all(
+        o["code"]["coding"][0] == {"system": "http://snomed.info/sct", "code": "364564000",
+                                   "display": "Range of joint movement (observable entity)"}
+        for o in assessed
+    )  # fmt: skip
+    assert all(o["encounter"]["reference"] in by_url for o in observations.values()
+               if o["category"][0]["coding"][0]["code"] == "therapy")  # fmt: skip
     for run in clinic.runs:
         for finger, s in stored_statistics(clinic.engine, run).items():
             reached = observations.get(f"session-{run}-{finger}-reached-flexion")
@@ -453,8 +482,8 @@ def test_a_session_that_stored_nothing_still_reports(clinic: Clinic) -> None:
     assert "had 1 session (0 completed, 1 stopped early)" in text
     data = check_bundle(clinic.get(f"/patients/{clinic.patient}/fhir", **june).text)
     kinds = [e["resource"]["resourceType"] for e in data["entry"]]
-    assert kinds == ["Patient", "Device", "Procedure"]
-    assert data["entry"][2]["resource"]["statusReason"]["text"] == "the glove did not start"
+    assert kinds == ["Patient", "Device", "Encounter", "Procedure"]
+    assert data["entry"][3]["resource"]["statusReason"]["text"] == "the glove did not start"
     rows = clinic.get(f"/patients/{clinic.patient}/statistics", format="csv", **june).text
     assert [line.split(",")[12] for line in rows.splitlines()[1:]] == [""] * 5  # no reach
 
@@ -626,7 +655,7 @@ def _record(
         id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
         ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
         settings={"parameters": params, "take_name": "grasp, left hand"}, therapist="T",
-        station_id=1, station="Station 1", booking_id=booking_id, statistics=stats,
+        therapist_id=1, station_id=1, station="Station 1", booking_id=booking_id, statistics=stats,
         events=events,
     )  # fmt: skip
 

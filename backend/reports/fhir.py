@@ -2,21 +2,25 @@
 
 Built and validated with ``fhir.resources.R4B`` (FHIR 4.3.0): that package has R5 by
 default, R4B and STU3, and no plain R4 module. The resources used here (Bundle, Patient,
-Device, Procedure, Observation), and every element of them that we fill, are the same in
+Device, Practitioner, Encounter, Procedure, Observation), and every element of them that we fill, are the same in
 R4 (4.0.1) and R4B, which is what makes the export an R4 export; ``docs/fhir.md`` says how
 that was checked.
 
 * the **Patient** is pseudonymous: the patient code as its only identifier, no name, no
   birth date, labelled ``PSEUDED``;
+* an **Encounter** per session (the visit, ambulatory) and a **Practitioner** per therapist
+  who started one (name only);
 * a **Procedure** per session: SNOMED CT *exercise therapy*, with pamdash's own code for
   the glove session beside it, the hand treated, the therapist, the period, the settings;
+  a start that failed is no session and has none;
 * **Observations** per session and finger: the flexion reached and the tracking error
   (max, mean, RMS as components), degrees in UCUM (``deg``), the finger as a SNOMED CT
   body site; and per range-of-motion assessment and finger, flexion and extension;
 * a **Device** per glove station used.
 
-Standard codes where one exists (SNOMED CT for the procedure, its category and body sites;
-HL7's observation categories and security label; UCUM units); pamdash's local code system
+Standard codes where one exists (SNOMED CT for the procedure, its category, body sites and
+range-of-motion assessments; HL7's observation categories, encounter class and security
+label; UCUM units); pamdash's local code system
 where none does (what the glove measures is not a goniometric range of motion, and no
 LOINC code describes a controller's tracking error).
 """
@@ -41,6 +45,9 @@ SNOMED = "http://snomed.info/sct"
 UCUM = "http://unitsofmeasure.org"
 OBSERVATION_CATEGORY = "http://terminology.hl7.org/CodeSystem/observation-category"
 V3_OBSERVATION_VALUE = "http://terminology.hl7.org/CodeSystem/v3-ObservationValue"
+V3_ACT_CODE = "http://terminology.hl7.org/CodeSystem/v3-ActCode"
+AMBULATORY = ("AMB", "ambulatory")
+RANGE_OF_JOINT_MOVEMENT = ("364564000", "Range of joint movement (observable entity)")
 
 EXERCISE_THERAPY = ("229065009", "Exercise therapy (regime/therapy)")
 THERAPEUTIC_PROCEDURE = ("277132007", "Therapeutic procedure (procedure)")
@@ -78,12 +85,21 @@ PROCEDURE_STATUS = {
     "running": "in-progress",
     "paused": "in-progress",
 }
+ENCOUNTER_STATUS = {
+    "completed": "finished",
+    "aborted": "finished",
+    "faulted": "finished",
+    "running": "in-progress",
+    "paused": "onleave",
+}
+"""The visit is over once the session has ended, however it ended (the Procedure says)."""
 
 
 def systems(base: str) -> dict[str, str]:
     """The identifier and code systems under ``base`` (``Settings.fhir_system_base``)."""
     join = ":" if base.startswith("urn:") else "/"
-    names = ("codes", "patient-code", "session", "observation", "station", "export")
+    names = ("codes", "patient-code", "session", "encounter", "observation", "station",
+             "practitioner", "export")  # fmt: skip
     return {name: f"{base.rstrip('/:')}{join}{name}" for name in names}
 
 
@@ -116,6 +132,7 @@ class _Builder:
         self.transaction = transaction
         self.entries: list[dict[str, Any]] = []
         self.devices: set[int] = set()
+        self.practitioners: set[int] = set()
 
     def url(self, key: str) -> str:
         """A stable ``urn:uuid`` for what ``key`` names: the same export twice gives the
@@ -183,7 +200,47 @@ class _Builder:
             },
         )
 
-    def procedure(self, s: SessionRecord, patient: str, device: str | None) -> str:
+    def practitioner(self, s: SessionRecord) -> str | None:
+        """The therapist who started the session, by name and account; no other details
+        (pamdash holds none)."""
+        if s.therapist_id is None:
+            return None
+        key = f"practitioner/{s.therapist_id}"
+        if s.therapist_id in self.practitioners:
+            return self.url(key)
+        self.practitioners.add(s.therapist_id)
+        return self.add(
+            key,
+            {
+                "resourceType": "Practitioner",
+                "identifier": self.identifier("practitioner", str(s.therapist_id)),
+                "active": True,
+                "name": [{"text": s.therapist}],
+            },
+        )
+
+    def encounter(self, s: SessionRecord, patient: str, practitioner: str | None) -> str:
+        """The visit the session took place in: one per session, ambulatory."""
+        resource: dict[str, Any] = {
+            "resourceType": "Encounter",
+            "identifier": self.identifier("encounter", str(s.id)),
+            "status": ENCOUNTER_STATUS.get(s.status, "unknown"),
+            "class": _coding(V3_ACT_CODE, AMBULATORY),
+            "subject": {"reference": patient},
+            "period": _period(s),
+        }
+        if practitioner is not None:
+            resource["participant"] = [{"individual": {"reference": practitioner}}]
+        return self.add(f"encounter/{s.id}", resource)
+
+    def procedure(
+        self,
+        s: SessionRecord,
+        patient: str,
+        device: str | None,
+        encounter: str,
+        practitioner: str | None,
+    ) -> str:
         side = self.history.patient.affected_side
         kind = "glove-mirror-session" if s.mode == "mirror" else "glove-passive-session"
         planned = s.planned_repetitions
@@ -197,13 +254,15 @@ class _Builder:
                 "text": LOCAL_CODES[kind],
             },
             "subject": {"reference": patient},
+            "encounter": {"reference": encounter},
             "performedPeriod": _period(s),
             "note": [{"text": _settings_text(s)}],
         }
         if s.status in ("aborted", "faulted"):
             resource["statusReason"] = {"text": s.end_reason or f"session {s.status}"}
-        if s.therapist != "–":
-            resource["performer"] = [{"actor": {"display": s.therapist}}]
+        if practitioner is not None:
+            resource["performer"] = [{"actor": {"reference": practitioner,
+                                                "display": s.therapist}}]  # fmt: skip
         if side in HAND:
             resource["bodySite"] = [
                 {"coding": [_coding(SNOMED, HAND[side])], "text": f"{side} hand"}
@@ -211,8 +270,9 @@ class _Builder:
         if device is not None:
             resource["usedReference"] = [{"reference": device}]
         if s.ended:
-            done = f"{s.repetitions} of {planned} planned" if planned else f"{s.repetitions}"
-            resource["outcome"] = {"text": f"{done} repetitions; {len(s.events)} safety events"}
+            cycles = _count(planned if planned else s.repetitions, "repetition")
+            done = f"{s.repetitions} of {cycles} planned" if planned else cycles
+            resource["outcome"] = {"text": f"{done}; {_count(len(s.events), 'safety event')}"}
         return self.add(f"session/{s.id}", resource)
 
     def finger_site(self, finger: str) -> dict[str, Any]:
@@ -220,7 +280,7 @@ class _Builder:
         return {"coding": [_coding(SNOMED, FINGER_SITES[finger])], "text": f"{side} {finger}"}
 
     def session_observations(
-        self, s: SessionRecord, patient: str, procedure: str, device: str | None
+        self, s: SessionRecord, patient: str, procedure: str, device: str | None, encounter: str
     ) -> None:
         if not s.ended:
             return
@@ -235,6 +295,7 @@ class _Builder:
                 }
             ],
             "subject": {"reference": patient},
+            "encounter": {"reference": encounter},
             "partOf": [{"reference": procedure}],
             "effectivePeriod": _period(s),
             "method": {"text": "flex sensor of the glove, during the session"},
@@ -310,7 +371,10 @@ class _Builder:
                             }
                         ],
                         "code": {
-                            "coding": [self.local("finger-range-of-motion")],
+                            "coding": [
+                                _coding(SNOMED, RANGE_OF_JOINT_MOVEMENT),
+                                self.local("finger-range-of-motion"),
+                            ],
                             "text": f"Range of motion, {finger}",
                         },
                         "subject": {"reference": patient},
@@ -334,8 +398,10 @@ class _Builder:
         patient = self.patient()
         for s in self.history.sessions:
             device = self.device(s)
-            procedure = self.procedure(s, patient, device)
-            self.session_observations(s, patient, procedure, device)
+            practitioner = self.practitioner(s)
+            encounter = self.encounter(s, patient, practitioner)
+            procedure = self.procedure(s, patient, device, encounter, practitioner)
+            self.session_observations(s, patient, procedure, device, encounter)
         self.assessments(patient)
         return Bundle.model_validate(
             {
@@ -348,6 +414,10 @@ class _Builder:
         )
 
 
+def _count(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
 def _settings_text(s: SessionRecord) -> str:
     p = s.parameters
     parts = [f"mode {s.mode}"]
@@ -356,14 +426,14 @@ def _settings_text(s: SessionRecord) -> str:
     if s.period_s is not None:
         parts.append(f"cycle {s.period_s:g} s")
     if s.planned_repetitions is not None:
-        parts.append(f"{s.planned_repetitions} repetitions planned")
+        parts.append(f"{_count(s.planned_repetitions, 'repetition')} planned")
     if "fingers" in p or s.mode == "passive":
         parts.append("fingers " + ", ".join(s.fingers))
     parts.append(f"controller {s.controller}")
     parts.append(f"station {s.station}")
     if s.events:
         latched = sum(e.latched for e in s.events)
-        parts.append(f"{len(s.events)} safety events ({latched} stopped the glove)")
+        parts.append(f"{_count(len(s.events), 'safety event')} ({latched} stopped the glove)")
     return "pamdash session: " + "; ".join(parts) + "."
 
 

@@ -145,6 +145,8 @@ class SessionRecord:
     """Time the glove was tracking, s (the statistics' time); ``None`` until it ends."""
     settings: dict[str, Any] = field(hash=False)
     therapist: str
+    therapist_id: int | None
+    """The account that started the session (``None``: deleted since)."""
     station_id: int | None
     station: str
     booking_id: int | None
@@ -374,6 +376,7 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
             active_s=r.active_s,
             settings=dict(r.settings or {}),
             therapist=names.get(r.started_by_id or -1, "–"),
+            therapist_id=r.started_by_id if r.started_by_id in names else None,
             station_id=r.station_id,
             station=stations.get(r.station_id or -1, "–"),
             booking_id=r.booking_id,
