@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any, Literal, Protocol, runtime_checkable
 
 import numpy as np
+from scipy.signal import butter, filtfilt
 
 from hardware.driver import GloveDriver
 from hardware.errors import HardwareError
@@ -60,6 +61,13 @@ MARKER_NOISE_WARN_MM = 0.5
 """Marker noise (RMS per axis) above which a take is flagged: on a hand's short
 segments 0.5 mm already makes the bending angles noisy by about 2° RMS, and 1 mm by
 3-5° (``docs/mirror.md``)."""
+
+SMOOTH_CUTOFF_HZ = 6.0
+"""A take whose markers are noisier than :data:`MARKER_NOISE_WARN_MM` has them smoothed
+(zero-phase 2nd-order Butterworth at this cutoff, the usual choice for hand movement in
+motion capture) before its angles are computed: on the test hand, 1 mm of marker noise
+then leaves 1-1.7° RMS in the angles instead of 3-5° and no upward bias on the open hand
+(``docs/mirror.md``)."""
 
 MM_PER_UNIT = {"mm": 1.0, "cm": 10.0, "m": 1000.0}
 """POINT:UNITS a take may give its markers in; anything else is taken as mm, and said."""
@@ -103,7 +111,8 @@ class Take:
         notes: what was done to it that is not a problem (gaps filled, units).
         marker_noise_mm: per marker, its estimated noise (:func:`noise_rms`), mm;
             empty for an angle take.
-        angle_noise_rad: per finger, the noise those markers put into its angle.
+        angle_noise_rad: per finger, the noise those markers put into its angle (before
+            the smoothing a noisy take gets, :data:`SMOOTH_CUTOFF_HZ`).
     """
 
     t_s: FloatArray
@@ -495,7 +504,24 @@ def noise_rms(x: FloatArray) -> FloatArray:
         return np.asarray(np.where(count > 0, np.sqrt(total / np.maximum(count, 1) / 20.0), np.nan))
 
 
-def _noise_warning(marker_mm: dict[str, float], angle_rad: dict[str, float]) -> str | None:
+def _smooth_markers(stacked: FloatArray, rate_hz: float) -> FloatArray:
+    """:data:`SMOOTH_CUTOFF_HZ` zero-phase low-pass of ``(n, 16, 3)`` markers, each
+    stretch of frames where a marker is seen filtered on its own (gaps stay NaN)."""
+    b, a = butter(2, SMOOTH_CUTOFF_HZ / (0.5 * rate_hz))
+    out = stacked.copy()
+    seen = np.all(np.isfinite(stacked), axis=2)  # (n, 16)
+    for k in range(stacked.shape[1]):
+        edges = np.diff(np.concatenate(([0], seen[:, k].astype(np.int8), [0])))
+        for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
+                               strict=True):  # fmt: skip
+            if stop - start > 15:  # filtfilt's padding needs a few periods of the filter
+                out[start:stop, k] = filtfilt(b, a, stacked[start:stop, k], axis=0)
+    return out
+
+
+def _noise_warning(
+    marker_mm: dict[str, float], angle_rad: dict[str, float], smoothed: bool
+) -> str | None:
     noisy = {m: v for m, v in marker_mm.items() if v > MARKER_NOISE_WARN_MM}
     if not noisy:
         return None
@@ -506,10 +532,15 @@ def _noise_warning(marker_mm: dict[str, float], angle_rad: dict[str, float]) -> 
         if finger is not None
         else ""
     )
+    done = (
+        f"the markers were smoothed at {SMOOTH_CUTOFF_HZ:g} Hz before the angles were "
+        "computed, which removes most of it; check the take's preview, or record it again"
+        if smoothed
+        else "smooth the take in the capture software or record it again"
+    )
     return (
         f"marker noise above {MARKER_NOISE_WARN_MM:g} mm RMS on {len(noisy)} of "
-        f"{len(marker_mm)} markers, up to {noisy[worst]:.2f} mm ({worst}){implied}: "
-        "smooth the take in the capture software or record it again"
+        f"{len(marker_mm)} markers, up to {noisy[worst]:.2f} mm ({worst}){implied}: {done}"
     )
 
 
@@ -526,7 +557,8 @@ def _take_from_markers(
     (and what it does to the angles), and flag what is bad."""
     markers = {name: points[:, k, :] for k, name in enumerate(marker_set.names)}
     filled, report = fill_marker_gaps(markers, marker_set, rate_hz, max_gap_s)
-    angles = bending_angles_from_points(stack_markers(filled, marker_set))
+    stacked = stack_markers(filled, marker_set)
+    angles = bending_angles_from_points(stacked)
     per_axis = noise_rms(points) * mm_per_unit  # (16, 3), the raw (unfilled) markers
     marker_mm = {
         m: round(float(np.sqrt(np.nanmean(per_axis[k] ** 2))), 4)
@@ -537,6 +569,10 @@ def _take_from_markers(
         f: round(float(v), 5) for f, v in zip(FINGERS, noise_rms(angles), strict=True)
         if math.isfinite(v)
     }  # fmt: skip
+    noisy = any(v > MARKER_NOISE_WARN_MM for v in marker_mm.values())
+    smoothed = noisy and rate_hz > 4.0 * SMOOTH_CUTOFF_HZ
+    if smoothed:
+        angles = bending_angles_from_points(_smooth_markers(stacked, rate_hz))
     if np.all(np.isnan(angles)):
         never = [
             m for m in marker_set.names if np.all(np.isnan(points[:, marker_set.names.index(m)]))
@@ -549,7 +585,7 @@ def _take_from_markers(
         worst = max(marker_mm, key=lambda m: marker_mm[m])
         notes.append(f"marker noise at most {marker_mm[worst]:.2f} mm RMS ({worst})")
     bad = report.problems()
-    warning = _noise_warning(marker_mm, finger_rad)
+    warning = _noise_warning(marker_mm, finger_rad, smoothed)
     if warning is not None:
         bad.append(warning)
     return Take(np.arange(n) / rate_hz, angles, rate_hz, bad, where, notes, marker_mm, finger_rad)

@@ -78,16 +78,22 @@ def test_marker_noise_stays_within_a_degree(tmp_path: Path) -> None:
 def test_noisy_markers_are_estimated_and_flagged_with_the_angle_error_they_imply(
     tmp_path: Path, units: str, scale: float
 ) -> None:
-    """1 mm of marker noise puts degrees of noise into the angles: the import says so,
-    per marker in mm (whatever the file's units) and per finger in degrees."""
+    """1 mm of marker noise puts 3-5° of noise into the angles (and lifts the open hand):
+    the import says so, per marker in mm (whatever the file's units) and per finger in
+    degrees, and smooths the markers first, so the angles come out within 2° RMS."""
     points, truth = grasp_take_points(5.0, 100.0, noise_mm=1.0, seed=3)
     take = read_c3d(write_c3d(tmp_path / "noisy.c3d", points * scale, 100.0, units=units))
     assert all(0.85 < v < 1.15 for v in take.marker_noise_mm.values()), take.marker_noise_mm
-    error = np.sqrt(np.nanmean((take.angles_rad - truth) ** 2, axis=0))
-    estimate = np.array([take.angle_noise_rad[f] for f in FINGERS])
-    assert np.all(estimate > 0.7 * error) and np.all(estimate < 1.2 * error)
+    estimate = np.degrees([take.angle_noise_rad[f] for f in FINGERS])
+    assert np.all((estimate > 2.5) & (estimate < 6.0)), estimate
+    error = np.degrees(np.sqrt(np.nanmean((take.angles_rad - truth) ** 2, axis=0)))
+    assert np.all(error < 2.0), error
+    for pct in (1.0, 99.0):  # the open hand and the grasp where they truly are
+        off = np.percentile(take.angles_rad, pct, axis=0) - np.percentile(truth, pct, axis=0)
+        assert np.all(np.abs(np.degrees(off)) < 2.0), (pct, np.degrees(off))
     (warning,) = [b for b in take.bad if "marker noise" in b]
     assert "above 0.5 mm RMS on 16 of 16 markers" in warning
+    assert "the markers were smoothed at 6 Hz" in warning
     worst = max(take.angle_noise_rad, key=lambda f: take.angle_noise_rad[f])
     assert f"{np.degrees(take.angle_noise_rad[worst]):.1f}° RMS ({worst})" in warning
 
