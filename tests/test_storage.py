@@ -235,9 +235,64 @@ def test_chunks_from_before_the_tracking_bitmap_read_as_tracked_where_commanded(
     n = 4
     channels = {name: np.zeros((n, 5)) for name, _ in CHANNELS}
     channels["command_a_kpa"][:2, 1] = 50.0
-    new = encode(SampleBlock(np.arange(n, dtype=np.float64) / 100.0, channels))
+    old = _pds1(SampleBlock(np.arange(n, dtype=np.float64) / 100.0, channels))
+    assert decode(old).tracked.tolist() == [True, True, False, False]
+
+
+def _pds1(block: SampleBlock) -> bytes:
+    """``block`` as a chunk of the format before the tracking bitmap (PDS1)."""
+    new = encode(block)
     header = struct.Struct("<4sIId")
     _, count, n_channels, t0 = header.unpack_from(new)
-    body = zlib.decompress(new[header.size :])[: -((n + 7) // 8)]  # drop the bitmap
-    old = header.pack(b"PDS1", count, n_channels, t0) + zlib.compress(body)
-    assert decode(old).tracked.tolist() == [True, True, False, False]
+    n = block.t_s.shape[0]
+    body = zlib.decompress(new[header.size :])[: -((n + 7) // 8)]
+    return header.pack(b"PDS1", count, n_channels, t0) + zlib.compress(body)
+
+
+def test_migration_0006_recomputes_stored_runs_over_their_tracking_time(
+    database_url: str,
+) -> None:
+    """A run stored before 0006 (PDS1 chunks, statistics over every sample): upgrading
+    recomputes its statistics over the samples where the glove was commanded and sets
+    its tracking time; a run without samples is left alone."""
+    upgrade(database_url, "0005")
+    engine = make_engine(database_url)
+    t = np.arange(400) / 100.0
+    desired = np.tile(np.minimum(t, 2.0)[:, None] * 0.5, (1, 5))
+    measured = desired - 0.01
+    command = np.full((400, 5), 60.0)
+    measured[200:] = 0.0  # vented from 2 s: the finger falls, nothing commanded
+    command[200:] = 0.0
+    channels = {"desired_rad": desired, "measured_rad": measured, "command_a_kpa": command,
+                "command_b_kpa": command, "pressure_a_kpa": command,
+                "pressure_b_kpa": command}  # fmt: skip
+    with engine.begin() as conn:
+        conn.execute(text("INSERT INTO session_run (id, mode, controller, status, started_at, "
+                          "ended_at, settings, end_reason) VALUES (1, 'passive', 'pid', "
+                          "'faulted', '2026-12-01 09:00:00+00:00', '2026-12-01 09:01:00+00:00', "
+                          "'{}', 'e-stop'), (2, 'passive', 'pid', 'aborted', "
+                          "'2026-12-01 10:00:00+00:00', '2026-12-01 10:00:05+00:00', '{}', "
+                          "'the glove did not start: no LSL stream')"))  # fmt: skip
+        conn.execute(
+            text("INSERT INTO sample_chunk (run_id, first_sequence, count, t_first_s, "
+                 "t_last_s, payload) VALUES (1, 1, 400, 0.0, 3.99, :p)"),
+            {"p": _pds1(SampleBlock(t, channels))},
+        )  # fmt: skip
+        for finger in ("thumb", "index", "middle", "ring", "little"):
+            conn.execute(text("INSERT INTO finger_statistic (run_id, finger, samples, "
+                              "max_error_rad, mean_error_rad, rmse_rad, reached_flexion_rad, "
+                              "repetitions) VALUES (1, :f, 400, 1.0, 0.5, 0.7, 1.0, 0)"),
+                         {"f": finger})  # fmt: skip
+    engine.dispose()
+    upgrade(database_url)
+    engine = make_engine(database_url)
+    with Session(engine) as session:
+        run = session.get_one(SessionRun, 1)
+        assert run.active_s == pytest.approx(2.0)
+        index = next(s for s in run.statistics if s.finger == "index")
+        assert index.samples == 200
+        assert index.max_error_rad == pytest.approx(0.01, abs=1e-3)
+        assert index.reached_flexion_rad == pytest.approx(0.985, abs=1e-3)
+        failed = session.get_one(SessionRun, 2)
+        assert failed.status == "not_started" and failed.active_s is None  # 0007
+    engine.dispose()
