@@ -764,6 +764,7 @@ def test_pdf_tables_are_laid_out_from_their_content() -> None:
     window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
     progress = pdf.progress_report(TherapyHistory(patient, window, sessions, ranges, booked))
     runs = assert_no_overprint(progress)
-    _whole_words(runs, ["Session", "Date", "Status", "Duration", "Repetitions", "Events"])
+    _whole_words(runs, ["Session", "Date", "Mode", "Status", "Duration", "Tracking", "Events"])
+    assert "mirror completed 53 s 45 s" in " ".join(" ".join(runs).split())
     _whole_words(runs, ["Session", "Time", "Alarm", "Priority", "Finger", "Latched"])
     _whole_words(runs, ["Measured", "Source"])

@@ -627,8 +627,10 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
         [
             "Session",
             "Date",
+            "Mode",
             "Status",
             "Duration",
+            "Tracking",
             "Repetitions",
             "Reached (°)",
             "RMSE (°)",
@@ -641,8 +643,10 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
             [
                 str(s.id),
                 _when(s.started_at, tz),
+                s.mode,
                 s.status,
                 duration(s.duration_s),
+                duration(s.active_s),
                 f"{s.repetitions}{planned}",
                 _num(s.mean_reached_rad, 1),
                 _num(s.mean_rmse_rad),
@@ -782,8 +786,13 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         story += [
             CondPageBreak(40 * mm),
             _p("Sessions", "h2"),
-            _table(_session_rows(history, tz), numeric_from=3),
-            _p("Reached and RMSE: the mean over the fingers the session moved.", "note"),
+            _table(_session_rows(history, tz), numeric_from=4),
+            _p(
+                "Duration: from start to end; tracking: the time the glove was moving the "
+                "fingers, which the statistics are over. Reached and RMSE: the mean over the "
+                "fingers the session moved.",
+                "note",
+            ),
         ]
     latest = ended[-1] if ended else None
     if latest is not None and latest_samples is not None and len(latest_samples) >= 2:
