@@ -2,9 +2,9 @@
 
 Built and validated with ``fhir.resources.R4B`` (FHIR 4.3.0): that package has R5 by
 default, R4B and STU3, and no plain R4 module. The resources used here (Bundle, Patient,
-Device, Practitioner, Encounter, Procedure, Observation), and every element of them that we fill, are the same in
-R4 (4.0.1) and R4B, which is what makes the export an R4 export; ``docs/fhir.md`` says how
-that was checked.
+Device, Practitioner, Encounter, Procedure, Observation), and every element of them that
+we fill, are the same in R4 (4.0.1) and R4B, which is what makes the export an R4 export;
+``docs/fhir.md`` says how that was checked (and what is not yet rechecked).
 
 * the **Patient** is pseudonymous: the patient code as its only identifier, no name, no
   birth date, labelled ``PSEUDED``;
