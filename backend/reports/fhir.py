@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import math
 import uuid
+from collections.abc import Callable
 from datetime import UTC, datetime
 from typing import Any
 from urllib.parse import quote
@@ -131,8 +132,8 @@ class _Builder:
         self.base = base
         self.transaction = transaction
         self.entries: list[dict[str, Any]] = []
-        self.devices: set[int] = set()
-        self.practitioners: set[int] = set()
+        self.shared: set[str] = set()
+        """Keys of the entries several sessions share (a glove, a therapist)."""
 
     def url(self, key: str) -> str:
         """A stable ``urn:uuid`` for what ``key`` names: the same export twice gives the
@@ -182,16 +183,19 @@ class _Builder:
             },
         )
 
+    def add_once(self, key: str, resource: Callable[[], dict[str, Any]]) -> str:
+        """The entry for ``key``, added the first time a session refers to it."""
+        if key not in self.shared:
+            self.shared.add(key)
+            self.add(key, resource())
+        return self.url(key)
+
     def device(self, s: SessionRecord) -> str | None:
         if s.station_id is None:
             return None
-        key = f"station/{s.station_id}"
-        if s.station_id in self.devices:
-            return self.url(key)
-        self.devices.add(s.station_id)
-        return self.add(
-            key,
-            {
+        return self.add_once(
+            f"station/{s.station_id}",
+            lambda: {
                 "resourceType": "Device",
                 "identifier": self.identifier("station", str(s.station_id)),
                 "status": "active",
@@ -205,13 +209,9 @@ class _Builder:
         (pamdash holds none)."""
         if s.therapist_id is None:
             return None
-        key = f"practitioner/{s.therapist_id}"
-        if s.therapist_id in self.practitioners:
-            return self.url(key)
-        self.practitioners.add(s.therapist_id)
-        return self.add(
-            key,
-            {
+        return self.add_once(
+            f"practitioner/{s.therapist_id}",
+            lambda: {
                 "resourceType": "Practitioner",
                 "identifier": self.identifier("practitioner", str(s.therapist_id)),
                 "active": True,
