@@ -9,6 +9,7 @@ import json
 import sqlite3
 import time
 from collections.abc import Iterator
+from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -165,14 +166,29 @@ def test_emergency_stop_vents_and_latches_until_a_reset(server: Server) -> None:
     assert all(m["desired_rad"] == late[0]["desired_rad"] for m in late)
     resume = server.post(f"/api/v1/sessions/{rid}/resume")
     assert resume.status_code == 409 and resume.json()["detail"]["status"] == "faulted"
-    assert server.post(f"/api/v1/sessions/{rid}/reset").json()["status"] == "paused"
-    assert server.post(f"/api/v1/sessions/{rid}/resume").json()["status"] == "running"
-    assert server.post(f"/api/v1/sessions/{rid}/pause").json()["status"] == "paused"
+    reset = server.post(f"/api/v1/sessions/{rid}/reset").json()
+    assert reset["status"] == "paused" and "reset by" in reset["pause_reason"]
+    resumed = server.post(f"/api/v1/sessions/{rid}/resume").json()
+    assert resumed["status"] == "running" and resumed["pause_reason"] is None
+    paused = server.post(f"/api/v1/sessions/{rid}/pause").json()
+    assert paused["status"] == "paused" and paused["pause_reason"].startswith("by ")
     stopped = server.post(f"/api/v1/sessions/{rid}/stop").json()
     assert stopped["status"] == "aborted" and "stopped by" in stopped["end_reason"]
+    assert (
+        stopped["active_s"]
+        < (
+            datetime.fromisoformat(stopped["ended_at"])
+            - datetime.fromisoformat(stopped["started_at"])
+        ).total_seconds()
+    )  # the faulted and paused time is not tracking time
     alarms = [e["alarm"] for e in server.get(f"/api/v1/sessions/{rid}/events")]
     assert "emergency_stop" in alarms and "reset" in alarms and "paused" in alarms
     assert server.post(f"/api/v1/sessions/{rid}/stop").status_code == 409
+    # Stopped while faulted, it ends faulted, with the fault as its reason.
+    again = server.start(repetitions=20)["id"]
+    assert server.post(f"/api/v1/sessions/{again}/emergency-stop").json()["status"] == "faulted"
+    ended = server.post(f"/api/v1/sessions/{again}/stop").json()
+    assert ended["status"] == "faulted" and "stopped by" in ended["end_reason"]
 
 
 def test_a_second_session_on_a_busy_station_is_409(server: Server) -> None:
