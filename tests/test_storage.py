@@ -195,19 +195,19 @@ def test_statistics_count_only_the_time_the_glove_was_tracking(engine: Engine) -
     sub = rig.loop.samples.subscribe(1_000_000)
     run_id = start_run(engine, "passive", "rbfnno-ff")
     recorder = SampleRecorder(engine, run_id)
-    for k in range(150):  # 1.5 s tracking
+    for k in range(300):  # 3 s tracking, up to the peak of the first flexion
         rig.clock.advance(0.01)
         rig.loop.tick(k)
     rig.loop.pause()
-    for k in range(150, 450):  # 3 s paused and vented
+    for k in range(300, 600):  # 3 s paused and vented at the peak
         rig.clock.advance(0.01)
         rig.loop.tick(k)
     rig.loop.resume()
-    for k in range(450, 600):  # 1.5 s tracking again
+    for k in range(600, 750):  # 1.5 s tracking again
         rig.clock.advance(0.01)
         rig.loop.tick(k)
     rig.supervisor.emergency_stop("test")
-    for k in range(600, 900):  # 3 s faulted, vented
+    for k in range(750, 1050):  # 3 s faulted, vented
         rig.clock.advance(0.01)
         rig.loop.tick(k)
     samples = sub.drain()
@@ -216,14 +216,14 @@ def test_statistics_count_only_the_time_the_glove_was_tracking(engine: Engine) -
     finish_run(engine, run_id, "faulted")
 
     tracking = np.array([s.commanded for s in samples])
-    assert tracking.sum() == 300 and not tracking[150:450].any() and not tracking[600:].any()
+    assert tracking.sum() == 450 and not tracking[300:600].any() and not tracking[750:].any()
     error = np.abs(np.array([s.error_rad for s in samples]))[:, 1]
-    assert error[~tracking].max() > error[tracking].max() + 0.2  # what the pauses would add
+    assert error[~tracking].mean() > 1.5 * error[tracking].mean()  # what the pauses would add
     with Session(engine) as session:
         run = session.get_one(SessionRun, run_id)
         index = next(s for s in run.statistics if s.finger == "index")
-        assert run.active_s == pytest.approx(3.0)
-        assert index.samples == 300
+        assert run.active_s == pytest.approx(4.5)
+        assert index.samples == 450
         assert index.max_error_rad == pytest.approx(float(error[tracking].max()), abs=1e-3)
         assert index.mean_error_rad == pytest.approx(float(error[tracking].mean()), abs=1e-3)
     assert load_samples(engine, run_id).tracked.tolist() == tracking.tolist()
