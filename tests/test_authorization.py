@@ -303,6 +303,8 @@ class Call:
     """The patient whose data it reads or writes, if not the usual one."""
     files: dict[str, tuple[str, bytes, str]] | None = None
     """A multipart upload."""
+    data: dict[str, str] | None = None
+    """The form fields of a multipart upload."""
 
 
 Build = Callable[[World, Role], Call]
@@ -417,6 +419,18 @@ REFUSED_SOURCE = Expect(True, frozenset({400}))
 """Past authorisation, then refused: no LSL stream of that name exists."""
 
 
+MARKER_SET_TOML = (
+    'wrist = "W"\n[fingers]\n'
+    + "".join(f'{f} = ["{f}1", "{f}2", "{f}3"]\n' for f in ("thumb", "index", "middle", "ring",
+                                                             "little"))
+).encode()  # fmt: skip
+
+
+def new_marker_set(w: World, role: Role) -> Call:
+    return Call(data={"name": f"lab-{w.fresh()}"},
+                files={"file": ("lab.toml", MARKER_SET_TOML, "application/toml")})  # fmt: skip
+
+
 def upload(w: World, role: Role) -> Call:
     return Call(files={"file": ("take.csv", TAKE_CSV, "text/csv")})
 
@@ -514,6 +528,8 @@ def matrix() -> list[Case]:
         patient_case("GET", f"{V}/takes/{{take_id}}", fresh_take),
         patient_case("DELETE", f"{V}/takes/{{take_id}}", fresh_take),
         Case("GET", f"{V}/mirror/sources", logged_in()),
+        Case("GET", f"{V}/marker-sets", logged_in()),
+        Case("POST", f"{V}/marker-sets", admin_only(), new_marker_set),
         patient_case("POST", f"{p}/calibrations", body(CALIBRATION)),
         # -- reports and exports of the patient (the live session is in them, in progress)
         patient_case("GET", f"{p}/report.pdf"),
@@ -680,8 +696,9 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
     mark = last_audit_id(w)
     w.client.cookies.clear()  # a login's cookie must not authenticate the next caller
     r = w.client.request(
-        case.method, url, headers=headers, json=call.json, params=call.params, files=call.files
-    )
+        case.method, url, headers=headers, json=call.json, params=call.params, files=call.files,
+        data=call.data,
+    )  # fmt: skip
     w.client.cookies.clear()
     who = f"{case.name} as {role}"
     if not expect.accepts(r.status_code):
