@@ -115,7 +115,7 @@ def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: P
     )
     quiet = threading.Event()
     with (
-        streaming_grasps("pamdash-drop", 4.0, 1.5, quiet) as name,
+        streaming_grasps("pamdash-drop", 6.0, 1.0, quiet) as name,  # one the glove follows
         running(create_app(settings)) as base,
     ):
         s = Server(base, password, station_id)
