@@ -19,7 +19,7 @@ import math
 import re
 import statistics
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from datetime import UTC, date, datetime, timedelta
@@ -33,14 +33,26 @@ import pypdfium2  # type: ignore[import-untyped]
 import pytest
 from fhir.resources.R4B.bundle import Bundle
 from pypdf import PdfReader
+from reportlab.pdfbase import pdfmetrics  # type: ignore[import-untyped]
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from backend.reports import pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
-from backend.reports.fhir import FINGER_SITES, PROCEDURE_STATUS, UCUM, systems
+from backend.reports.fhir import (
+    ENCOUNTER_STATUS,
+    FINGER_SITES,
+    PROCEDURE_STATUS,
+    UCUM,
+    systems,
+)
 from backend.reports.history import (
+    AngleSeries,
+    BookingRecord,
+    FingerResult,
     PatientRecord,
+    RangeRecord,
+    SafetyEvent,
     SessionRecord,
     TherapyHistory,
     Window,
@@ -208,6 +220,10 @@ def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
         kind = resource["resourceType"]
         if kind == "Procedure":
             assert resource["status"] in set(PROCEDURE_STATUS.values())
+            assert resource["encounter"]["reference"] in full_urls
+            assert not re.search(r"\b1 (repetitions|safety events)\b", str(resource))
+        if kind == "Encounter":
+            assert resource["status"] in set(ENCOUNTER_STATUS.values())
         if kind == "Observation":
             assert resource["status"] == "final"
             quantities = [resource.get("valueQuantity")] + [
@@ -278,13 +294,14 @@ def test_the_progress_report_pdf_shows_adherence_trends_and_pooled_statistics(
         "Progress report",
         "01 Dec 2026 – 14 Dec 2026 (Europe/Berlin)",
         "Between 01 Dec 2026 and 14 Dec 2026, P-0007 had 4 sessions (3 completed, 1 stopped "
-        "early) of 4 scheduled sessions",
+        "early):",
+        "3 of 4 scheduled sessions held. 1 session was ad hoc (not booked).",
         "the flexion the glove reached rose",
         "There were 2 safety events; 1 of them stopped the glove until a person reset it.",
         "Scheduled sessions (bookings, not cancelled) 4",
         "Cancelled bookings 1",
-        "Completed per scheduled 75 %",
-        "Repetitions done / planned 8 / 8",
+        "Scheduled sessions held 75 %",
+        "Repetitions done / planned (passive sessions; mirror ones have no plan) 8 / 8",
         "sensor_implausible",
         "goniometer",
     ):
@@ -401,6 +418,17 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
     assert patient["meta"]["security"][0]["code"] == "PSEUDED"
     procedures = [x for x in resources if x["resourceType"] == "Procedure"]
     assert [p["identifier"][0]["value"] for p in procedures] == [str(r) for r in clinic.runs]
+    # An Encounter per session, one Practitioner (the therapist) who performed each.
+    by_url = {e["fullUrl"]: e["resource"] for e in data["entry"]}
+    encounters = [x for x in resources if x["resourceType"] == "Encounter"]
+    assert [e["identifier"][0]["value"] for e in encounters] == [str(r) for r in clinic.runs]
+    (therapist,) = [x for x in resources if x["resourceType"] == "Practitioner"]
+    assert therapist["name"] == [{"text": "T.Own"}]
+    for p in procedures:
+        encounter = by_url[p["encounter"]["reference"]]
+        assert encounter["identifier"][0]["value"] == p["identifier"][0]["value"]
+        assert by_url[p["performer"][0]["actor"]["reference"]] == therapist
+        assert encounter["class"]["code"] == "AMB" and encounter["status"] == "finished"
     assert [p["status"] for p in procedures] == ["completed", "completed", "stopped", "completed"]
     assert procedures[0]["code"]["coding"][0] == {
         "system": "http://snomed.info/sct", "code": "229065009",
@@ -411,6 +439,14 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
                     if x["resourceType"] == "Observation"}  # fmt: skip
     # 3 sessions × 5 fingers + 1 × 4 (thumb at rest), two kinds each; 5 assessments
     assert len(observations) == 2 * (3 * 5 + 4) + 5
+    assessed = [o for o in observations.values() if o["category"][0]["coding"][0]["code"] == "exam"]
+    assert len(assessed) == 5 and all(
+        o["code"]["coding"][0] == {"system": "http://snomed.info/sct", "code": "364564000",
+                                   "display": "Range of joint movement (observable entity)"}
+        for o in assessed
+    )  # fmt: skip
+    assert all(o["encounter"]["reference"] in by_url for o in observations.values()
+               if o["category"][0]["coding"][0]["code"] == "therapy")  # fmt: skip
     for run in clinic.runs:
         for finger, s in stored_statistics(clinic.engine, run).items():
             reached = observations.get(f"session-{run}-{finger}-reached-flexion")
@@ -446,8 +482,8 @@ def test_a_session_that_stored_nothing_still_reports(clinic: Clinic) -> None:
     assert "had 1 session (0 completed, 1 stopped early)" in text
     data = check_bundle(clinic.get(f"/patients/{clinic.patient}/fhir", **june).text)
     kinds = [e["resource"]["resourceType"] for e in data["entry"]]
-    assert kinds == ["Patient", "Device", "Procedure"]
-    assert data["entry"][2]["resource"]["statusReason"]["text"] == "the glove did not start"
+    assert kinds == ["Patient", "Device", "Encounter", "Procedure"]
+    assert data["entry"][3]["resource"]["statusReason"]["text"] == "the glove did not start"
     rows = clinic.get(f"/patients/{clinic.patient}/statistics", format="csv", **june).text
     assert [line.split(",")[12] for line in rows.splitlines()[1:]] == [""] * 5  # no reach
 
@@ -552,6 +588,15 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         _, t = rig.therapist("t.live")
         patient = rig.patient(t, "P-LIVE")
         c = rig.client
+        # A start that fails (no such LSL stream) is an attempt kept for the audit, not a
+        # session: out of the progress report, its minutes, the statistics and FHIR.
+        mirror = {"mode": "mirror", "source": {"kind": "lsl", "name": "no-such-stream"}}
+        failed = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
+                                                          "station_id": rig.station_id,
+                                                          "parameters": mirror})  # fmt: skip
+        assert failed.status_code == 409 and "no LSL stream" in failed.text
+        attempt = c.get(f"{V}/sessions/{failed.json()['detail']['run_id']}", headers=t).json()
+        assert attempt["status"] == "not_started" and "did not start" in attempt["end_reason"]
         r = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
                                                      "station_id": rig.station_id,
                                                      "parameters": passive})  # fmt: skip
@@ -572,7 +617,9 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         database = "sqlite" if database_url.startswith("sqlite") else "postgresql"
         save_first_page(report.content, f"session-report-real-page1-{database}.png")
         progress = c.get(f"{V}/patients/{patient}/report.pdf", headers=t)
-        assert "had 1 session (1 completed)" in " ".join(pdf_text(progress.content).split())
+        progress_text = " ".join(pdf_text(progress.content).split())
+        assert "had 1 session (1 completed)" in progress_text
+        assert "stopped early (aborted or faulted) 0" in progress_text
         table = c.get(f"{V}/patients/{patient}/statistics", headers=t, params={"format": "csv"})
         rows = list(csv.DictReader(io.StringIO(table.text)))
         assert {row["finger"]: float(row["rmse_rad"]) for row in rows} == {
@@ -583,3 +630,141 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         bundle = check_bundle(c.get(f"{V}/patients/{patient}/fhir", headers=t).text)
         kinds = [e["resource"]["resourceType"] for e in bundle["entry"]]
         assert kinds.count("Procedure") == 1 and kinds.count("Observation") == 10
+        assert {row["session_id"] for row in rows} == {str(run)}
+
+
+def _record(
+    ident: int,
+    mode: str,
+    day: int,
+    reached_rad: float,
+    booking_id: int | None = None,
+    source: dict[str, Any] | None = None,
+    events: tuple[SafetyEvent, ...] = (),
+) -> SessionRecord:
+    start = datetime(2027, 1, 4 + day, 9, tzinfo=UTC)
+    params: dict[str, Any] = {"mode": mode}
+    if mode == "passive":
+        params |= {"peak_rad": 1.2, "period_s": 15.0, "repetitions": 3}
+    else:
+        params |= {"source": source or {"kind": "take", "take_id": 1}, "cutoff_hz": 4.0,
+                   "duration_s": 300.0, "healthy_flexion_rad": None,
+                   "healthy_extension_rad": None}  # fmt: skip
+    stats = tuple(FingerResult(f, 1000, 0.2, 0.1, 0.12, reached_rad, 3) for f in FINGERS)
+    return SessionRecord(
+        id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
+        ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
+        settings={"parameters": params, "take_name": "grasp, left hand"}, therapist="T",
+        therapist_id=1, station_id=1, station="Station 1", booking_id=booking_id, statistics=stats,
+        events=events,
+    )  # fmt: skip
+
+
+def test_adherence_and_trends_compare_like_with_like() -> None:
+    """A booking nobody started is not held, whatever ad-hoc session was completed; a
+    mirror session has no planned repetitions; trends are per mode, so passive sessions
+    at a steady 1.0 rad and mirror ones at a steady 1.5 rad make no "fall"."""
+    patient = PatientRecord(1, "P-0001", "left", ())
+    window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
+    sessions = (
+        _record(1, "mirror", 0, 1.5),
+        _record(2, "mirror", 1, 1.5),
+        _record(3, "passive", 2, 1.0),
+        _record(4, "passive", 3, 1.0),
+    )
+    booked = (BookingRecord(7, datetime(2027, 1, 5, 9, tzinfo=UTC), "booked"),)
+    history = TherapyHistory(patient, window, sessions, (), booked)
+    a = history.adherence
+    assert (a.scheduled, a.held, a.ad_hoc, a.held_share) == (1, 0, 4, 0.0)
+    assert (a.repetitions, a.planned_repetitions) == (6, 6)  # the passive sessions only
+    assert a.minutes == pytest.approx(4 * 45.0 / 60.0)  # tracking time, not wall time
+    text = " ".join(progress_summary(history))
+    assert "0 of 1 scheduled session held" in text and "4 sessions were ad hoc" in text
+    assert "fell" not in text and "rose" not in text
+    assert "Mirror sessions: comparing the first and the last session" in text
+    assert "Passive sessions: comparing the first and the last session" in text
+    flat = " ".join(pdf_text(pdf.progress_report(history)).split())
+    assert "Scheduled sessions held 0 %" in flat
+    assert "Change per finger, mirror sessions" in flat and "+0.0" in flat
+    assert "Repetitions done / planned (passive sessions; mirror ones have no plan) 6 / 6" in flat
+
+
+def text_boxes(content: bytes) -> list[tuple[int, float, float, float, float, str]]:
+    """Each run of text the PDF draws: page, x from, x to, baseline y, size (pt), text."""
+    pdf._register_fonts()
+    boxes: list[tuple[int, float, float, float, float, str]] = []
+    for n, page in enumerate(PdfReader(io.BytesIO(content)).pages):
+
+        def visit(text: str, cm: list[float], tm: list[float], font: Any, size: float,
+                  n: int = n) -> None:  # fmt: skip
+            text = text.strip()
+            if not text:
+                return
+            face = pdf.BOLD if font and "Bold" in str(font.get("/BaseFont", "")) else pdf.FONT
+            x, y, pt = tm[4] * cm[0] + cm[4], tm[5] * cm[3] + cm[5], size * cm[0]
+            boxes.append((n, x, x + pdfmetrics.stringWidth(text, face, pt), y, pt, text))
+
+        page.extract_text(visitor_text=visit)
+    return boxes
+
+
+def assert_no_overprint(content: bytes) -> list[str]:
+    """No two runs of text on one line overlap; the runs, to check words against."""
+    boxes = text_boxes(content)
+    for i, (page, x0, x1, y, size, text) in enumerate(boxes):
+        for other in boxes[i + 1 :]:
+            same_line = other[0] == page and abs(other[3] - y) < 0.6 * min(size, other[4])
+            if same_line:
+                assert other[1] >= x1 - 0.5 or other[2] <= x0 + 0.5, (text, other[5])
+    return [b[5] for b in boxes]
+
+
+def _whole_words(runs: list[str], header: Sequence[str]) -> None:
+    words = {w for run in runs for w in run.split()}
+    for label in header:
+        for word in label.split():
+            assert word in words, f"{word!r} of {label!r} broken or missing"
+
+
+def test_pdf_tables_are_laid_out_from_their_content() -> None:
+    """Every table of both reports: no column prints over the next, no header breaks
+    inside a word; a mirror session's settings in words; the cycle chart for exactly
+    three 15 s cycles (44.99 s from first to last sample at 100 Hz)."""
+    at = datetime(2027, 1, 5, 1, 45, 19, tzinfo=UTC)
+    events = (
+        SafetyEvent(at, "source_hold", "medium",
+                    "no sample from the healthy hand for 0.26 s: holding", None, False),
+        SafetyEvent(at, "sensor_implausible", "high", "the ring finger's sensor jumped by "
+                    "0.9 rad in one period, faster than a finger moves", "ring", True),
+    )  # fmt: skip
+    lsl = {"kind": "lsl", "name": "HealthyHand", "stream_type": None}
+    mirror = _record(2, "mirror", 1, 1.5, source=lsl, events=events)
+    patient = PatientRecord(1, "P-0001", "left", ("Therapist With A Long Name",))
+    session_pdf = pdf.session_report(mirror, patient, None)
+    runs = assert_no_overprint(session_pdf)
+    _whole_words(runs, pdf.STATISTICS_HEADER)
+    _whole_words(runs, ["Time", "Alarm", "Priority", "Finger", "Latched", "Message"])
+    flat = " ".join(pdf_text(session_pdf).split())
+    assert "live LSL stream named “HealthyHand”" in flat
+    assert "low-pass at 4 Hz (delay 40 ms)" in flat and "onto 90 % of the patient" in flat
+    assert "None" not in flat and "{'kind'" not in flat
+    take = pdf_text(pdf.session_report(_record(3, "mirror", 2, 1.5), patient, None))
+    assert "take “grasp, left hand” (id 1), played back once" in " ".join(take.split())
+
+    t = np.arange(4500) / 100.0  # 3 × 15 s
+    desired = np.tile((0.5 * (1 - np.cos(2 * np.pi * t / 15.0)))[:, None], (1, 5))
+    series = AngleSeries(t, desired, desired * 0.9)
+    passive = _record(4, "passive", 3, 1.0, booking_id=7, events=events)
+    with_chart = pdf_text(pdf.session_report(passive, patient, series))
+    assert "cycle by cycle" in with_chart
+
+    ranges = (RangeRecord(at, (1.2,) * 5, (0.1,) * 5, "goniometer"),)
+    booked = (BookingRecord(7, at, "started"),)
+    sessions = (_record(1, "mirror", 0, 1.5), mirror, passive, _record(5, "passive", 4, 1.1))
+    window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
+    progress = pdf.progress_report(TherapyHistory(patient, window, sessions, ranges, booked))
+    runs = assert_no_overprint(progress)
+    _whole_words(runs, ["Session", "Date", "Mode", "Status", "Duration", "Tracking", "Events"])
+    assert "mirror completed 53 s 45 s" in " ".join(" ".join(runs).split())
+    _whole_words(runs, ["Session", "Time", "Alarm", "Priority", "Finger", "Latched"])
+    _whole_words(runs, ["Measured", "Source"])

@@ -69,6 +69,33 @@ def test_marker_noise_stays_within_a_degree(tmp_path: Path) -> None:
     take = read_c3d(write_c3d(tmp_path / "noisy.c3d", points, RATE))
     rms = np.sqrt(np.mean((take.angles_rad - truth) ** 2, axis=0))
     assert np.all(rms < ONE_DEGREE), np.degrees(rms)
+    assert set(take.marker_noise_mm) == set(PAPER_MARKERS.names)
+    assert all(0.08 < v < 0.12 for v in take.marker_noise_mm.values()), take.marker_noise_mm
+    assert take.bad == []  # below the warning level
+
+
+@pytest.mark.parametrize(("units", "scale"), [("mm", 1.0), ("m", 1e-3)])
+def test_noisy_markers_are_estimated_and_flagged_with_the_angle_error_they_imply(
+    tmp_path: Path, units: str, scale: float
+) -> None:
+    """1 mm of marker noise puts 3-5° of noise into the angles (and lifts the open hand):
+    the import says so, per marker in mm (whatever the file's units) and per finger in
+    degrees, and smooths the markers first, so the angles come out within 2° RMS."""
+    points, truth = grasp_take_points(5.0, 100.0, noise_mm=1.0, seed=3)
+    take = read_c3d(write_c3d(tmp_path / "noisy.c3d", points * scale, 100.0, units=units))
+    assert all(0.85 < v < 1.15 for v in take.marker_noise_mm.values()), take.marker_noise_mm
+    estimate = np.degrees([take.angle_noise_rad[f] for f in FINGERS])
+    assert np.all((estimate > 2.5) & (estimate < 6.0)), estimate
+    error = np.degrees(np.sqrt(np.nanmean((take.angles_rad - truth) ** 2, axis=0)))
+    assert np.all(error < 2.0), error
+    for pct in (1.0, 99.0):  # the open hand and the grasp where they truly are
+        off = np.percentile(take.angles_rad, pct, axis=0) - np.percentile(truth, pct, axis=0)
+        assert np.all(np.abs(np.degrees(off)) < 2.0), (pct, np.degrees(off))
+    (warning,) = [b for b in take.bad if "marker noise" in b]
+    assert "above 0.5 mm RMS on 16 of 16 markers" in warning
+    assert "the markers were smoothed at 6 Hz" in warning
+    worst = max(take.angle_noise_rad, key=lambda f: take.angle_noise_rad[f])
+    assert f"{np.degrees(take.angle_noise_rad[worst]):.1f}° RMS ({worst})" in warning
 
 
 def test_occlusions_short_filled_long_flagged(
@@ -94,6 +121,29 @@ def test_occlusions_short_filled_long_flagged(
         "index: INDEX_PIP occluded at frames 300-400 (1.500-2.000 s, 0.505 s), left as gap",
     ]
     assert "filled 2 gaps" in take.notes[0]
+    assert "INDEX_PIP (index PIP): gap at frames 100-110 (0.500-0.550 s, 0.055 s) filled" in (
+        take.notes
+    )
+    assert "RING_DIP (ring DIP): gap at frames 500-519 (2.500-2.595 s, 0.100 s) filled" in (
+        take.notes
+    )
+
+
+def test_a_qualisys_take_with_spaces_in_parameter_names_is_read(tmp_path: Path) -> None:
+    """QTM names parameters with spaces ("Uncropped Measurement Length") and may write
+    metres at another frame rate: read as ezc3d reads it, angles as true as ever."""
+    import ezc3d  # type: ignore[import-untyped]  # noqa: PLC0415
+
+    points, truth = grasp_take_points(2.0, 150.0)
+    path = write_c3d(tmp_path / "qtm.c3d", points / 1000.0, 150.0, units="m")
+    c3d = ezc3d.c3d(str(path))
+    c3d.add_parameter("TRIAL", "Uncropped Measurement Length", [300])
+    c3d.add_parameter("QTM INFO", "Software Version", ["2023.1"])
+    c3d.write(str(path))
+    take = read_c3d(path)
+    assert take.rate_hz == 150.0 and take.angles_rad.shape == (300, 5)
+    assert np.max(np.abs(take.angles_rad - truth)) < 1e-3
+    assert "marker units: m" in take.notes
 
 
 def test_vicon_subject_prefixes_and_lab_marker_names(

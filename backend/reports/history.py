@@ -32,7 +32,7 @@ from backend.storage.models import (
     Station,
     User,
 )
-from backend.storage.recorder import LIVE_STATUSES
+from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
 
@@ -94,7 +94,9 @@ def report_window(
         end = today or datetime.now(tz).date()
     if start is None:
         first = db.scalar(
-            select(func.min(SessionRun.started_at)).where(SessionRun.patient_id == patient_id)
+            select(func.min(SessionRun.started_at))
+            .where(SessionRun.patient_id == patient_id)
+            .where(SessionRun.status != NOT_STARTED)
         )
         start = min(end, first.astimezone(tz).date()) if first is not None else end
     if start > end:
@@ -139,8 +141,12 @@ class SessionRecord:
     started_at: datetime
     ended_at: datetime | None
     end_reason: str
+    active_s: float | None
+    """Time the glove was tracking, s (the statistics' time); ``None`` until it ends."""
     settings: dict[str, Any] = field(hash=False)
     therapist: str
+    therapist_id: int | None
+    """The account that started the session (``None``: deleted since)."""
     station_id: int | None
     station: str
     booking_id: int | None
@@ -168,8 +174,10 @@ class SessionRecord:
 
     @property
     def planned_repetitions(self) -> int | None:
+        """Passive sessions plan their cycles; a mirror session follows the healthy hand
+        and has no plan."""
         value = self.parameters.get("repetitions")
-        return value if isinstance(value, int) else None
+        return value if self.mode == "passive" and isinstance(value, int) else None
 
     @property
     def peak_rad(self) -> float | None:
@@ -253,6 +261,10 @@ class Adherence:
     scheduled: int
     """Bookings in the window that were not cancelled."""
     cancelled: int
+    held: int
+    """Scheduled bookings a session was started from (whatever its end)."""
+    ad_hoc: int
+    """Sessions started without a booking: counted apart, never as a held booking."""
     sessions: int
     """Sessions held (booked or ad hoc), whatever their end."""
     completed: int
@@ -260,14 +272,16 @@ class Adherence:
     """Aborted or faulted: ended before all repetitions."""
     in_progress: int
     minutes: float
-    """From start to end of each ended session, pauses included."""
+    """Time the glove was tracking in the ended sessions (start-up and pauses left out)."""
     repetitions: int
+    """Cycles done in the ended passive sessions (a mirror session has no plan to meet)."""
     planned_repetitions: int
+    """Cycles the same passive sessions planned."""
 
     @property
-    def completed_share(self) -> float | None:
-        """Completed sessions per scheduled one (may exceed 1 with ad-hoc sessions)."""
-        return self.completed / self.scheduled if self.scheduled else None
+    def held_share(self) -> float | None:
+        """Scheduled bookings held (a session started from them), at most 1."""
+        return self.held / self.scheduled if self.scheduled else None
 
 
 @dataclass(frozen=True)
@@ -291,18 +305,29 @@ class TherapyHistory:
         return tuple(s for s in self.sessions if s.ended and s.statistics)
 
     @property
+    def modes(self) -> tuple[str, ...]:
+        """The modes of the sessions with statistics, in the order they first appear:
+        trends compare sessions of one mode only (a mirror session's reach follows the
+        healthy hand, a passive one's the plan)."""
+        return tuple(dict.fromkeys(s.mode for s in self.ended_sessions))
+
+    @property
     def adherence(self) -> Adherence:
         ended = [s for s in self.sessions if s.ended]
+        passive = [s for s in ended if s.planned_repetitions is not None]
+        started_from = {s.booking_id for s in self.sessions if s.booking_id is not None}
         return Adherence(
             scheduled=len(self.scheduled),
             cancelled=len(self.bookings) - len(self.scheduled),
+            held=sum(b.id in started_from for b in self.scheduled),
+            ad_hoc=sum(s.booking_id is None for s in self.sessions),
             sessions=len(self.sessions),
             completed=sum(s.status == "completed" for s in self.sessions),
             stopped_early=sum(s.status in STOPPED_EARLY for s in self.sessions),
             in_progress=len(self.sessions) - len(ended),
-            minutes=sum((s.duration_s or 0.0) for s in ended) / 60.0,
-            repetitions=sum(s.repetitions for s in ended),
-            planned_repetitions=sum(s.planned_repetitions or 0 for s in self.sessions),
+            minutes=sum((s.active_s or 0.0) for s in ended) / 60.0,
+            repetitions=sum(s.repetitions for s in passive),
+            planned_repetitions=sum(s.planned_repetitions or 0 for s in passive),
         )
 
 
@@ -348,8 +373,10 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
             started_at=r.started_at,
             ended_at=r.ended_at,
             end_reason=r.end_reason,
+            active_s=r.active_s,
             settings=dict(r.settings or {}),
             therapist=names.get(r.started_by_id or -1, "–"),
+            therapist_id=r.started_by_id if r.started_by_id in names else None,
             station_id=r.station_id,
             station=stations.get(r.station_id or -1, "–"),
             booking_id=r.booking_id,
@@ -382,6 +409,7 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
     runs = db.scalars(
         select(SessionRun)
         .where(SessionRun.patient_id == patient.id)
+        .where(SessionRun.status != NOT_STARTED)  # failed starts are not sessions
         .where(SessionRun.started_at >= start_at, SessionRun.started_at < end_at)
         .order_by(SessionRun.started_at, SessionRun.id)
         .options(selectinload(SessionRun.statistics))

@@ -17,7 +17,10 @@ ControllerName = Literal["pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn
 assert set(ControllerName.__args__) == set(CONTROLLERS)  # type: ignore[attr-defined]
 assert Finger.__args__ == FINGERS  # type: ignore[attr-defined]
 
-RunStatus = Literal["running", "paused", "completed", "aborted", "faulted"]
+RunStatus = Literal["running", "paused", "completed", "aborted", "faulted", "not_started"]
+"""``not_started``: the glove or the mirror source could not be started; kept (with the
+reason in ``end_reason``) for the audit, but not a session: reports, adherence, minutes
+and FHIR leave it out."""
 
 
 class ControllerSettings(BaseModel):
@@ -155,7 +158,17 @@ class SessionOut(BaseModel):
     started_at: datetime
     ended_at: datetime | None
     end_reason: str
+    active_s: float | None = Field(
+        description="time the glove was tracking (running, supervisor armed), s; the "
+        "statistics are over this time only. ended_at - started_at also holds start-up "
+        "and pauses. Set when the session ends."
+    )
     fault: str | None = Field(default=None, description="the alarm that latched, while faulted")
+    pause_reason: str | None = Field(
+        default=None,
+        description="why it is paused, while paused (a person, nobody watching, the mirror "
+        "source gone quiet, a reset after a fault)",
+    )
     statistics: list[FingerStatisticOut]
 
 

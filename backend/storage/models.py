@@ -229,6 +229,9 @@ class SessionRun(Base):
     server_id: Mapped[str | None] = mapped_column(String(128), default=None)
     """The server that ran it (``Settings.server_id``); ``None`` for runs from before 0005."""
     end_reason: Mapped[str] = mapped_column(Text, default="")
+    active_s: Mapped[float | None] = mapped_column(Float, default=None)
+    """Time the glove was tracking (running, supervisor armed), s; set when the run ends.
+    The wall time from ``started_at`` to ``ended_at`` also holds start-up and pauses."""
     chunks: Mapped[list[SampleChunk]] = relationship(
         back_populates="run", order_by="SampleChunk.first_sequence", cascade="all, delete-orphan"
     )
@@ -327,6 +330,10 @@ class TakeRecord(Base):
     duration_s: Mapped[float] = mapped_column(Float)
     bad: Mapped[list[str]] = mapped_column(JSON)
     notes: Mapped[list[str]] = mapped_column(JSON)
+    noise: Mapped[dict[str, Any] | None] = mapped_column(JSON, default=None)
+    """``{"marker_mm": {marker: mm}, "angle_rad": {finger: rad}}``: the estimated marker
+    noise and what it does to the angles (``hardware.sources.noise_rms``); ``None`` for
+    angle takes and takes from before 0008."""
     payload: Mapped[bytes] = mapped_column(LargeBinary)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     created_by_id: Mapped[int | None] = mapped_column(
@@ -348,5 +355,21 @@ class SessionRecord(Base):
     pain_after_nrs: Mapped[int | None] = mapped_column(Integer, default=None)
     updated_at: Mapped[datetime] = mapped_column(default=utcnow)
     updated_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("app_user.id", ondelete="SET NULL"), default=None
+    )
+
+
+class MarkerSetRecord(Base):
+    """A lab's marker names (``pamcore.mirror.MarkerSet``), uploaded by an admin as TOML,
+    chosen by name when a take is uploaded."""
+
+    __tablename__ = "marker_set"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    name: Mapped[str] = mapped_column(String(64), unique=True)
+    definition: Mapped[dict[str, Any]] = mapped_column(JSON)
+    """``{"wrist": …, "fingers": {finger: [MCP, PIP, DIP]}}``, validated."""
+    created_at: Mapped[datetime] = mapped_column(default=utcnow)
+    created_by_id: Mapped[int | None] = mapped_column(
         ForeignKey("app_user.id", ondelete="SET NULL"), default=None
     )

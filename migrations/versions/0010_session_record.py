@@ -1,8 +1,8 @@
 """Session records: the therapist's notes and the patient's pain (0-10 numeric rating
 scale) before and after a session.
 
-Revision ID: 0006_session_record
-Revises: 0005
+Revision ID: 0010
+Revises: 0009
 Create Date: 2026-12-17
 """
 
@@ -11,8 +11,8 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-revision = "0006_session_record"
-down_revision = "0005"
+revision = "0010"
+down_revision = "0009"
 branch_labels = None
 depends_on = None
 
