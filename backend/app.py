@@ -33,6 +33,7 @@ from backend.reports.views import router as reports_router
 from backend.scheduling.views import router as scheduling_router
 from backend.sessions.service import SessionRegistry
 from backend.sessions.views import router as sessions_router
+from backend.sessions.views import station_router as station_commands_router
 from backend.settings import Settings, get_settings
 from backend.stations.views import router as stations_router
 from backend.storage.database import make_engine, require_current
@@ -189,6 +190,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         stations_router,
         scheduling_router,
         sessions_router,
+        station_commands_router,
         reports_router,
         mirror_router,
     ):

@@ -35,6 +35,7 @@ entry here fails the test.
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
@@ -437,6 +438,7 @@ def matrix() -> list[Case]:
     p = f"{V}/patients/{{patient_id}}"
     b = f"{V}/bookings/{{booking_id}}"
     s = f"{V}/sessions/{{run_id}}"
+    st = f"{V}/stations/{{station_id}}"
     new_user = {"full_name": "New", "role": "therapist", "password": PASSWORD}
     return [
         Case("GET", "/", public()),  # the landing page: says where the API is, nothing more
@@ -619,8 +621,17 @@ def matrix() -> list[Case]:
         patient_case("GET", f"{s}/report.pdf"),
         patient_case("POST", f"{s}/pause", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/resume", ok=STATEFUL),
+        # the stop path by station: the glove's station is what a person beside it knows
+        patient_case("POST", f"{st}/pause", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/emergency-stop", ok=STATEFUL),
+        Case(
+            "POST",
+            f"{st}/emergency-stop",
+            {"anonymous": UNAUTHENTICATED} | dict.fromkeys(("admin", "own", "foreign"), STATEFUL),
+            audited=concerned,  # anyone beside a glove may vent it, and is named for it
+        ),
         patient_case("POST", f"{s}/reset", ok=STATEFUL),
+        patient_case("POST", f"{st}/stop", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/stop", body({"reason": "matrix"}), ok=STATEFUL),
     ]
 
@@ -691,8 +702,13 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
     username = w.credentials[role]["username"]
     if r.is_success:
         if case.audited is not None and role != "anonymous":
-            seen = {p for u, a, p in rows if u == username and a != "denied"}
-            missing = case.audited(w, call, r) - seen
+            missing = case.audited(w, call, r)
+            for _ in range(20):  # a live session's commands are audited by its pump, soon after
+                rows = audit_since(w, mark)
+                missing -= {p for u, a, p in rows if u == username and a != "denied"}
+                if not missing:
+                    break
+                time.sleep(0.05)
             if missing:
                 problems.append(f"{who}: no audit row names patient(s) {sorted(missing)}")
         if case.check is not None and (msg := case.check(w, role, r)) is not None:

@@ -20,6 +20,7 @@ from starlette.requests import HTTPConnection
 from backend.api.errors import Forbidden, NotFound
 from backend.audit import audit
 from backend.auth.service import session_for_token
+from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, User
 
@@ -46,6 +47,15 @@ def get_settings(request: Request) -> Settings:
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+def get_live_sessions(request: Request) -> SessionRegistry:
+    reg: SessionRegistry = request.app.state.sessions
+    return reg
+
+
+LiveSessions = Annotated[SessionRegistry, Depends(get_live_sessions)]
+"""The live sessions of this server (:class:`SessionRegistry`)."""
 
 
 def _unauthorised(message: str) -> HTTPException:

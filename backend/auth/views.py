@@ -9,6 +9,7 @@ from backend.api.deps import (
     COOKIE,
     AdminUser,
     CurrentLogin,
+    LiveSessions,
     SessionDep,
     SettingsDep,
     token_of,
@@ -124,8 +125,15 @@ def create_user(db: SessionDep, admin: AdminUser, body: UserCreate) -> UserOut:
     return user_out(user)
 
 
-@router.patch("/users/{user_id}", tags=["users"], summary="Change an account (admin)")
-def update_user(db: SessionDep, admin: AdminUser, user_id: int, body: UserUpdate) -> UserOut:
+@router.patch(
+    "/users/{user_id}",
+    tags=["users"],
+    summary="Change an account (admin); a new password or disabling ends its logins",
+    responses={409: {"description": "your own account, or one whose live session is running"}},
+)
+def update_user(
+    db: SessionDep, admin: AdminUser, live: LiveSessions, user_id: int, body: UserUpdate
+) -> UserOut:
     user = db.get(User, user_id)
     if user is None:
         raise NotFound("user", user_id)
@@ -134,6 +142,8 @@ def update_user(db: SessionDep, admin: AdminUser, user_id: int, body: UserUpdate
         changed.get("active") is False or changed.get("role") == "therapist"
     ):
         raise Conflict("you cannot disable or demote your own account", user_id=user.id)
+    if changed.get("active") is False:
+        live.refuse_while_live(db, "started_by_id", user_id, f"user {user_id}")
     password = changed.pop("password", None)
     if password is not None:
         try:

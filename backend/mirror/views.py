@@ -9,7 +9,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, File, Form, HTTPException, Request, Response, UploadFile, status
 from sqlalchemy import select
 
-from backend.api.deps import CurrentUser, SessionDep, patient_for
+from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
 from backend.mirror import service
 from backend.mirror.schemas import LslStreamOut, SourcesOut, TakeOut, TakePreview, TakeRecording
@@ -126,9 +126,15 @@ def get_take(db: SessionDep, user: CurrentUser, take_id: int) -> TakePreview:
     return service.preview(rec)
 
 
-@router.delete("/takes/{take_id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a take")
-def delete_take(db: SessionDep, user: CurrentUser, take_id: int) -> Response:
+@router.delete(
+    "/takes/{take_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Delete a take; not while a session plays it",
+    responses={409: {"description": "a live session plays the take; the body names it"}},
+)
+def delete_take(db: SessionDep, user: CurrentUser, live: LiveSessions, take_id: int) -> Response:
     rec = _take(db, user, take_id, "delete")
+    live.refuse_while_live(db, "take_id", take_id, f"take {take_id}")
     db.delete(rec)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -7,7 +7,7 @@ from typing import Annotated
 from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import or_, select
 
-from backend.api.deps import AdminUser, CurrentUser, SessionDep, patient_for
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.audit import audit
 from backend.patients import service
 from backend.patients.schemas import (
@@ -78,10 +78,14 @@ def update_patient(
 @router.delete(
     "/{patient_id}",
     status_code=status.HTTP_204_NO_CONTENT,
-    summary="Delete a patient and all their data (admin)",
+    summary="Delete a patient and all their data (admin); not during their session",
+    responses={409: {"description": "a live session is the patient's; the body names it"}},
 )
-def delete_patient(db: SessionDep, user: AdminUser, patient_id: int) -> Response:
+def delete_patient(
+    db: SessionDep, user: AdminUser, live: LiveSessions, patient_id: int
+) -> Response:
     patient = patient_for(db, user, patient_id, "delete")
+    live.refuse_while_live(db, "patient_id", patient_id, f"patient {patient_id}")
     db.delete(patient)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

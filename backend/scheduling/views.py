@@ -9,7 +9,7 @@ from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
 from sqlalchemy import select
 
-from backend.api.deps import CurrentUser, SessionDep, patient_for
+from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
 from backend.audit import audit
 from backend.scheduling import service
@@ -89,9 +89,10 @@ def get_booking(db: SessionDep, user: CurrentUser, booking_id: int) -> BookingOu
     "/{booking_id}", responses=CLASH, summary="Reschedule: new time, station or parameters"
 )
 def reschedule_booking(
-    db: SessionDep, user: CurrentUser, booking_id: int, body: BookingUpdate
+    db: SessionDep, user: CurrentUser, live: LiveSessions, booking_id: int, body: BookingUpdate
 ) -> BookingOut:
     booking = _booking(db, user, booking_id, "update")
+    live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
     service.reschedule(db, booking, body)
     db.commit()
     return service.out(booking)
@@ -99,11 +100,14 @@ def reschedule_booking(
 
 @router.post(
     "/{booking_id}/cancel",
-    responses={409: {"description": "not booked any more"}},
+    responses={409: {"description": "not booked any more, or its session is live"}},
     summary="Cancel a booking (it stays on record)",
 )
-def cancel_booking(db: SessionDep, user: CurrentUser, booking_id: int) -> BookingOut:
+def cancel_booking(
+    db: SessionDep, user: CurrentUser, live: LiveSessions, booking_id: int
+) -> BookingOut:
     booking = _booking(db, user, booking_id, "update")
+    live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
     service.cancel(booking)
     db.commit()
     return service.out(booking)

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 from sqlalchemy import Engine
-from sqlalchemy.exc import SQLAlchemyError
+from sqlalchemy.exc import IntegrityError, NoResultFound, SQLAlchemyError
 from sqlalchemy.orm import Session
 
 from backend.storage.models import SafetyEventRecord, SessionRun, utcnow
@@ -52,6 +52,10 @@ class IllegalTransitionError(Exception):
     def __init__(self, message: str, status: str) -> None:
         super().__init__(message)
         self.status = status
+
+
+def _first_line(exc: Exception) -> str:
+    return str(exc).splitlines()[0]
 
 
 def _finite(values: np.ndarray) -> list[float | None]:
@@ -112,6 +116,7 @@ class SessionRunner:
         self.fault: str | None = None
         self.ended = threading.Event()
         self._finishing = False
+        self._closed = False
         self._pending: list[Callable[[Session], None]] = []
         self._last_trouble_log = -math.inf
 
@@ -227,7 +232,9 @@ class SessionRunner:
         self.status = status
 
         def write(db: Session) -> None:
-            run = db.get_one(SessionRun, self.run_id)
+            run = db.get(SessionRun, self.run_id)
+            if run is None:  # deleted behind the server's back; the glove obeys all the same
+                return
             run.status = status
             if reason:
                 run.end_reason = reason
@@ -238,10 +245,26 @@ class SessionRunner:
     # -- database writes that must not be lost to a busy database -------------------
 
     def _write(self, change: Callable[[Session], None]) -> None:
-        """Apply ``change`` in a transaction now, or later if the database is busy."""
+        """Apply ``change`` in a transaction now, or later if the database is busy.
+
+        From any thread but the pump's (an API request: pause, emergency stop), the change
+        is only queued and the pump writes it within a display period: a busy or locked
+        database must never hold up the answer to a stop (the glove has vented already).
+        """
         with self._lock:
             self._pending.append(change)
-        self._retry_writes()
+        if threading.current_thread() is self._thread or self._thread is None:
+            self._retry_writes()
+
+    def defer(self, change: Callable[[Session], None]) -> bool:
+        """Write ``change`` (an audit row of a stop, say) with the session's next writes,
+        without waiting for the database; ``False`` if the session has stored its end
+        already (the caller writes it itself)."""
+        with self._lock:
+            if self._closed:
+                return False
+            self._pending.append(change)
+            return True
 
     def _retry_writes(self) -> bool:
         with self._lock:
@@ -252,6 +275,16 @@ class SessionRunner:
             with Session(self.engine) as db, db.begin():
                 for change in pending:
                     change(db)
+        except IntegrityError:
+            # A row the session writes about is gone (its run deleted behind the server's
+            # back): no retry brings it back. Each change alone, so one that can never be
+            # written does not hold up the others (an audit row of the stop, say).
+            for change in pending:
+                try:
+                    with Session(self.engine) as db, db.begin():
+                        change(db)
+                except IntegrityError as exc:
+                    log.error("session %d: a write dropped: %s", self.run_id, _first_line(exc))
         except SQLAlchemyError as exc:
             with self._lock:
                 self._pending = pending + self._pending
@@ -265,7 +298,7 @@ class SessionRunner:
             log.warning(
                 "session %d: database busy, writes kept for later: %s",
                 self.run_id,
-                str(exc).splitlines()[0],
+                _first_line(exc),
             )
             self._last_trouble_log = now
 
@@ -296,6 +329,10 @@ class SessionRunner:
                 if self._retry_writes():
                     finish_run(self.engine, self.run_id, status, reason)
                     break
+            except (IntegrityError, NoResultFound) as exc:  # the run's row is gone for good
+                log.error("session %d: its end cannot be stored: %s", self.run_id,
+                          _first_line(exc))  # fmt: skip
+                break
             except SQLAlchemyError as exc:
                 self._database_trouble(exc)
             time.sleep(min(0.5 * 2**attempt, 5.0))
@@ -305,6 +342,9 @@ class SessionRunner:
                 "session %d: could not store its end; it will be marked aborted on the next start",
                 self.run_id,
             )
+        with self._lock:
+            self._closed = True
+        self._retry_writes()  # whatever was deferred while the end was being stored
         self.status = status
         self._publish_status()
         self.telemetry.close()

@@ -167,3 +167,13 @@ class SafetyEventOut(BaseModel):
     message: str
     finger: str | None
     latched: bool
+
+
+class StationCommandOut(BaseModel):
+    """What a stop, pause or emergency stop by station did, from the server's memory (the
+    database is not read: it answers even when the database is locked or wrong)."""
+
+    station_id: int
+    run_id: int
+    status: str = Field(description="the session's status after the request")
+    fault: str | None

@@ -11,11 +11,11 @@ from __future__ import annotations
 import asyncio
 import threading
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import TypeAdapter
-from sqlalchemy import Engine
+from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from backend.api.errors import BadRequest, Conflict, NotFound
@@ -31,8 +31,8 @@ from backend.sessions.schemas import (
     TakeSource,
 )
 from backend.settings import Settings
-from backend.storage.models import Booking, Patient, Station, TakeRecord, User
-from backend.storage.recorder import finish_run, start_run
+from backend.storage.models import Booking, Patient, SessionRun, Station, TakeRecord, User
+from backend.storage.recorder import LIVE_STATUSES, finish_run, start_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.config import load_driver_config
 from hardware.errors import HardwareError
@@ -47,6 +47,9 @@ from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
 from pamcore.trajectories import PassiveTrajectory, Trajectory
+
+Dependency = Literal["patient_id", "station_id", "booking_id", "started_by_id", "take_id"]
+"""What a live session depends on: while it runs, none of these rows may go."""
 
 LOOP_PERIOD_S = 0.01
 """The paper's 100 Hz control rate."""
@@ -192,6 +195,8 @@ class SessionRegistry:
         self._by_run: dict[int, SessionRunner] = {}
         self._lock = threading.Lock()
         self._starting: set[int] = set()
+        self._uses: dict[int, dict[str, int | None]] = {}
+        """Per live run, the rows it depends on, by :class:`SessionRun` column (and take)."""
 
     def runner(self, run_id: int) -> SessionRunner | None:
         with self._lock:
@@ -201,10 +206,38 @@ class SessionRegistry:
         with self._lock:
             return self._by_station.get(station_id)
 
+    def live_run_using(self, db: Session, column: Dependency, row_id: int) -> int | None:
+        """The live session (its run id) that depends on the row ``row_id``: one of this
+        server's (whatever the database says), or a live run in the database (another
+        server's); ``None`` if none does."""
+        with self._lock:
+            for run_id, uses in self._uses.items():
+                if uses[column] == row_id:
+                    return run_id
+        if column == "take_id":  # kept only in a run's settings: this server's runs above
+            return None
+        return db.scalar(
+            select(SessionRun.id)
+            .where(getattr(SessionRun, column) == row_id)
+            .where(SessionRun.status.in_(LIVE_STATUSES), SessionRun.ended_at.is_(None))
+            .limit(1)
+        )
+
+    def refuse_while_live(self, db: Session, column: Dependency, row_id: int, what: str) -> None:
+        """Raises Conflict (409 naming the session) if a live session depends on the row:
+        deleting or disabling what a running glove needs would leave it unstoppable."""
+        run_id = self.live_run_using(db, column, row_id)
+        if run_id is not None:
+            raise Conflict(
+                f"{what} is in use by live session {run_id}; stop that session first",
+                run_id=run_id,
+            )
+
     def _ended(self, runner: SessionRunner) -> None:
         with self._lock:
             self._by_station.pop(runner.station_id, None)
             self._by_run.pop(runner.run_id, None)
+            self._uses.pop(runner.run_id, None)
 
     def _claim(self, station_id: int, patient_id: int) -> None:
         with self._lock:
@@ -276,6 +309,13 @@ class SessionRegistry:
             with self._lock:
                 self._by_station[station.id] = runner
                 self._by_run[run_id] = runner
+                self._uses[run_id] = {
+                    "patient_id": patient.id,
+                    "station_id": station.id,
+                    "booking_id": None if booking is None else booking.id,
+                    "started_by_id": user.id,
+                    "take_id": getattr(getattr(params, "source", None), "take_id", None),
+                }
             if booking is not None:
                 booking.status = "started"
                 db.commit()

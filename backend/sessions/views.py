@@ -7,14 +7,22 @@ import asyncio
 import contextlib
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect, status
+from fastapi import (
+    APIRouter,
+    HTTPException,
+    Query,
+    Request,
+    WebSocket,
+    WebSocketDisconnect,
+    status,
+)
 from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.deps import CurrentUser, SessionDep, authenticate, may_see, patient_for
-from backend.api.errors import Conflict, NotFound
-from backend.audit import audit
+from backend.api.errors import Conflict, Forbidden, NotFound
+from backend.audit import audit, audit_entry
 from backend.reports.exports import sample_csv, sample_json
 from backend.sessions.runner import IllegalTransitionError, SessionRunner
 from backend.sessions.schemas import (
@@ -23,6 +31,7 @@ from backend.sessions.schemas import (
     SafetyEventOut,
     SessionOut,
     SessionStart,
+    StationCommandOut,
 )
 from backend.sessions.service import SessionRegistry
 from backend.storage.models import (
@@ -37,6 +46,8 @@ from backend.storage.recorder import load_samples
 from pamcore.parameters import FINGERS
 
 router = APIRouter(prefix="/sessions", tags=["sessions"])
+station_router = APIRouter(prefix="/stations", tags=["sessions"])
+"""The stop path by station: what a person beside a glove knows is the station."""
 
 STATE: dict[int | str, dict[str, Any]] = {
     409: {"description": "not allowed in the session's current state, which the body gives"}
@@ -57,7 +68,7 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         mode=run.mode,
         controller=run.controller,
         settings=run.settings,
-        status=run.status,
+        status=run.status if runner is None or runner.ended.is_set() else runner.status,
         started_at=run.started_at,
         ended_at=run.ended_at,
         end_reason=run.end_reason,
@@ -154,12 +165,11 @@ def get_session(request: Request, db: SessionDep, user: CurrentUser, run_id: int
     return out(run, registry(request).runner(run_id))
 
 
-def _transition(
-    request: Request, db: Session, user: User, run_id: int, verb: str, reason: str = ""
-) -> SessionOut:
-    run = _run(db, user, run_id, "update", f"session {run_id}: {verb}")
-    db.commit()
-    runner = _live(request, run)
+Verb = Literal["pause", "resume", "stop", "emergency-stop", "reset"]
+
+
+def _act(runner: SessionRunner, user: User, verb: Verb, reason: str) -> None:
+    """Do ``verb`` on the live session: the loop process first, the database after."""
     try:
         if verb == "pause":
             runner.pause(user.full_name, reason)
@@ -173,8 +183,57 @@ def _transition(
             runner.reset(user.full_name)
     except IllegalTransitionError as exc:
         raise Conflict(str(exc), status=exc.status) from None
+
+
+def command_live(
+    db: Session,
+    user: User,
+    runner: SessionRunner,
+    verb: Verb,
+    reason: str = "",
+    by_station: bool = False,
+) -> None:
+    """Authorise and do ``verb`` on a live session, from this server's memory: it works
+    whatever the database says (the run's row or its patient gone, the database locked).
+
+    An emergency stop by station is anyone's who is logged in (a person beside the glove
+    must be able to vent it, and learns nothing of the patient); the rest is for admins and
+    the patient's therapists (a patient missing from the database: admins only). The audit
+    row is written with the session's own writes, so a busy database does not delay it.
+    """
+    anyone = by_station and verb == "emergency-stop"
+    if not anyone and user.role != "admin":
+        patient = db.get(Patient, runner.patient_id)
+        if patient is None or not may_see(user, patient):
+            refused = f"session {runner.run_id}: {verb} refused: not assigned"
+            audit(db, user, "denied", "session", runner.patient_id, refused)
+            db.commit()
+            raise Forbidden(f"patient {runner.patient_id} is not assigned to you")
+    what = f"session {runner.run_id} on station {runner.station_id}: {verb}"
+    entry = audit_entry(user, "update", "session", runner.patient_id, what)
+    _act(runner, user, verb, reason)
+    if not runner.defer(lambda s: s.add(entry)):
+        db.add(entry)
+        db.commit()
+
+
+def _transition(
+    request: Request, db: Session, user: User, run_id: int, verb: Verb, reason: str = ""
+) -> SessionOut:
+    runner = registry(request).runner(run_id)
+    if runner is None:
+        stored = _run(db, user, run_id, "update", f"session {run_id}: {verb}")
+        db.commit()
+        runner = _live(request, stored)
+    command_live(db, user, runner, verb, reason)
     db.expire_all()
-    return out(db.get_one(SessionRun, run_id), runner)
+    run = db.get(SessionRun, run_id)
+    if run is None:
+        raise HTTPException(
+            status.HTTP_404_NOT_FOUND,
+            f"session {run_id} is not in the database; the request was done on its glove",
+        )
+    return out(run, runner)
 
 
 @router.post(
@@ -212,6 +271,52 @@ def stop(
 )
 def reset(request: Request, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
     return _transition(request, db, user, run_id, "reset")
+
+
+def _by_station(
+    request: Request, db: Session, user: User, station_id: int, verb: Verb, reason: str = ""
+) -> StationCommandOut:
+    runner = registry(request).on_station(station_id)
+    if runner is None:
+        raise Conflict(f"no session is running on station {station_id}", run_id=None)
+    command_live(db, user, runner, verb, reason, by_station=True)
+    return StationCommandOut(
+        station_id=station_id, run_id=runner.run_id, status=runner.status, fault=runner.fault
+    )
+
+
+NOTHING_RUNS: dict[int | str, dict[str, Any]] = {
+    409: {"description": "no session runs on the station, or its state does not allow it"}
+}
+
+
+@station_router.post(
+    "/{station_id}/emergency-stop",
+    responses=NOTHING_RUNS,
+    summary="Vent the station's glove now, whoever's session it is (anyone logged in)",
+)
+def station_emergency_stop(
+    request: Request, db: SessionDep, user: CurrentUser, station_id: int
+) -> StationCommandOut:
+    return _by_station(request, db, user, station_id, "emergency-stop")
+
+
+@station_router.post(
+    "/{station_id}/pause", responses=NOTHING_RUNS, summary="Pause the station's session (vented)"
+)
+def station_pause(
+    request: Request, db: SessionDep, user: CurrentUser, station_id: int, body: Reason | None = None
+) -> StationCommandOut:
+    return _by_station(request, db, user, station_id, "pause", body.reason if body else "")
+
+
+@station_router.post(
+    "/{station_id}/stop", responses=NOTHING_RUNS, summary="End the station's session now (vented)"
+)
+def station_stop(
+    request: Request, db: SessionDep, user: CurrentUser, station_id: int, body: Reason | None = None
+) -> StationCommandOut:
+    return _by_station(request, db, user, station_id, "stop", body.reason if body else "")
 
 
 @router.get("/{run_id}/statistics", summary="Per-finger statistics (Table 3's format), rad")

@@ -8,7 +8,7 @@ from fastapi import APIRouter, Request, status
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 
-from backend.api.deps import AdminUser, CurrentUser, SessionDep
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
 from backend.api.errors import Conflict, NotFound
 from backend.audit import audit
 from backend.sessions.service import SessionRegistry
@@ -114,19 +114,23 @@ def create_station(
     return _out(request, st)
 
 
-@router.patch("/{station_id}", summary="Change a station (admin); not while a session runs on it")
+@router.patch(
+    "/{station_id}",
+    summary="Change a station (admin); not while a session runs on it",
+    responses={409: {"description": "a live session runs on it; the body names it"}},
+)
 def update_station(
-    request: Request, db: SessionDep, admin: AdminUser, station_id: int, body: StationUpdate
+    request: Request,
+    db: SessionDep,
+    admin: AdminUser,
+    live: LiveSessions,
+    station_id: int,
+    body: StationUpdate,
 ) -> StationOut:
     st = db.get(Station, station_id)
     if st is None:
         raise NotFound("station", station_id)
-    reg: SessionRegistry = request.app.state.sessions
-    runner = reg.on_station(station_id)
-    if runner is not None:
-        raise Conflict(
-            f"session {runner.run_id} is running on station {station_id}", run_id=runner.run_id
-        )
+    live.refuse_while_live(db, "station_id", station_id, f"station {station_id}")
     changed = body.model_dump(exclude_none=True)
     if "name" in changed:
         other = db.scalar(select(Station).where(Station.name == changed["name"]))
