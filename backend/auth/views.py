@@ -15,12 +15,13 @@ from backend.api.deps import (
     token_of,
 )
 from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.auth import service
 from backend.auth.schemas import Credentials, LoginOut, TokenOut, UserCreate, UserOut, UserUpdate
 from backend.storage.models import User
 
-router = APIRouter(tags=["auth"])
+router = APIRouter(tags=["auth"], route_class=StrictJsonRoute)
 
 
 def user_out(user: User) -> UserOut:

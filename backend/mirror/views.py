@@ -11,6 +11,7 @@ from sqlalchemy import select
 
 from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.mirror import service
 from backend.mirror.schemas import LslStreamOut, SourcesOut, TakeOut, TakePreview, TakeRecording
 from backend.sessions.service import SessionRegistry
@@ -25,7 +26,7 @@ from hardware.sources import (
     TakeRecorder,
 )
 
-router = APIRouter(tags=["mirror"])
+router = APIRouter(tags=["mirror"], route_class=StrictJsonRoute)
 
 REFUSED: dict[int | str, dict[str, Any]] = {
     400: {"description": "the file or stream is refused; the sentence says why"}

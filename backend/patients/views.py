@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import or_, select
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.patients import service
 from backend.patients.schemas import (
@@ -24,7 +25,7 @@ from backend.patients.schemas import (
 from backend.storage.models import Patient, PatientAssignment, TherapyPlan
 from hardware.calibration import FlexCalibration
 
-router = APIRouter(prefix="/patients", tags=["patients"])
+router = APIRouter(prefix="/patients", tags=["patients"], route_class=StrictJsonRoute)
 
 
 @router.get("", summary="Patients you may see, optionally filtered by code")

@@ -17,6 +17,7 @@ from sqlalchemy.orm import Session
 
 from backend.api.deps import CurrentUser, SessionDep, patient_for
 from backend.api.errors import NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.reports import exports, fhir, pdf
 from backend.reports.history import (
     Window,
@@ -30,7 +31,7 @@ from backend.reports.history import (
 from backend.reports.schemas import StatisticRow, StatisticsExport
 from backend.storage.models import Patient, SessionRun, User
 
-router = APIRouter(tags=["reports"])
+router = APIRouter(tags=["reports"], route_class=StrictJsonRoute)
 
 
 class PdfResponse(Response):

@@ -11,12 +11,13 @@ from sqlalchemy import select
 
 from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.scheduling import service
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
 from backend.storage.models import Booking, PatientAssignment, User
 
-router = APIRouter(prefix="/bookings", tags=["scheduling"])
+router = APIRouter(prefix="/bookings", tags=["scheduling"], route_class=StrictJsonRoute)
 
 CLASH: dict[int | str, dict[str, Any]] = {
     409: {"description": "clashes with another booking, which the body shows"}

@@ -22,6 +22,7 @@ from sqlalchemy.orm import Session
 
 from backend.api.deps import CurrentUser, SessionDep, authenticate, may_see, patient_for
 from backend.api.errors import Conflict, Forbidden, NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit, audit_entry
 from backend.reports.exports import sample_csv, sample_json
 from backend.sessions.runner import IllegalTransitionError, SessionRunner
@@ -45,8 +46,8 @@ from backend.storage.models import (
 from backend.storage.recorder import load_samples
 from pamcore.parameters import FINGERS
 
-router = APIRouter(prefix="/sessions", tags=["sessions"])
-station_router = APIRouter(prefix="/stations", tags=["sessions"])
+router = APIRouter(prefix="/sessions", tags=["sessions"], route_class=StrictJsonRoute)
+station_router = APIRouter(prefix="/stations", tags=["sessions"], route_class=StrictJsonRoute)
 """The stop path by station: what a person beside a glove knows is the station."""
 
 STATE: dict[int | str, dict[str, Any]] = {

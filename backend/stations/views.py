@@ -10,13 +10,14 @@ from sqlalchemy import select
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
 from backend.api.errors import Conflict, NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.sessions.service import SessionRegistry
 from backend.storage.models import Station
 from hardware.config import load_driver_config
 from hardware.errors import DriverConfigError
 
-router = APIRouter(prefix="/stations", tags=["stations"])
+router = APIRouter(prefix="/stations", tags=["stations"], route_class=StrictJsonRoute)
 
 _IN = ConfigDict(extra="forbid")
 Driver = Annotated[
