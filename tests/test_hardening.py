@@ -10,7 +10,9 @@ from pathlib import Path
 
 import pytest
 
-from tests.api_helpers import ApiRig, api_rig
+from tests.api_helpers import PASSWORD, ApiRig, api_rig
+
+PASSIVE = {"mode": "passive", "peak_rad": 1.0, "period_s": 8.0, "repetitions": 3}
 
 
 @pytest.fixture
@@ -45,3 +47,54 @@ def test_nan_and_infinity_are_a_422_that_encodes_on_every_json_endpoint(
         assert r.status_code == 422, (method, path, r.status_code, r.text)
         (error,) = json.loads(r.text)["detail"]
         assert error["type"] == "json_invalid" and literal in error["msg"], (path, error)
+
+
+@pytest.mark.parametrize(
+    "change", [{"password": "another long enough password"}, {"active": False}, {"role": "admin"}]
+)
+def test_a_new_password_role_or_deactivation_ends_every_login(
+    rig: ApiRig, change: dict[str, object]
+) -> None:
+    """Defect 9: a password change kept the old logins valid."""
+    user_id, bearer = rig.therapist("t.nine")
+    cookie = rig.login("t.nine", PASSWORD)  # a browser's login too
+    assert rig.client.get("/api/v1/auth/me", headers=bearer).status_code == 200
+    r = rig.client.patch(f"/api/v1/users/{user_id}", headers=rig.admin(), json=change)
+    assert r.status_code == 200, r.text
+    assert rig.client.get("/api/v1/auth/me", headers=bearer).status_code == 401
+    assert rig.client.get("/api/v1/auth/me", headers=cookie).status_code == 401
+    rig.client.cookies.clear()
+
+
+def _booking(rig: ApiRig, headers: dict[str, str], patient: int) -> int:
+    r = rig.client.post("/api/v1/bookings", headers=headers, json={
+        "patient_id": patient, "station_id": rig.station_id,
+        "starts_at": "2030-06-02T09:00:00Z", "ends_at": "2030-06-02T09:30:00Z",
+        "parameters": PASSIVE})  # fmt: skip
+    assert r.status_code == 201, r.text
+    booking: int = r.json()["id"]
+    return booking
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"ends_at": "2030-06-02T19:30:00Z"}, "a booking lasts at most 4 hours"),
+        ({"ends_at": "2030-06-02T08:30:00Z"}, "ends_at must be after starts_at"),
+    ],
+)
+def test_a_reschedule_keeps_the_slot_rules_as_a_422(
+    rig: ApiRig, change: dict[str, str], message: str
+) -> None:
+    """Defect 10: PATCH with only ``ends_at`` skipped the 4-hour limit, and an end before
+    the start was a 409."""
+    _, headers = rig.therapist("t.ten")
+    booking = _booking(rig, headers, rig.patient(headers, "P-TEN"))
+    r = rig.client.patch(f"/api/v1/bookings/{booking}", headers=headers, json=change)
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"][0]["msg"] == message
+    after = rig.client.get(f"/api/v1/bookings/{booking}", headers=headers).json()
+    assert (after["starts_at"], after["ends_at"]) == (
+        "2030-06-02T09:00:00Z",
+        "2030-06-02T09:30:00Z",
+    )

@@ -163,6 +163,12 @@ def session_for_token(
     return auth
 
 
+def end_logins(db: Session, user: User) -> None:
+    """Log ``user`` out everywhere (in the caller's transaction): after a new password,
+    a new role or being disabled, no earlier login of theirs may go on."""
+    db.execute(delete(AuthSession).where(AuthSession.user_id == user.id))
+
+
 def logout(db: Session, token: str) -> None:
     db.execute(delete(AuthSession).where(AuthSession.token_hash == _token_hash(token)))
     db.commit()

@@ -153,6 +153,8 @@ def update_user(
             raise BadRequest("password", str(exc)) from None
     for name, value in changed.items():
         setattr(user, name, value)
+    if password is not None or changed.get("active") is False or "role" in changed:
+        service.end_logins(db, user)  # a stolen password or token stops working now
     audit(
         db,
         admin,

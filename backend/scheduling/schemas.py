@@ -14,7 +14,8 @@ _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 MAX_SLOT_S = 4 * 3600
 
 
-def _check_slot(starts_at: datetime | None, ends_at: datetime | None) -> None:
+def check_slot(starts_at: datetime | None, ends_at: datetime | None) -> None:
+    """Raises ValueError if the slot ends before it starts or lasts more than 4 hours."""
     if starts_at is not None and ends_at is not None:
         length = (ends_at - starts_at).total_seconds()
         if length <= 0:
@@ -34,7 +35,7 @@ class BookingCreate(BaseModel):
 
     @model_validator(mode="after")
     def _slot(self) -> BookingCreate:
-        _check_slot(self.starts_at, self.ends_at)
+        check_slot(self.starts_at, self.ends_at)
         return self
 
 
@@ -50,7 +51,7 @@ class BookingUpdate(BaseModel):
 
     @model_validator(mode="after")
     def _slot(self) -> BookingUpdate:
-        _check_slot(self.starts_at, self.ends_at)
+        check_slot(self.starts_at, self.ends_at)
         return self
 
 

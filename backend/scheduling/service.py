@@ -14,8 +14,8 @@ from datetime import datetime
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
-from backend.api.errors import Conflict, NotFound
-from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
+from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate, check_slot
 from backend.storage.models import Booking, Patient, Station, User
 
 
@@ -103,12 +103,10 @@ def reschedule(db: Session, booking: Booking, body: BookingUpdate) -> None:
     ends = body.ends_at or booking.ends_at
     if body.ends_at is None and body.starts_at is not None:
         ends = starts + (booking.ends_at - booking.starts_at)  # keep the length
-    if ends <= starts:
-        raise Conflict(
-            "ends_at must be after starts_at",
-            starts_at=starts.isoformat(),
-            ends_at=ends.isoformat(),
-        )
+    try:
+        check_slot(starts, ends)
+    except ValueError as exc:  # the slot as it would be after the change: 422, as on create
+        raise BadRequest("ends_at", str(exc)) from None
     station = body.station_id or booking.station_id
     _lock(db, booking.patient_id, station)
     _refuse_clash(db, booking.patient_id, station, starts, ends, booking.id)
