@@ -8,6 +8,7 @@ its own, dropped at the end.
 from __future__ import annotations
 
 from collections.abc import Iterator
+from datetime import timedelta
 from pathlib import Path
 
 import numpy as np
@@ -157,6 +158,28 @@ def test_an_interrupted_run_is_aborted_with_statistics_from_what_was_stored(
     assert index.max_error_rad == pytest.approx(float(error[:, 1].max()))
     measured = np.array([s.measured_rad for s in samples])
     assert index.reached_flexion_rad == pytest.approx(float(measured[:, 1].max()), abs=5e-4)
+
+
+def test_a_crashed_run_ends_at_its_last_stored_sample_not_at_the_restart(
+    engine: Engine,
+) -> None:
+    """Issue 13, defect 11: a minute of downtime counted as therapy (``ended_at`` was the
+    restart's time)."""
+    rig = make_rig()
+    sub = rig.loop.samples.subscribe(100_000)
+    run_id = start_run(engine, "passive", "rbfnno", server_id="pc")
+    rig.loop.run(2.5)
+    SampleRecorder(engine, run_id).add(sub.drain())
+    with Session(engine) as session, session.begin():  # the server was down for a minute
+        run = session.get_one(SessionRun, run_id)
+        run.started_at -= timedelta(seconds=60)
+    assert abort_interrupted_runs(engine, "pc") == [run_id]
+    with Session(engine) as session:
+        run = session.get_one(SessionRun, run_id)
+        assert run.ended_at is not None
+        duration_s = (run.ended_at - run.started_at).total_seconds()
+    assert duration_s == pytest.approx(load_samples(engine, run_id).t_s[-1], abs=1e-3)
+    assert 2.0 < duration_s < 2.5
 
 
 def test_a_server_restarting_sweeps_only_its_own_runs(engine: Engine) -> None:

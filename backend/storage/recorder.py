@@ -9,7 +9,7 @@ the sequence numbers in the stored chunks show the gap.
 from __future__ import annotations
 
 import itertools
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -147,8 +147,13 @@ def _rises(x: np.ndarray, high: float, low: float) -> list[int]:
     return out
 
 
-def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> None:
+def finish_run(
+    engine: Engine, run_id: int, status: str, reason: str = "", at_last_sample: bool = False
+) -> None:
     """End a run with ``status`` (and why); its per-finger statistics from what was stored.
+
+    It ends now, or with ``at_last_sample`` (a run a crash cut short, swept on the next
+    start) at its last stored sample: the downtime until the restart is no therapy.
 
     Statistics ignore periods where a reading was missing (NaN); a finger with no
     valid period gets empty statistics, not zeros.
@@ -160,6 +165,9 @@ def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> No
         run = session.get_one(SessionRun, run_id)
         run.status = status
         run.ended_at = datetime.now(UTC)
+        if at_last_sample:  # a sample's t_s is the loop's time since the run started
+            last_s = float(block.t_s[-1]) if block.t_s.size else 0.0
+            run.ended_at = run.started_at + timedelta(seconds=last_s)
         if reason:
             run.end_reason = reason
         run.statistics.clear()
@@ -202,5 +210,6 @@ def abort_interrupted_runs(engine: Engine, server_id: str) -> list[int]:
             "aborted",
             "the server stopped during the session "
             "(crash or power loss); statistics from the samples stored until then",
+            at_last_sample=True,
         )
     return ids
