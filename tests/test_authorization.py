@@ -23,8 +23,8 @@ session, by the own therapist; the matrix then checks that the denied callers ar
 refused before anything starts, and that allowed ones get past authorisation (the
 station is busy: 409).
 
-The WebSockets likewise, while the session runs: the live session's is closed before it
-is accepted (4401 nobody logged in, 4403 someone else's patient, audited as ``denied``);
+The WebSockets likewise, while the session runs: the live session's is accepted and then
+closed (4401 nobody logged in, 4403 someone else's patient, audited as ``denied``);
 the 3D hand's is refused at the handshake (401 nobody logged in, 403 someone else's
 patient, audited as ``denied``; a viewer's WebSocket audited as ``read``).
 
@@ -627,7 +627,7 @@ def matrix() -> list[Case]:
         Case(
             "POST",
             f"{st}/emergency-stop",
-            {"anonymous": UNAUTHENTICATED} | dict.fromkeys(("admin", "own", "foreign"), STATEFUL),
+            {"anonymous": UNAUTHENTICATED, "admin": STATEFUL, "own": STATEFUL, "foreign": STATEFUL},
             audited=concerned,  # anyone beside a glove may vent it, and is named for it
         ),
         patient_case("POST", f"{s}/reset", ok=STATEFUL),
@@ -724,12 +724,14 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
 
 def connect(w: World, url: str, role: Role, subprotocols: list[str] | None) -> str:
     """Open a WebSocket as ``role``: ``accepted`` (and a first message came), ``refused
-    <status>`` (the handshake denied) or ``closed <code>`` (closed before it was accepted)."""
+    <status>`` (the handshake denied) or ``closed <code>`` (closed with that code)."""
     try:
         # A copy: the test client adds the subprotocols header to the dict it is given.
         headers = dict(w.headers[role])
         with w.client.websocket_connect(url, headers=headers, subprotocols=subprotocols) as ws:
             first = ws.receive()
+        if first["type"] == "websocket.close":
+            return f"closed {first['code']}"
         return "accepted" if first["type"] == "websocket.send" else f"sent {first}"
     except WebSocketDenialResponse as refused:
         return f"refused {refused.status_code}"

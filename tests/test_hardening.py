@@ -3,14 +3,19 @@ not its own. One test per defect of the issue; each failed on the main of 2026-1
 
 from __future__ import annotations
 
+import asyncio
 import json
 import re
 from collections.abc import Iterator
 from pathlib import Path
 
+import httpx
 import pytest
+import websockets
 
-from tests.api_helpers import PASSWORD, ApiRig, api_rig
+from backend.app import create_app
+from tests.api_helpers import PASSWORD, ApiRig, api_rig, prepare
+from tests.live_server import running
 
 PASSIVE = {"mode": "passive", "peak_rad": 1.0, "period_s": 8.0, "repetitions": 3}
 
@@ -98,3 +103,23 @@ def test_a_reschedule_keeps_the_slot_rules_as_a_422(
         "2030-06-02T09:00:00Z",
         "2030-06-02T09:30:00Z",
     )
+
+
+def test_live_websocket_refusals_arrive_as_their_close_codes(tmp_path: Path) -> None:
+    """Defect 12: through a real server the refusals were an HTTP 403 at the handshake,
+    so the dashboard never saw 4401/4403/4404 and retried."""
+    settings, admin_password, _ = prepare(f"sqlite:///{tmp_path / 'p.db'}", tmp_path)
+    with running(create_app(settings)) as base, httpx.Client(base_url=base) as http:
+        login = {"username": "admin", "password": admin_password}
+        token = http.post("/api/v1/auth/token", json=login).json()["access_token"]
+        admin = {"Authorization": f"Bearer {token}"}
+
+        async def close_code(run_id: int, headers: dict[str, str]) -> int | None:
+            url = base.replace("http", "ws") + f"/api/v1/sessions/{run_id}/live"
+            async with websockets.connect(url, additional_headers=headers) as ws:
+                with pytest.raises(websockets.ConnectionClosed) as closed:
+                    await asyncio.wait_for(ws.recv(), 10.0)
+            return None if closed.value.rcvd is None else closed.value.rcvd.code
+
+        assert asyncio.run(close_code(1, {})) == 4401
+        assert asyncio.run(close_code(999, admin)) == 4404

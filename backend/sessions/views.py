@@ -401,11 +401,11 @@ async def live(websocket: WebSocket, run_id: int) -> None:
                 code = 4403
             db.commit()
         run_status = "" if run is None else run.status
-    if code is not None:
+    await websocket.accept()  # then the close code: refused at the handshake, a browser
+    if code is not None:  # would see only "failed", never which refusal it was
         await websocket.close(code=code)
         return
     runner = websocket.app.state.sessions.runner(run_id)
-    await websocket.accept()
     if runner is None:
         await websocket.send_json({"type": "status", "status": run_status, "run_id": run_id})
         await websocket.close()
