@@ -123,3 +123,16 @@ def test_live_websocket_refusals_arrive_as_their_close_codes(tmp_path: Path) -> 
 
         assert asyncio.run(close_code(1, {})) == 4401
         assert asyncio.run(close_code(999, admin)) == 4404
+
+
+@pytest.mark.parametrize("path", ["report.pdf", "statistics", "fhir"])
+def test_a_report_window_is_at_most_two_years(rig: ApiRig, path: str) -> None:
+    """Defect 13: ``?start=0`` (1970) made a report over 56 years, 11 s of a worker."""
+    patient = rig.patient(rig.admin(), "P-THIRTEEN")
+    url = f"/api/v1/patients/{patient}/{path}"
+    r = rig.client.get(url, headers=rig.admin(), params={"start": 0, "end": "2026-12-17"})
+    assert r.status_code == 422, r.text
+    assert r.json()["detail"][0]["loc"] == ["query", "start"]
+    assert "at most 732 days" in r.json()["detail"][0]["msg"]
+    r = rig.client.get(url, headers=rig.admin(), params={"start": "2025-01-01"})
+    assert r.status_code == 200, r.text

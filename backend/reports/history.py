@@ -39,6 +39,8 @@ from pamcore.parameters import FINGERS, N_FINGERS
 STOPPED_EARLY = ("aborted", "faulted")
 """End statuses of a session that did not run all its repetitions."""
 
+MAX_WINDOW_DAYS = 2 * 366
+"""The longest report window, days: two years of therapy."""
 _FIRST_DAY = date(1, 1, 2)
 _LAST_DAY = date(9999, 12, 30)
 """Days a window may start or end on: a day further out has no midnight in UTC that the
@@ -87,19 +89,29 @@ def report_window(
     """The window of a report: ``start`` and ``end`` as given, else from the patient's
     first session (or ``end``) to today in ``tz``.
 
+    By default at most :data:`MAX_WINDOW_DAYS`, the newest; a longer one asked for is
+    refused (a report over decades held a worker for seconds).
+
     Raises:
-        WindowError: ``start`` after ``end``.
+        WindowError: ``start`` after ``end``, or more than :data:`MAX_WINDOW_DAYS` days.
     """
-    if end is None:
-        end = today or datetime.now(tz).date()
+    end = min(end or today or datetime.now(tz).date(), _LAST_DAY)
+    longest = timedelta(days=MAX_WINDOW_DAYS - 1)
     if start is None:
         first = db.scalar(
             select(func.min(SessionRun.started_at)).where(SessionRun.patient_id == patient_id)
         )
         start = min(end, first.astimezone(tz).date()) if first is not None else end
+        start = max(start, end - longest) if end - _FIRST_DAY > longest else start
+    start = max(start, _FIRST_DAY)
     if start > end:
         raise WindowError(f"start {start.isoformat()} is after end {end.isoformat()}")
-    return Window(max(start, _FIRST_DAY), min(end, _LAST_DAY), tz)
+    if end - start > longest:
+        raise WindowError(
+            f"a report covers at most {MAX_WINDOW_DAYS} days; {start.isoformat()} to "
+            f"{end.isoformat()} is {(end - start).days + 1}"
+        )
+    return Window(start, end, tz)
 
 
 # -- records ---------------------------------------------------------------------------------
