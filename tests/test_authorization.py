@@ -405,6 +405,16 @@ def start_body(w: World) -> dict[str, Any]:
     return {"patient_id": w.patient, "station_id": w.station, "parameters": PASSIVE_LONG}
 
 
+def retract(kind: str, record: dict[str, Any]) -> Build:
+    """Retract a record of the patient's made for this call."""
+
+    def build(w: World, role: Role) -> Call:
+        made = w.admin_post(f"{V}/patients/{w.patient}/{kind}", record)["id"]
+        return Call(f"{V}/patients/{w.patient}/{kind}/{made}")
+
+    return build
+
+
 def delete_fresh(w: World, role: Role) -> Call:
     patient = w.new_patient()
     return Call(f"{V}/patients/{patient}", patient=patient)
@@ -501,6 +511,9 @@ def matrix() -> list[Case]:
         ),
         patient_case("GET", f"{p}/range-of-motion"),
         patient_case("POST", f"{p}/range-of-motion", body(ROM)),
+        patient_case(
+            "DELETE", f"{p}/range-of-motion/{{record_id}}", retract("range-of-motion", ROM)
+        ),
         patient_case("GET", f"{p}/plans"),
         patient_case("POST", f"{p}/plans", body(PLAN)),
         patient_case("GET", f"{p}/calibrations"),
@@ -517,6 +530,9 @@ def matrix() -> list[Case]:
         patient_case("DELETE", f"{V}/takes/{{take_id}}", fresh_take),
         Case("GET", f"{V}/mirror/sources", logged_in()),
         patient_case("POST", f"{p}/calibrations", body(CALIBRATION)),
+        patient_case(
+            "DELETE", f"{p}/calibrations/{{record_id}}", retract("calibrations", CALIBRATION)
+        ),
         # -- reports and exports of the patient (the live session is in them, in progress)
         patient_case("GET", f"{p}/report.pdf"),
         patient_case("GET", f"{p}/statistics"),

@@ -6,14 +6,19 @@ from __future__ import annotations
 import asyncio
 import json
 import re
+import sqlite3
 from collections.abc import Iterator
 from pathlib import Path
 
 import httpx
 import pytest
 import websockets
+from fhir.resources.R4B.codeableconcept import CodeableConcept
+from hypothesis import given
+from hypothesis import strategies as st
 
 from backend.app import create_app
+from backend.patients.schemas import RECORD_TEXT_PATTERN
 from tests.api_helpers import PASSWORD, ApiRig, api_rig, prepare
 from tests.live_server import running
 
@@ -136,3 +141,53 @@ def test_a_report_window_is_at_most_two_years(rig: ApiRig, path: str) -> None:
     assert "at most 732 days" in r.json()["detail"][0]["msg"]
     r = rig.client.get(url, headers=rig.admin(), params={"start": "2025-01-01"})
     assert r.status_code == 200, r.text
+
+
+ROM = {"flexion_rad": [1.5, 1.6, 1.7, 1.6, 1.5], "extension_rad": [0.3] * 5}
+
+
+@pytest.mark.parametrize("source", ["", " ", "goniometer\n", " leading", "trailing "])
+def test_an_empty_or_malformed_record_text_is_refused(rig: ApiRig, source: str) -> None:
+    """Defect 3: ``"source": ""`` was stored (201), and the patient's FHIR export failed
+    from then on (500)."""
+    admin = rig.admin()
+    patient = rig.patient(admin, "P-THREE")
+    url = f"/api/v1/patients/{patient}/range-of-motion"
+    r = rig.client.post(url, headers=admin, json={**ROM, "source": source})
+    assert r.status_code == 422 and r.json()["detail"][0]["loc"] == ["body", "source"], r.text
+    assert rig.client.get(url, headers=admin).json() == []
+    assert rig.client.get(f"/api/v1/patients/{patient}/fhir", headers=admin).status_code == 200
+
+
+@given(st.from_regex(RECORD_TEXT_PATTERN, fullmatch=True))
+def test_every_valid_record_text_is_a_valid_fhir_string(text: str) -> None:
+    """The pattern the API checks is one FHIR accepts: no record text can break an export."""
+    CodeableConcept.model_validate({"text": text})
+
+
+def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
+    rig: ApiRig, tmp_path: Path
+) -> None:
+    """Defect 3: no API removed a wrong record. Retracting one deletes it; the audit row
+    names who, and what it said; another patient's record is not reachable by id."""
+    admin = rig.admin()
+    patient, other = rig.patient(admin, "P-RETRACT"), rig.patient(admin, "P-OTHER")
+    base = f"/api/v1/patients/{patient}"
+    wrong = rig.client.post(f"{base}/range-of-motion", headers=admin,
+                            json={**ROM, "source": "typo"}).json()  # fmt: skip
+    right = rig.client.post(f"{base}/range-of-motion", headers=admin, json=ROM).json()
+    r = rig.client.delete(f"/api/v1/patients/{other}/range-of-motion/{wrong['id']}", headers=admin)
+    assert r.status_code == 404
+    r = rig.client.delete(f"{base}/range-of-motion/{wrong['id']}", headers=admin)
+    assert r.status_code == 204, r.text
+    assert [x["id"] for x in rig.client.get(f"{base}/range-of-motion", headers=admin).json()] == [
+        right["id"]
+    ]
+    assert (
+        rig.client.delete(f"{base}/range-of-motion/{wrong['id']}", headers=admin).status_code == 404
+    )
+    with sqlite3.connect(tmp_path / "pamdash.db") as db:
+        (detail,) = db.execute(
+            "SELECT detail FROM audit_log WHERE action = 'delete' AND resource = 'range_of_motion'"
+        ).fetchone()
+    assert f"range-of-motion {wrong['id']} retracted" in detail and "'typo'" in detail

@@ -59,8 +59,17 @@ class TherapistAssignment(BaseModel):
     therapist_ids: list[int]
 
 
+RECORD_TEXT_PATTERN = r"^\S(.*\S)?$"
+"""A record's text: not empty, no line breaks, no leading or trailing space. Each such text
+is a valid FHIR ``string`` (``tests/test_hardening.py`` checks it against the FHIR model):
+an empty one made the patient's FHIR export fail for good."""
+RecordText = Annotated[str, Field(min_length=1, pattern=RECORD_TEXT_PATTERN)]
+
+
 class RangeOfMotionIn(RangeOfMotion):
-    source: Annotated[str, Field(max_length=32)] = "manual"
+    source: Annotated[
+        RecordText, Field(max_length=32, examples=["goniometer"], description="how it was measured")
+    ] = "manual"
 
 
 class RangeOfMotionOut(BaseModel):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import json
+
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
@@ -113,3 +115,13 @@ def add_calibration(patient: Patient, body: FlexCalibration) -> CalibrationRecor
     rec = CalibrationRecord(calibration=body.model_dump(mode="json"))
     patient.calibrations.append(rec)
     return rec
+
+
+def describe(record: RangeOfMotionRecord | CalibrationRecord) -> str:
+    """What a record says, for the audit row of its retraction."""
+    if isinstance(record, RangeOfMotionRecord):
+        return (
+            f"measured {record.measured_at.isoformat()} by {record.source!r}, "
+            f"flexion_rad {record.flexion_rad}, extension_rad {record.extension_rad}"
+        )
+    return f"recorded {record.recorded_at.isoformat()}, {json.dumps(record.calibration)}"

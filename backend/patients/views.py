@@ -6,8 +6,10 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import or_, select
+from sqlalchemy.orm import Session
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
+from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.patients import service
@@ -22,7 +24,14 @@ from backend.patients.schemas import (
     RangeOfMotionOut,
     TherapistAssignment,
 )
-from backend.storage.models import Patient, PatientAssignment, TherapyPlan
+from backend.storage.models import (
+    CalibrationRecord,
+    Patient,
+    PatientAssignment,
+    RangeOfMotionRecord,
+    TherapyPlan,
+    User,
+)
 from hardware.calibration import FlexCalibration
 
 router = APIRouter(prefix="/patients", tags=["patients"], route_class=StrictJsonRoute)
@@ -185,3 +194,46 @@ def add_calibration(
     rec = service.add_calibration(patient, body)
     db.commit()
     return service.calibration_out(rec)
+
+
+def _retract(
+    db: Session,
+    user: User,
+    patient_id: int,
+    record: RangeOfMotionRecord | CalibrationRecord | None,
+    what: str,
+    record_id: int,
+) -> Response:
+    """Delete a record entered in error; the audit row keeps what it said."""
+    belongs = record is not None and record.patient_id == patient_id
+    kept = "" if record is None or not belongs else f": {service.describe(record)}"
+    resource = "range_of_motion" if what == "range-of-motion" else "calibration"
+    patient_for(db, user, patient_id, "delete", resource, f"{what} {record_id} retracted{kept}")
+    if record is None or not belongs:
+        raise NotFound(f"{what} record", record_id)
+    db.delete(record)
+    db.commit()
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.delete(
+    "/{patient_id}/range-of-motion/{record_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Retract a range of motion entered in error (audited with its values); "
+    "to correct one, retract it and record the right one",
+)
+def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id: int) -> Response:
+    record = db.get(RangeOfMotionRecord, record_id)
+    return _retract(db, user, patient_id, record, "range-of-motion", record_id)
+
+
+@router.delete(
+    "/{patient_id}/calibrations/{record_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Retract a calibration entered in error (audited with its values)",
+)
+def retract_calibration(
+    db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
+) -> Response:
+    record = db.get(CalibrationRecord, record_id)
+    return _retract(db, user, patient_id, record, "calibration", record_id)
