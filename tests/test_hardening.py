@@ -191,3 +191,37 @@ def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
             "SELECT detail FROM audit_log WHERE action = 'delete' AND resource = 'range_of_motion'"
         ).fetchone()
     assert f"range-of-motion {wrong['id']} retracted" in detail and "'typo'" in detail
+
+
+def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
+    rig: ApiRig,
+) -> None:
+    """Defect 8: a clash answered B with A's booking (patient, parameters), a taken code
+    with A's patient's id, and ``/stations`` showed everyone each run's id and status."""
+    c = rig.client
+    _, a = rig.therapist("t.a")
+    _, b = rig.therapist("t.b")
+    pa, pb = rig.patient(a, "P-A"), rig.patient(b, "P-B")
+    _booking(rig, a, pa)
+    r = c.post("/api/v1/bookings", headers=b, json={
+        "patient_id": pb, "station_id": rig.station_id, "starts_at": "2030-06-02T09:10:00Z",
+        "ends_at": "2030-06-02T09:20:00Z", "parameters": PASSIVE})  # fmt: skip
+    assert r.status_code == 409
+    assert r.json()["detail"] == {
+        "message": "the station is already booked at that time, by another therapist",
+        "clashing_booking": None,
+    }
+    taken = {"code": "P-A", "affected_side": "left", "finger_lengths_mm": [60] * 5}
+    r = c.post("/api/v1/patients", headers=b, json=taken)
+    assert r.status_code == 409 and r.json()["detail"]["patient_id"] is None
+    r = c.post("/api/v1/sessions", headers=a, json={
+        "patient_id": pa, "station_id": rig.station_id, "parameters": PASSIVE})  # fmt: skip
+    assert r.status_code == 201, r.text
+    run_id = r.json()["id"]
+    try:
+        (seen_by_b,) = c.get("/api/v1/stations", headers=b).json()
+        (seen_by_a,) = c.get("/api/v1/stations", headers=a).json()
+        assert (seen_by_b["run_id"], seen_by_b["run_status"]) == (None, "busy")
+        assert (seen_by_a["run_id"], seen_by_a["run_status"]) == (run_id, "running")
+    finally:
+        c.post(f"/api/v1/sessions/{run_id}/stop", headers=a)

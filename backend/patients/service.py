@@ -7,6 +7,7 @@ import json
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.api.deps import may_see
 from backend.api.errors import BadRequest, Conflict
 from backend.patients.schemas import (
     CalibrationOut,
@@ -66,14 +67,17 @@ def _therapists(db: Session, ids: list[int]) -> list[User]:
     return users
 
 
-def _unique_code(db: Session, code: str, patient_id: int | None = None) -> None:
+def _unique_code(db: Session, user: User, code: str, patient_id: int | None = None) -> None:
+    """409 if another patient has the code; naming that patient only to whom may see them."""
     other = db.scalar(select(Patient).where(Patient.code == code))
     if other is not None and other.id != patient_id:
-        raise Conflict(f"patient code {code!r} is taken", patient_id=other.id)
+        raise Conflict(
+            f"patient code {code!r} is taken", patient_id=other.id if may_see(user, other) else None
+        )
 
 
 def create(db: Session, user: User, body: PatientCreate) -> Patient:
-    _unique_code(db, body.code)
+    _unique_code(db, user, body.code)
     ids = list(body.therapist_ids or [])
     if user.role == "therapist" and user.id not in ids:
         ids.append(user.id)  # a therapist never creates a patient they cannot see
@@ -89,11 +93,11 @@ def create(db: Session, user: User, body: PatientCreate) -> Patient:
     return patient
 
 
-def update(db: Session, patient: Patient, body: PatientUpdate) -> list[str]:
+def update(db: Session, user: User, patient: Patient, body: PatientUpdate) -> list[str]:
     """Apply the fields given; their names."""
     changed = body.model_dump(exclude_none=True)
     if "code" in changed:
-        _unique_code(db, changed["code"], patient.id)
+        _unique_code(db, user, changed["code"], patient.id)
     for name, value in changed.items():
         setattr(patient, name, value)
     return sorted(changed)

@@ -79,7 +79,7 @@ def update_patient(
     db: SessionDep, user: CurrentUser, patient_id: int, body: PatientUpdate
 ) -> PatientOut:
     patient = patient_for(db, user, patient_id, "update")
-    changed = service.update(db, patient, body)
+    changed = service.update(db, user, patient, body)
     audit(db, user, "update", "patient", patient.id, ", ".join(changed))
     db.commit()
     return service.out(patient)

@@ -14,6 +14,7 @@ from datetime import datetime
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
+from backend.api.deps import may_see
 from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate, check_slot
 from backend.storage.models import Booking, Patient, Station, User
@@ -61,6 +62,7 @@ def find_clash(
 
 def _refuse_clash(
     db: Session,
+    user: User,
     patient_id: int,
     station_id: int,
     starts_at: datetime,
@@ -70,6 +72,12 @@ def _refuse_clash(
     clash = find_clash(db, patient_id, station_id, starts_at, ends_at, ignore_id)
     if clash is not None:
         what = "station" if clash.station_id == station_id else "patient"
+        theirs = db.get_one(Patient, clash.patient_id)
+        if not may_see(user, theirs):  # another therapist's: only that a booking exists
+            raise Conflict(
+                f"the {what} is already booked at that time, by another therapist",
+                clashing_booking=None,
+            )
         raise Conflict(
             f"the {what} is already booked at that time",
             clashing_booking=out(clash).model_dump(mode="json"),
@@ -78,7 +86,7 @@ def _refuse_clash(
 
 def create(db: Session, user: User, body: BookingCreate) -> Booking:
     _lock(db, body.patient_id, body.station_id)
-    _refuse_clash(db, body.patient_id, body.station_id, body.starts_at, body.ends_at)
+    _refuse_clash(db, user, body.patient_id, body.station_id, body.starts_at, body.ends_at)
     booking = Booking(
         patient_id=body.patient_id,
         station_id=body.station_id,
@@ -93,7 +101,7 @@ def create(db: Session, user: User, body: BookingCreate) -> Booking:
     return booking
 
 
-def reschedule(db: Session, booking: Booking, body: BookingUpdate) -> None:
+def reschedule(db: Session, user: User, booking: Booking, body: BookingUpdate) -> None:
     if booking.status != "booked":
         raise Conflict(
             f"booking {booking.id} is {booking.status}; only a booked one can change",
@@ -109,7 +117,7 @@ def reschedule(db: Session, booking: Booking, body: BookingUpdate) -> None:
         raise BadRequest("ends_at", str(exc)) from None
     station = body.station_id or booking.station_id
     _lock(db, booking.patient_id, station)
-    _refuse_clash(db, booking.patient_id, station, starts, ends, booking.id)
+    _refuse_clash(db, user, booking.patient_id, station, starts, ends, booking.id)
     booking.starts_at, booking.ends_at, booking.station_id = starts, ends, station
     if body.parameters is not None:
         booking.mode = body.parameters.mode

@@ -94,7 +94,7 @@ def reschedule_booking(
 ) -> BookingOut:
     booking = _booking(db, user, booking_id, "update")
     live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
-    service.reschedule(db, booking, body)
+    service.reschedule(db, user, booking, body)
     db.commit()
     return service.out(booking)
 

@@ -7,13 +7,14 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Request, status
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
+from sqlalchemy.orm import Session
 
-from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, may_see
 from backend.api.errors import Conflict, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.sessions.service import SessionRegistry
-from backend.storage.models import Station
+from backend.storage.models import Patient, Station, User
 from hardware.config import load_driver_config
 from hardware.errors import DriverConfigError
 
@@ -60,29 +61,41 @@ class StationUpdate(BaseModel):
         return None if value is None else _valid_driver(value)
 
 
+BUSY = "busy"
+
+
 class StationOut(BaseModel):
     id: int
     name: str
     location: str
     driver_type: str
     active: bool
-    run_id: int | None = Field(description="the session running on it, if any")
-    run_status: str | None
+    run_id: int | None = Field(
+        description="the session running on it, if any (and if it is one of your patients')"
+    )
+    run_status: str | None = Field(
+        description=f"its status; {BUSY!r} for another therapist's patient's session"
+    )
     viewers: int
     hand_view_path: str = Field(description="the 3D hand, to embed in an iframe")
 
 
-def _out(request: Request, st: Station) -> StationOut:
+def _out(request: Request, db: Session, user: User, st: Station) -> StationOut:
     reg: SessionRegistry = request.app.state.sessions
     runner = reg.on_station(st.id)
+    run_id, run_status = (None, None) if runner is None else (runner.run_id, runner.status)
+    if runner is not None and user.role != "admin":
+        patient = db.get(Patient, runner.patient_id)
+        if patient is None or not may_see(user, patient):
+            run_id, run_status = None, BUSY  # another therapist's session: only that one runs
     return StationOut(
         id=st.id,
         name=st.name,
         location=st.location,
         driver_type=str(st.driver.get("type")),
         active=st.active,
-        run_id=None if runner is None else runner.run_id,
-        run_status=None if runner is None else runner.status,
+        run_id=run_id,
+        run_status=run_status,
         viewers=0 if runner is None else runner.telemetry.viewers,
         hand_view_path=f"/api/v1/stations/{st.id}/view/",
     )
@@ -90,7 +103,7 @@ def _out(request: Request, st: Station) -> StationOut:
 
 @router.get("", summary="Every station and what runs on it")
 def list_stations(request: Request, db: SessionDep, user: CurrentUser) -> list[StationOut]:
-    return [_out(request, s) for s in db.scalars(select(Station).order_by(Station.name))]
+    return [_out(request, db, user, s) for s in db.scalars(select(Station).order_by(Station.name))]
 
 
 @router.get("/{station_id}", summary="One station's status")
@@ -98,7 +111,7 @@ def get_station(request: Request, db: SessionDep, user: CurrentUser, station_id:
     st = db.get(Station, station_id)
     if st is None:
         raise NotFound("station", station_id)
-    return _out(request, st)
+    return _out(request, db, user, st)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, summary="Add a station (admin)")
@@ -112,7 +125,7 @@ def create_station(
     db.flush()
     audit(db, admin, "create", "station", detail=body.name)
     db.commit()
-    return _out(request, st)
+    return _out(request, db, admin, st)
 
 
 @router.patch(
@@ -141,4 +154,4 @@ def update_station(
         setattr(st, name, value)
     audit(db, admin, "update", "station", detail=f"{st.name}: {', '.join(sorted(changed))}")
     db.commit()
-    return _out(request, st)
+    return _out(request, db, admin, st)
