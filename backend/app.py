@@ -24,6 +24,7 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 from backend.api.deps import authenticate, may_see
 from backend.api.errors import NotFound, install_error_handlers
 from backend.audit import audit
+from backend.auth.service import UnknownNames
 from backend.auth.views import router as auth_router
 from backend.hand_proxy import hand_view_router
 from backend.hand_view import HandViews
@@ -152,6 +153,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.hand_views = views
+        app.state.unknown_logins = UnknownNames()
         app.state.sessions = SessionRegistry(
             engine, settings, asyncio.get_running_loop(), on_frame=show_frame
         )

@@ -7,7 +7,10 @@ import asyncio
 import json
 import re
 import sqlite3
+import statistics
+import time
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import httpx
@@ -16,9 +19,13 @@ import websockets
 from fhir.resources.R4B.codeableconcept import CodeableConcept
 from hypothesis import given
 from hypothesis import strategies as st
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
 
 from backend.app import create_app
 from backend.patients.schemas import RECORD_TEXT_PATTERN
+from backend.storage.database import make_engine
+from backend.storage.models import AuditEntry
 from tests.api_helpers import PASSWORD, ApiRig, api_rig, prepare
 from tests.live_server import running
 
@@ -225,3 +232,47 @@ def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
         assert (seen_by_a["run_id"], seen_by_a["run_status"]) == (run_id, "running")
     finally:
         c.post(f"/api/v1/sessions/{run_id}/stop", headers=a)
+
+
+def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
+    database_url: str, tmp_path: Path
+) -> None:
+    """Defect 4: 20 parallel wrong logins counted as one failure (a lost update), so 100
+    passwords were tried before the lock; unknown names were never locked; a locked
+    account answered in 5 ms against 280 ms for a checked password."""
+    settings, admin_password, _ = prepare(database_url, tmp_path)
+    with running(create_app(settings)) as base, httpx.Client(base_url=base, timeout=60) as http:
+
+        def token(username: str, password: str) -> httpx.Response:
+            return http.post(
+                "/api/v1/auth/token", json={"username": username, "password": password}
+            )
+
+        admin = {"Authorization": f"Bearer {token('admin', admin_password).json()['access_token']}"}
+        body = {"username": "t.four", "full_name": "T", "role": "therapist", "password": PASSWORD}
+        assert http.post("/api/v1/users", headers=admin, json=body).status_code == 201
+        with ThreadPoolExecutor(20) as pool:
+            statuses = list(pool.map(lambda k: token("t.four", f"wrong guess {k:04d}").status_code,
+                                     range(20)))  # fmt: skip
+        assert sorted(set(statuses)) == [401, 429] and statuses.count(401) <= 5, statuses
+        assert token("t.four", PASSWORD).status_code == 429  # locked, the right password too
+        engine = make_engine(database_url)
+        with Session(engine) as db:
+            wrong = AuditEntry.detail.startswith("wrong password")
+            checked = db.scalar(select(func.count()).where(AuditEntry.username == "t.four", wrong))
+        engine.dispose()
+        assert checked == statuses.count(401) <= 5
+
+        unknown = [token("nobody.here", "some guess").status_code for _ in range(6)]
+        assert unknown == [401] * 5 + [429]
+
+        def took(username: str, password: str) -> float:
+            t0 = time.perf_counter()
+            token(username, password)
+            return time.perf_counter() - t0
+
+        checked_s = statistics.median(took("admin", "wrong password!") for _ in range(3))
+        locked_s = statistics.median(took("t.four", PASSWORD) for _ in range(3))
+        unknown_s = statistics.median(took("nobody.here", "x") for _ in range(3))
+        assert locked_s > 0.5 * checked_s and unknown_s > 0.5 * checked_s, (
+            checked_s, locked_s, unknown_s)  # fmt: skip

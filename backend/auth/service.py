@@ -12,14 +12,17 @@ from __future__ import annotations
 
 import hashlib
 import secrets
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import delete, select
+from sqlalchemy import case, delete, or_, select, update
 from sqlalchemy.orm import Session, joinedload
 
+from backend.audit import audit
 from backend.storage.models import AuthSession, User, utcnow
 
 MIN_PASSWORD_LENGTH = 12
@@ -83,29 +86,98 @@ class Login:
     csrf_token: str
 
 
+def lock_s(failures: int, attempts: int) -> float:
+    """How long an account (or an unknown name) is locked after ``failures`` in a row."""
+    return float(min(LOCK_BASE_S * 2 ** (failures - attempts), LOCK_MAX_S))
+
+
+class UnknownNames:
+    """Failed logins of usernames that do not exist, counted and locked exactly as an
+    account's are: a lock (429) must not tell that a name exists. This server's memory,
+    at most ``capacity`` names (the oldest forgotten first)."""
+
+    def __init__(self, capacity: int = 10_000) -> None:
+        self.capacity = capacity
+        self._names: OrderedDict[str, tuple[int, datetime | None]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def reserve(self, username: str, attempts: int, now: datetime) -> float | None:
+        """Count a failure of ``username`` before its check, as :func:`login` does for an
+        account; the seconds to wait if it is locked (then nothing is counted)."""
+        with self._lock:
+            failures, locked_until = self._names.pop(username, (0, None))
+            if locked_until is not None and locked_until > now:
+                self._names[username] = (failures, locked_until)
+                return (locked_until - now).total_seconds()
+            failures += 1
+            if failures >= attempts:
+                locked_until = now + timedelta(seconds=lock_s(failures, attempts))
+            self._names[username] = (failures, locked_until)
+            while len(self._names) > self.capacity:
+                self._names.popitem(last=False)
+            return None
+
+
+def _refuse(db: Session, user: User | None, detail: str) -> None:
+    audit(db, user, "denied", "login", detail=detail)
+    db.commit()
+
+
 def login(
-    db: Session, username: str, password: str, attempts: int, now: datetime | None = None
+    db: Session,
+    username: str,
+    password: str,
+    attempts: int,
+    unknown: UnknownNames,
+    now: datetime | None = None,
 ) -> Login:
     """Check the password; a new session token. Commits the attempt's outcome.
+
+    The attempt is counted as a failure before the password is checked (one atomic
+    ``UPDATE … RETURNING``), so parallel guesses cannot slip past the count: at most
+    ``attempts`` are checked before the lock. Every outcome costs one argon2 check, so
+    neither a lock nor an unknown name answers faster. Failures are audited.
 
     Raises:
         AuthError: wrong username or password, a disabled account, or a locked one.
     """
     now = now or utcnow()
-    user = db.scalar(select(User).where(User.username == username))
-    if user is None:
-        # Same cost as a real check, so timing does not tell which usernames exist.
-        _verify(_DUMMY_HASH, password)
-        raise AuthError("wrong username or password")
-    if user.locked_until is not None and user.locked_until > now:
-        wait = (user.locked_until - now).total_seconds()
+    reserved = db.execute(
+        update(User)
+        .where(User.username == username)
+        .where(or_(User.locked_until.is_(None), User.locked_until <= now))
+        .values(
+            failed_logins=User.failed_logins + 1,
+            # the attempt that reaches the limit locks at once; parallel ones find it locked
+            locked_until=case(
+                (User.failed_logins + 1 >= attempts, now + timedelta(seconds=LOCK_BASE_S)),
+                else_=User.locked_until,
+            ),
+        )
+        .returning(User.id, User.failed_logins)
+        .execution_options(synchronize_session=False)
+    ).first()
+    db.commit()
+    if reserved is None:
+        user = db.scalar(select(User).where(User.username == username))
+        _verify(_DUMMY_HASH, password)  # the same cost as a real check, whatever the reason
+        if user is None:
+            wait = unknown.reserve(username, attempts, now)
+            _refuse(db, None, "unknown username" + (", throttled" if wait else ""))
+            if wait is None:
+                raise AuthError("wrong username or password")
+        else:
+            locked = user.locked_until or now + timedelta(seconds=LOCK_BASE_S)
+            wait = max((locked - now).total_seconds(), 1.0)
+            _refuse(db, user, "refused: locked after failed logins")
         raise AuthError(f"too many failed logins; try again in {wait:.0f} s", wait)
+    user_id, failures = reserved
+    user = db.get_one(User, user_id)
+    db.refresh(user)
     if not _verify(user.password_hash, password) or not user.active:
-        user.failed_logins += 1
-        if user.failed_logins >= attempts:
-            lock = min(LOCK_BASE_S * 2 ** (user.failed_logins - attempts), LOCK_MAX_S)
-            user.locked_until = now + timedelta(seconds=lock)
-        db.commit()
+        if failures >= attempts:
+            user.locked_until = now + timedelta(seconds=lock_s(failures, attempts))
+        _refuse(db, user, f"wrong password or disabled ({failures} in a row)")
         raise AuthError("wrong username or password")
     user.failed_logins = 0
     user.locked_until = None

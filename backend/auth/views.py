@@ -35,9 +35,12 @@ def user_out(user: User) -> UserOut:
     )
 
 
-def _login(db: SessionDep, settings: SettingsDep, body: Credentials) -> service.Login:
+def _login(
+    request: Request, db: SessionDep, settings: SettingsDep, body: Credentials
+) -> service.Login:
+    unknown: service.UnknownNames = request.app.state.unknown_logins
     try:
-        return service.login(db, body.username, body.password, settings.login_attempts)
+        return service.login(db, body.username, body.password, settings.login_attempts, unknown)
     except service.AuthError as exc:
         if exc.retry_after_s is not None:
             raise HTTPException(
@@ -59,7 +62,7 @@ def _login(db: SessionDep, settings: SettingsDep, body: Credentials) -> service.
 def login(
     request: Request, response: Response, db: SessionDep, settings: SettingsDep, body: Credentials
 ) -> LoginOut:
-    done = _login(db, settings, body)
+    done = _login(request, db, settings, body)
     secure = settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(
         COOKIE, done.token, httponly=True, secure=secure, samesite="strict", path="/"
@@ -79,8 +82,8 @@ def login(
         429: {"description": "locked after too many failures"},
     },
 )
-def token(db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:
-    done = _login(db, settings, body)
+def token(request: Request, db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:
+    done = _login(request, db, settings, body)
     audit(db, done.user, "login", "token")
     db.commit()
     return TokenOut(access_token=done.token, idle_timeout_s=settings.idle_timeout_s)
