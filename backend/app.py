@@ -23,8 +23,9 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.api.deps import authenticate, may_see
 from backend.api.errors import NotFound, install_error_handlers
+from backend.api.guards import JSON_BODY_LIMIT, AuthenticateBeforeBody, RateLimit, TokenBuckets
 from backend.audit import audit
-from backend.auth.service import UnknownNames
+from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
 from backend.hand_proxy import hand_view_router
 from backend.hand_view import HandViews
@@ -153,15 +154,21 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.hand_views = views
-        app.state.unknown_logins = UnknownNames()
+        app.state.login_throttle = LoginThrottle(
+            UnknownNames(),
+            PasswordChecks(settings.password_check_workers, settings.password_check_queue),
+        )
+        # The sessions' own pool: a flood of requests cannot take their connections.
+        recording = make_engine(settings.resolved_database_url(), pool_size=4, max_overflow=8)
         app.state.sessions = SessionRegistry(
-            engine, settings, asyncio.get_running_loop(), on_frame=show_frame
+            recording, settings, asyncio.get_running_loop(), on_frame=show_frame
         )
         try:
             yield
         finally:
             await asyncio.to_thread(app.state.sessions.shutdown)
             views.stop_all()
+            recording.dispose()
             engine.dispose()
 
     app = FastAPI(
@@ -172,13 +179,19 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "Log in with POST /api/v1/auth/login (browser: HttpOnly cookie plus the X-CSRF-Token "
         "header) or POST /api/v1/auth/token (bearer token). Angles are radians, pressures kPa.",
         lifespan=lifespan,
+        max_body_size=JSON_BODY_LIMIT,  # refused (413) before it is read; uploads say more
         openapi_url=f"{API_PREFIX}/openapi.json",
         docs_url=f"{API_PREFIX}/docs",
         redoc_url=None,
     )
     install_error_handlers(app)
 
-    app.add_middleware(SecurityHeaders)
+    logins = frozenset({f"{API_PREFIX}/auth/login", f"{API_PREFIX}/auth/token"})
+    app.add_middleware(AuthenticateBeforeBody, prefix=API_PREFIX, open_paths=logins)
+    if settings.rate_limit_per_s > 0:
+        buckets = TokenBuckets(settings.rate_limit_per_s, settings.rate_limit_burst)
+        app.add_middleware(RateLimit, prefix=API_PREFIX, buckets=buckets)
+    app.add_middleware(SecurityHeaders)  # outermost: refusals carry the headers too
 
     api = APIRouter(prefix=API_PREFIX)
 

@@ -7,6 +7,7 @@ no configuration: an SQLite file in ``./data``, the simulated glove, localhost.
 
 from __future__ import annotations
 
+import os
 import socket
 from functools import lru_cache
 from pathlib import Path
@@ -47,6 +48,18 @@ class Settings(BaseSettings):
     """Display rate of live telemetry (the loop runs faster)."""
     login_attempts: Annotated[int, Field(ge=1)] = 5
     """Failed logins in a row after which an account is locked for a while."""
+    password_check_workers: Annotated[int, Field(ge=1, le=64)] = Field(
+        default_factory=lambda: max(1, (os.cpu_count() or 2) // 2)
+    )
+    """Logins whose password (argon2, ~0.3 s of a core and 64 MiB each) is checked at once;
+    by default half the cores, so a flood of logins leaves the rest to the session."""
+    password_check_queue: Annotated[int, Field(ge=0, le=1000)] = 8
+    """Logins that may wait for a check; more at once are refused (503, ``Retry-After``)."""
+    rate_limit_per_s: Annotated[float, Field(ge=0)] = 20.0
+    """API requests per second a client address may send, sustained (0: no limit); beyond
+    it, 429 with ``Retry-After``. The dashboard sends a few; emergency stops are exempt."""
+    rate_limit_burst: Annotated[int, Field(ge=1)] = 60
+    """Requests a client address may send at once before the rate applies."""
     server_id: Annotated[str, Field(min_length=1, max_length=128)] = Field(
         default_factory=socket.gethostname
     )

@@ -83,6 +83,8 @@ def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settin
     """Migrate, first start; the settings, the admin's password and the station's id."""
     upgrade(database_url)
     overrides.setdefault("hand_view_port", 0)  # tests run side by side: system-chosen ports
+    # A test client calls far faster than a person; tests/test_hardening.py tests the limit.
+    overrides.setdefault("rate_limit_per_s", 0.0)
     settings = Settings(data_dir=data_dir, database_url=database_url, **overrides)
     engine = make_engine(database_url)
     made = first_start(engine)

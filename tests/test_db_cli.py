@@ -11,7 +11,7 @@ import pytest
 from alembic.script import ScriptDirectory
 from sqlalchemy.orm import Session
 
-from backend.auth.service import UnknownNames, login
+from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames, login
 from backend.settings import Settings
 from backend.storage.database import (
     DatabaseNotMigratedError,
@@ -93,10 +93,9 @@ def test_users_create_prints_a_generated_password_that_logs_in(tmp_path: Path) -
     password = out.stdout.split("password '")[1].split("'")[0]
     engine = make_engine(f"sqlite:///{tmp_path / 'pamdash.db'}")
     with Session(engine) as db:
-        assert (
-            login(db, "t.new", password, attempts=5, unknown=UnknownNames()).user.role
-            == "therapist"
-        )
+        throttle = LoginThrottle(UnknownNames(), PasswordChecks(workers=1, queue=0))
+        done = login(db, "t.new", password, attempts=5, throttle=throttle)
+        assert done.user.role == "therapist"
     engine.dispose()
     again = pamdash(*args, env=env)
     assert again.returncode == 2 and "taken" in again.stderr and "Traceback" not in again.stderr

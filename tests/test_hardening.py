@@ -6,6 +6,7 @@ from __future__ import annotations
 import asyncio
 import json
 import re
+import socket
 import sqlite3
 import statistics
 import time
@@ -240,7 +241,10 @@ def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
     """Defect 4: 20 parallel wrong logins counted as one failure (a lost update), so 100
     passwords were tried before the lock; unknown names were never locked; a locked
     account answered in 5 ms against 280 ms for a checked password."""
-    settings, admin_password, _ = prepare(database_url, tmp_path)
+    # Checks in parallel, so that the count itself is raced (the default gate would queue them).
+    settings, admin_password, _ = prepare(
+        database_url, tmp_path, password_check_workers=10, password_check_queue=10
+    )
     with running(create_app(settings)) as base, httpx.Client(base_url=base, timeout=60) as http:
 
         def token(username: str, password: str) -> httpx.Response:
@@ -251,9 +255,9 @@ def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
         admin = {"Authorization": f"Bearer {token('admin', admin_password).json()['access_token']}"}
         body = {"username": "t.four", "full_name": "T", "role": "therapist", "password": PASSWORD}
         assert http.post("/api/v1/users", headers=admin, json=body).status_code == 201
-        with ThreadPoolExecutor(20) as pool:
+        with ThreadPoolExecutor(10) as pool:
             statuses = list(pool.map(lambda k: token("t.four", f"wrong guess {k:04d}").status_code,
-                                     range(20)))  # fmt: skip
+                                     range(10)))  # fmt: skip
         assert sorted(set(statuses)) == [401, 429] and statuses.count(401) <= 5, statuses
         assert token("t.four", PASSWORD).status_code == 429  # locked, the right password too
         engine = make_engine(database_url)
@@ -276,3 +280,82 @@ def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
         unknown_s = statistics.median(took("nobody.here", "x") for _ in range(3))
         assert locked_s > 0.5 * checked_s and unknown_s > 0.5 * checked_s, (
             checked_s, locked_s, unknown_s)  # fmt: skip
+
+
+def test_a_flood_of_logins_is_refused_with_retry_after_not_queued_without_end(
+    tmp_path: Path,
+) -> None:
+    """Defect 5: 80 simultaneous bogus logins took the server from 552 MB to 3.1 GB (one
+    argon2 check of 64 MiB each, all at once). Now one check runs, one waits, the rest
+    are refused at once."""
+    settings, _, _ = prepare(
+        f"sqlite:///{tmp_path / 'p.db'}", tmp_path, password_check_workers=1, password_check_queue=1
+    )
+    with (
+        running(create_app(settings)) as base,
+        httpx.Client(base_url=base, timeout=60) as http,
+        ThreadPoolExecutor(8) as pool,
+    ):
+        answers = list(pool.map(lambda k: http.post("/api/v1/auth/token", json={
+            "username": f"bogus{k}", "password": "guess"}), range(8)))  # fmt: skip
+    refused = [r for r in answers if r.status_code == 503]
+    assert 1 <= len(refused) <= 6 and all(r.headers["Retry-After"] == "1" for r in refused)
+    assert {r.status_code for r in answers} == {401, 503}
+
+
+def _raw(base: str, head: str, timeout_s: float = 2.0) -> str:
+    """Send only a request's head (its Content-Length promising a body never sent) and
+    read the answer: a server that waits for the body answers nothing within the time."""
+    host, port = base.removeprefix("http://").split(":")
+    with socket.create_connection((host, int(port)), timeout=timeout_s) as conn:
+        conn.sendall(head.encode())
+        return conn.recv(65536).decode(errors="replace")
+
+
+def test_bodies_are_refused_before_they_are_read(tmp_path: Path) -> None:
+    """Defect 5: bodies were read and parsed before the login check, without a size
+    limit (three 40 MB JSON arrays stalled telemetry for seconds; a 100 MB body was
+    answered 401 after 1.6 s)."""
+    settings, admin_password, _ = prepare(f"sqlite:///{tmp_path / 'p.db'}", tmp_path)
+    with running(create_app(settings)) as base, httpx.Client(base_url=base) as http:
+        login = {"username": "admin", "password": admin_password}
+        token = http.post("/api/v1/auth/token", json=login).json()["access_token"]
+
+        def head(path: str, length: int, auth: str = "") -> str:
+            return (f"POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                    f"{auth}Content-Length: {length}\r\n\r\n")  # fmt: skip
+
+        anonymous = _raw(base, head("/api/v1/patients", 60_000))  # within the limit
+        assert anonymous.startswith("HTTP/1.1 401"), anonymous
+        huge = _raw(base, head("/api/v1/patients", 100_000_000))
+        assert huge.startswith("HTTP/1.1 413"), huge
+        bearer = f"Authorization: Bearer {token}\r\n"
+        too_big = _raw(base, head("/api/v1/patients", 10_000_000, bearer))
+        assert too_big.startswith("HTTP/1.1 413"), too_big
+        upload = _raw(base, head("/api/v1/patients/1/takes", 60_000_000, bearer))
+        assert upload.startswith("HTTP/1.1 413"), upload
+        # within the limits, as before
+        r = http.post("/api/v1/patients", headers={"Authorization": f"Bearer {token}"},
+                      json={"code": "P-FIVE", "affected_side": "left",
+                            "finger_lengths_mm": [60.0] * 5})  # fmt: skip
+        assert r.status_code == 201, r.text
+
+
+def test_a_client_beyond_its_rate_is_answered_429_but_never_an_emergency_stop(
+    tmp_path: Path,
+) -> None:
+    """Defect 6: 100 GET/s from viewers exhausted the pool (503s, 154 s p50) and the
+    session paused; now each address has a share, and excess is a 429 at once."""
+    settings, _, station = prepare(
+        f"sqlite:///{tmp_path / 'p.db'}", tmp_path, rate_limit_per_s=5.0, rate_limit_burst=5
+    )
+    with running(create_app(settings)) as base, httpx.Client(base_url=base) as http:
+        statuses = [http.get("/api/v1/health").status_code for _ in range(12)]
+        assert statuses[:5] == [200] * 5 and 429 in statuses
+        limited = http.get("/api/v1/health")
+        assert limited.status_code == 429 and int(limited.headers["Retry-After"]) >= 1
+        stops = [http.post(f"/api/v1/stations/{station}/emergency-stop").status_code
+                 for _ in range(10)]  # fmt: skip
+        assert stops == [401] * 10  # answered (not logged in), never rate-limited
+        time.sleep(1.0)
+        assert http.get("/api/v1/health").status_code == 200  # the bucket refills

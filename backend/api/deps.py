@@ -97,10 +97,13 @@ def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession 
     return auth
 
 
+NOT_LOGGED_IN = "not logged in, or logged off after being idle"
+
+
 def current_login(request: Request, db: SessionDep) -> AuthSession:
     auth = authenticate(request, db, request.method)
     if auth is None:
-        raise _unauthorised("not logged in, or logged off after being idle")
+        raise _unauthorised(NOT_LOGGED_IN)
     return auth
 
 

@@ -14,6 +14,8 @@ import hashlib
 import secrets
 import threading
 from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
@@ -118,6 +120,50 @@ class UnknownNames:
             return None
 
 
+class LoginsBusyError(Exception):
+    """More logins at once than the server checks passwords for; try again shortly."""
+
+
+class PasswordChecks:
+    """At most ``workers`` argon2 checks of logins at once (each costs ~0.3 s of a core and
+    64 MiB), and at most ``queue`` more waiting; beyond that a login is refused at once
+    (:class:`LoginsBusyError`: 503 with ``Retry-After``) instead of piling up threads and memory
+    that the running session's server needs."""
+
+    def __init__(self, workers: int, queue: int, wait_s: float = 10.0) -> None:
+        self.capacity = workers + queue
+        self.wait_s = wait_s
+        self._slots = threading.BoundedSemaphore(workers)
+        self._inside = 0  # checking or waiting to
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def slot(self) -> Iterator[None]:
+        with self._lock:
+            if self._inside >= self.capacity:
+                raise LoginsBusyError("too many logins at once; try again in a second")
+            self._inside += 1
+        try:
+            if not self._slots.acquire(timeout=self.wait_s):
+                raise LoginsBusyError("too many logins at once; try again in a second")
+            try:
+                yield
+            finally:
+                self._slots.release()
+        finally:
+            with self._lock:
+                self._inside -= 1
+
+
+@dataclass(frozen=True)
+class LoginThrottle:
+    """What a server keeps to throttle logins: the unknown names' failures and the gate of
+    the password checks."""
+
+    unknown: UnknownNames
+    checks: PasswordChecks
+
+
 def _refuse(db: Session, user: User | None, detail: str) -> None:
     audit(db, user, "denied", "login", detail=detail)
     db.commit()
@@ -128,7 +174,7 @@ def login(
     username: str,
     password: str,
     attempts: int,
-    unknown: UnknownNames,
+    throttle: LoginThrottle,
     now: datetime | None = None,
 ) -> Login:
     """Check the password; a new session token. Commits the attempt's outcome.
@@ -140,8 +186,15 @@ def login(
 
     Raises:
         AuthError: wrong username or password, a disabled account, or a locked one.
+        LoginsBusyError: too many logins at once (nothing counted).
     """
-    now = now or utcnow()
+    with throttle.checks.slot():
+        return _login(db, username, password, attempts, throttle.unknown, now or utcnow())
+
+
+def _login(
+    db: Session, username: str, password: str, attempts: int, unknown: UnknownNames, now: datetime
+) -> Login:
     reserved = db.execute(
         update(User)
         .where(User.username == username)
@@ -184,13 +237,14 @@ def login(
     if _hasher.check_needs_rehash(user.password_hash):
         user.password_hash = _hasher.hash(password)
     token, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(24)
+    begins = max(now, utcnow())  # after the check: its time is not idle time of the login
     db.add(
         AuthSession(
             token_hash=_token_hash(token),
             csrf_token=csrf,
             user_id=user.id,
-            created_at=now,
-            last_seen_at=now,
+            created_at=begins,
+            last_seen_at=begins,
         )
     )
     db.commit()

@@ -38,9 +38,13 @@ def user_out(user: User) -> UserOut:
 def _login(
     request: Request, db: SessionDep, settings: SettingsDep, body: Credentials
 ) -> service.Login:
-    unknown: service.UnknownNames = request.app.state.unknown_logins
+    throttle: service.LoginThrottle = request.app.state.login_throttle
     try:
-        return service.login(db, body.username, body.password, settings.login_attempts, unknown)
+        return service.login(db, body.username, body.password, settings.login_attempts, throttle)
+    except service.LoginsBusyError as exc:
+        raise HTTPException(
+            status.HTTP_503_SERVICE_UNAVAILABLE, str(exc), headers={"Retry-After": "1"}
+        ) from None
     except service.AuthError as exc:
         if exc.retry_after_s is not None:
             raise HTTPException(
@@ -56,7 +60,8 @@ def _login(
     summary="Log in (browser): sets an HttpOnly session cookie",
     responses={
         401: {"description": "wrong username or password"},
-        429: {"description": "locked after too many failures"},
+        429: {"description": "locked after too many failures (Retry-After)"},
+        503: {"description": "too many logins at once (Retry-After)"},
     },
 )
 def login(
@@ -79,7 +84,8 @@ def login(
     summary="Log in (clinic software): a bearer token",
     responses={
         401: {"description": "wrong username or password"},
-        429: {"description": "locked after too many failures"},
+        429: {"description": "locked after too many failures (Retry-After)"},
+        503: {"description": "too many logins at once (Retry-After)"},
     },
 )
 def token(request: Request, db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:

@@ -48,7 +48,8 @@ def _take(db: SessionDep, user: CurrentUser, take_id: int, action: str) -> TakeR
 @router.post(
     "/patients/{patient_id}/takes",
     status_code=status.HTTP_201_CREATED,
-    responses=REFUSED,
+    responses={**REFUSED, 413: {"description": "larger than 50 MB"}},
+    max_body_size=MAX_TAKE_BYTES + 1_000_000,  # the file and the form around it
     summary="Upload a take: C3D, marker CSV or angle CSV",
 )
 async def upload_take(

@@ -15,13 +15,15 @@ ROOT = Path(__file__).resolve().parents[2]
 ALEMBIC_INI = ROOT / "alembic.ini"
 
 
-def make_engine(url: str) -> Engine:
+def make_engine(url: str, pool_size: int = 10, max_overflow: int = 40) -> Engine:
     """An engine for ``url``; SQLite gets WAL journaling and enforced foreign keys.
 
-    The pool is sized for the server's worker threads (40) plus the session runners, so
-    a burst of requests waits for a connection rather than failing.
+    The default pool is sized for the server's worker threads (40), so a burst of requests
+    waits for a connection rather than failing; past 5 s it is a 503 (shed, not queued for
+    minutes). The live sessions have an engine of their own (``backend.app``), so requests
+    cannot take the connections the recording needs.
     """
-    engine = create_engine(url, pool_size=10, max_overflow=40, pool_timeout=10)
+    engine = create_engine(url, pool_size=pool_size, max_overflow=max_overflow, pool_timeout=5)
     if engine.dialect.name == "sqlite":
 
         @event.listens_for(engine, "connect")
