@@ -181,7 +181,9 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         lifespan=lifespan,
         max_body_size=JSON_BODY_LIMIT,  # refused (413) before it is read; uploads say more
         openapi_url=f"{API_PREFIX}/openapi.json",
-        docs_url=f"{API_PREFIX}/docs",
+        # Off: FastAPI's Swagger UI and ReDoc load from a CDN, which the app's own CSP
+        # blocks (a blank page) and an offline clinic cannot reach; the schema stays.
+        docs_url=None,
         redoc_url=None,
     )
     install_error_handlers(app)

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import signal
 import sys
 import threading
@@ -280,6 +281,17 @@ def _engine_or_exit() -> Engine:
     return engine
 
 
+def _write_secret(directory: Path, name: str, secret: str) -> Path:
+    """Write ``secret`` to a new file only its owner may read (mode 0600)."""
+    directory.mkdir(parents=True, exist_ok=True)
+    path = directory / name
+    path.unlink(missing_ok=True)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    with os.fdopen(fd, "w") as f:
+        f.write(secret + "\n")
+    return path.resolve()
+
+
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn  # noqa: PLC0415 - the server's stack only for this command
 
@@ -298,8 +310,14 @@ def _serve(args: argparse.Namespace) -> int:
     print(f"pamdash {settings.host}:{settings.port}: open http://{settings.host}:{settings.port}/",
           flush=True)  # fmt: skip
     for account in made:
-        print(f"  new account {account.username!r}, password {account.password!r} "
-              "(shown only now: note it)", flush=True)  # fmt: skip
+        if sys.stdout.isatty():  # the terminal that asked: shown there, once
+            print(f"  new account {account.username!r}, password {account.password!r} "
+                  "(shown only now: note it)", flush=True)  # fmt: skip
+        else:  # a log (docker compose logs, systemd): never the password itself
+            path = _write_secret(settings.data_dir, f"password-{account.username}.txt",
+                                 account.password)  # fmt: skip
+            print(f"  new account {account.username!r}: its password is in {path} "
+                  "(readable by this user only; delete it once noted)", flush=True)  # fmt: skip
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
     return 0
 

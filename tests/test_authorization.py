@@ -67,8 +67,6 @@ must not change is still there to change (the live session, before anyone stops 
 V = API_PREFIX
 NOT_IN_MATRIX = {
     ("GET", f"{V}/openapi.json"),
-    ("GET", f"{V}/docs"),
-    ("GET", "/docs/oauth2-redirect"),  # Swagger UI's OAuth page, at FastAPI's default address
     ("GET", f"{V}/health"),
     ("*", "/assets"),  # the built dashboard's scripts and styles (when it is built)
     ("GET", "/{name}"),  # its other static files

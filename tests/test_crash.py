@@ -10,7 +10,6 @@ and PostgreSQL, with the real ``pamdash serve`` command.
 from __future__ import annotations
 
 import os
-import re
 import signal
 import subprocess
 import sys
@@ -79,13 +78,17 @@ def test_sigkill_mid_session_loses_at_most_a_second(database_url: str, tmp_path:
         try:
             _wait_up(base, server)
             printed = log_path.read_text()
-            password = re.search(r"account 'admin', password '([^']+)'", printed)
-            assert password, printed
+            # Into a log only where the password is, never the password (issue 13)
+            secret = tmp_path / "password-admin.txt"
+            assert f"its password is in {secret.resolve()}" in printed, printed
+            assert secret.stat().st_mode & 0o777 == 0o600
+            password = secret.read_text().strip()
+            assert password not in printed
             http = httpx.Client(base_url=base, timeout=30.0)
             admin = {
                 "Authorization": "Bearer "
                 + http.post(
-                    "/api/v1/auth/token", json={"username": "admin", "password": password.group(1)}
+                    "/api/v1/auth/token", json={"username": "admin", "password": password}
                 ).json()["access_token"]
             }
             http.post(

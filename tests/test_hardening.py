@@ -84,6 +84,15 @@ def test_a_new_password_role_or_deactivation_ends_every_login(
     rig.client.cookies.clear()
 
 
+def test_an_admin_changing_their_own_password_keeps_only_that_login(rig: ApiRig) -> None:
+    this, other = rig.admin(), rig.admin()
+    me = rig.client.get("/api/v1/auth/me", headers=this).json()["user"]["id"]
+    new = {"password": "the admin's new long password"}
+    assert rig.client.patch(f"/api/v1/users/{me}", headers=this, json=new).status_code == 200
+    assert rig.client.get("/api/v1/auth/me", headers=this).status_code == 200
+    assert rig.client.get("/api/v1/auth/me", headers=other).status_code == 401
+
+
 def _booking(rig: ApiRig, headers: dict[str, str], patient: int) -> int:
     r = rig.client.post("/api/v1/bookings", headers=headers, json={
         "patient_id": patient, "station_id": rig.station_id,

@@ -289,10 +289,12 @@ def session_for_token(
     return auth
 
 
-def end_logins(db: Session, user: User) -> None:
-    """Log ``user`` out everywhere (in the caller's transaction): after a new password,
-    a new role or being disabled, no earlier login of theirs may go on."""
-    db.execute(delete(AuthSession).where(AuthSession.user_id == user.id))
+def end_logins(db: Session, user: User, keep: int | None = None) -> None:
+    """Log ``user`` out everywhere but the login ``keep`` (in the caller's transaction):
+    after a new password, a new role or being disabled, no earlier login may go on."""
+    db.execute(
+        delete(AuthSession).where(AuthSession.user_id == user.id, AuthSession.id != (keep or -1))
+    )
 
 
 def logout(db: Session, token: str) -> None:

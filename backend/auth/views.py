@@ -142,7 +142,12 @@ def create_user(db: SessionDep, admin: AdminUser, body: UserCreate) -> UserOut:
     responses={409: {"description": "your own account, or one whose live session is running"}},
 )
 def update_user(
-    db: SessionDep, admin: AdminUser, live: LiveSessions, user_id: int, body: UserUpdate
+    db: SessionDep,
+    admin: AdminUser,
+    auth: CurrentLogin,
+    live: LiveSessions,
+    user_id: int,
+    body: UserUpdate,
 ) -> UserOut:
     user = db.get(User, user_id)
     if user is None:
@@ -163,7 +168,9 @@ def update_user(
     for name, value in changed.items():
         setattr(user, name, value)
     if password is not None or changed.get("active") is False or "role" in changed:
-        service.end_logins(db, user)  # a stolen password or token stops working now
+        # a stolen password or token stops working now (an admin's own change keeps the
+        # login that made it)
+        service.end_logins(db, user, keep=auth.id if user.id == admin.id else None)
     audit(
         db,
         admin,
