@@ -16,7 +16,8 @@ ALEMBIC_INI = ROOT / "alembic.ini"
 
 
 def make_engine(url: str, pool_size: int = 10, max_overflow: int = 40) -> Engine:
-    """An engine for ``url``; SQLite gets WAL journaling and enforced foreign keys.
+    """An engine for ``url``; SQLite gets WAL journaling, synced commits and enforced
+    foreign keys.
 
     The default pool is sized for the server's worker threads (40), so a burst of requests
     waits for a connection rather than failing; past 5 s it is a 503 (shed, not queued for
@@ -31,7 +32,10 @@ def make_engine(url: str, pool_size: int = 10, max_overflow: int = 40) -> Engine
             cursor = dbapi_connection.cursor()
             cursor.execute("PRAGMA journal_mode=WAL")
             cursor.execute("PRAGMA foreign_keys=ON")
-            cursor.execute("PRAGMA synchronous=NORMAL")
+            # Every commit on disk before it returns: NORMAL (WAL) could lose more than the
+            # last second of a session to a power loss. Costs ~9 ms per chunk commit, ~3 ms
+            # per API write (benchmarks/bench_sqlite_sync.py, docs/performance.md).
+            cursor.execute("PRAGMA synchronous=FULL")
             cursor.close()
 
     return engine
