@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -23,7 +24,13 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.api.deps import authenticate, may_see
 from backend.api.errors import NotFound, install_error_handlers
-from backend.api.guards import JSON_BODY_LIMIT, AuthenticateBeforeBody, RateLimit, TokenBuckets
+from backend.api.guards import (
+    JSON_BODY_LIMIT,
+    AuthenticateBeforeBody,
+    CloseRefusedBodies,
+    RateLimit,
+    TokenBuckets,
+)
 from backend.audit import audit
 from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
@@ -163,9 +170,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.sessions = SessionRegistry(
             recording, settings, asyncio.get_running_loop(), on_frame=show_frame
         )
+        app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
         try:
             yield
         finally:
+            app.state.stop_lane.shutdown(wait=False)
             await asyncio.to_thread(app.state.sessions.shutdown)
             views.stop_all()
             recording.dispose()
@@ -179,7 +188,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "Log in with POST /api/v1/auth/login (browser: HttpOnly cookie plus the X-CSRF-Token "
         "header) or POST /api/v1/auth/token (bearer token). Angles are radians, pressures kPa.",
         lifespan=lifespan,
-        max_body_size=JSON_BODY_LIMIT,  # refused (413) before it is read; uploads say more
         openapi_url=f"{API_PREFIX}/openapi.json",
         # Off: FastAPI's Swagger UI and ReDoc load from a CDN, which the app's own CSP
         # blocks (a blank page) and an offline clinic cannot reach; the schema stays.
@@ -193,9 +201,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     if settings.rate_limit_per_s > 0:
         buckets = TokenBuckets(settings.rate_limit_per_s, settings.rate_limit_burst)
         app.add_middleware(RateLimit, prefix=API_PREFIX, buckets=buckets)
+    app.add_middleware(CloseRefusedBodies)
     app.add_middleware(SecurityHeaders)  # outermost: refusals carry the headers too
 
-    api = APIRouter(prefix=API_PREFIX)
+    # Bodies beyond the limit are refused (413) before they are read; an upload says more.
+    # On the router, not the app: the app's limiter answers outside the middleware, which
+    # could then not close the connection (CloseRefusedBodies) nor add the headers.
+    api = APIRouter(prefix=API_PREFIX, max_body_size=JSON_BODY_LIMIT)
 
     @api.get("/health", tags=["server"], summary="Liveness, without logging in")
     def health() -> dict[str, str]:
@@ -213,7 +225,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     ):
         api.include_router(router)
     app.include_router(api)
-    app.include_router(hand_view_router(views, authorise), prefix=API_PREFIX)
+
+    def shown_on(station_id: int) -> int | None:
+        runner = app.state.sessions.on_station(station_id)
+        return None if runner is None else runner.patient_id
+
+    app.include_router(hand_view_router(views, authorise, shown_on), prefix=API_PREFIX)
 
     if (FRONTEND_DIST / "index.html").is_file():
         # The built dashboard (frontend/, built by make run and make test): one address

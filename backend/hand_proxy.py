@@ -52,6 +52,10 @@ from backend.hand_view import HandScene, HandViews
 Authorise = Callable[[HTTPConnection, int], Awaitable[int | None]]
 """``await authorise(connection, station_id)``: ``None`` when this request may see this
 station's hand, else the HTTP status to refuse it with (401 or 403)."""
+Subject = Callable[[int], object]
+"""``subject(station_id)``: whose hand the station shows now (cheap, in memory). When it
+changes under an open WebSocket, ``authorise`` is asked again before the next message
+passes; a refusal closes the socket with 4000 + the status (4401, 4403)."""
 
 UPSTREAM_TIMEOUT_S = 5.0
 """How long to wait for a scene's server to answer or accept a WebSocket, s."""
@@ -81,7 +85,9 @@ def _no_scene(station_id: int) -> str:
     return f"station {station_id} has no 3D view"
 
 
-def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
+def hand_view_router(
+    views: HandViews, authorise: Authorise, subject: Subject = lambda station_id: None
+) -> APIRouter:
     """Routes that serve each station's 3D hand to authorised browsers only.
 
     Args:
@@ -89,6 +95,8 @@ def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
         authorise: asked before anything is forwarded, with the request or WebSocket
             and the station id; a status it returns refuses the request (or WebSocket)
             with it.
+        subject: whose hand each station shows; an open WebSocket is authorised again
+            whenever it changes (a session of another patient started on the station).
 
     Returns:
         A router to include in the API, e.g. ``app.include_router(router, prefix="/api/v1")``.
@@ -151,6 +159,7 @@ def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
         return await forward(request, station_id, path)
 
     async def pipe(websocket: WebSocket, station_id: int) -> None:
+        shown = subject(station_id)
         if (refusal := await authorise(websocket, station_id)) is not None:
             await _refuse(websocket, refusal, _not_authorised(station_id))
             return
@@ -171,9 +180,18 @@ def hand_view_router(views: HandViews, authorise: Authorise) -> APIRouter:
         except (OSError, InvalidHandshake, TimeoutError):
             await _refuse(websocket, 502, f"the 3D view of station {station_id} is not answering")
             return
+
+        async def still_allowed() -> int | None:
+            nonlocal shown
+            now = subject(station_id)
+            if now == shown:
+                return None
+            shown = now
+            return await authorise(websocket, station_id)
+
         try:
             await websocket.accept(subprotocol=upstream.subprotocol)
-            await _relay(websocket, upstream)
+            await _relay(websocket, upstream, still_allowed)
         finally:
             await upstream.close()
 
@@ -200,8 +218,14 @@ async def _refuse(websocket: WebSocket, status_code: int, detail: str) -> None:
         await websocket.close(code=1008, reason=detail)
 
 
-async def _relay(browser: WebSocket, upstream: ClientConnection) -> None:
-    """Copy frames both ways until one side closes, then close the other with its code."""
+async def _relay(
+    browser: WebSocket,
+    upstream: ClientConnection,
+    still_allowed: Callable[[], Awaitable[int | None]],
+) -> None:
+    """Copy frames both ways until one side closes, then close the other with its code;
+    before each frame to the browser, ``still_allowed`` (a refusal closes it, 4000 + the
+    status)."""
 
     async def browser_to_viser() -> None:
         while True:
@@ -222,6 +246,10 @@ async def _relay(browser: WebSocket, upstream: ClientConnection) -> None:
     async def viser_to_browser() -> None:
         try:
             async for data in upstream:
+                if (refusal := await still_allowed()) is not None:
+                    with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+                        await browser.close(code=4000 + refusal, reason="not authorised any more")
+                    return
                 if isinstance(data, bytes):
                     await browser.send_bytes(data)
                 else:

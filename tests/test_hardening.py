@@ -22,6 +22,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
+from viser import __version__ as viser_version
 
 from backend.app import create_app
 from backend.patients.schemas import RECORD_TEXT_PATTERN
@@ -337,12 +338,14 @@ def test_bodies_are_refused_before_they_are_read(tmp_path: Path) -> None:
         anonymous = _raw(base, head("/api/v1/patients", 60_000))  # within the limit
         assert anonymous.startswith("HTTP/1.1 401"), anonymous
         huge = _raw(base, head("/api/v1/patients", 100_000_000))
-        assert huge.startswith("HTTP/1.1 413"), huge
+        assert huge.startswith("HTTP/1.1 401"), huge
         bearer = f"Authorization: Bearer {token}\r\n"
         too_big = _raw(base, head("/api/v1/patients", 10_000_000, bearer))
         assert too_big.startswith("HTTP/1.1 413"), too_big
         upload = _raw(base, head("/api/v1/patients/1/takes", 60_000_000, bearer))
         assert upload.startswith("HTTP/1.1 413"), upload
+        for refused in (anonymous, huge, too_big, upload):  # closed, not drained
+            assert "connection: close" in refused.lower(), refused
         # within the limits, as before
         r = http.post("/api/v1/patients", headers={"Authorization": f"Bearer {token}"},
                       json={"code": "P-FIVE", "affected_side": "left",
@@ -368,3 +371,34 @@ def test_a_client_beyond_its_rate_is_answered_429_but_never_an_emergency_stop(
         assert stops == [401] * 10  # answered (not logged in), never rate-limited
         time.sleep(1.0)
         assert http.get("/api/v1/health").status_code == 200  # the bucket refills
+
+
+def test_the_3d_hand_is_authorised_again_when_another_patients_session_starts(
+    rig: ApiRig,
+) -> None:
+    """Defect 7: therapist B opened the 3D hand of an idle station; A started a session
+    there; B received A's patient's pose (282 messages in 6 s), unaudited."""
+    c = rig.client
+    _, a = rig.therapist("t.seven.a")
+    _, b = rig.therapist("t.seven.b")
+    patient = rig.patient(a, "P-SEVEN")
+    url = f"/api/v1/stations/{rig.station_id}/view"
+    with c.websocket_connect(url, headers=dict(b), subprotocols=[f"viser-v{viser_version}"]) as ws:
+        assert ws.receive()["type"] == "websocket.send"  # an idle station: nothing to hide
+        start = {"patient_id": patient, "station_id": rig.station_id, "parameters": PASSIVE}
+        r = c.post("/api/v1/sessions", headers=a, json=start)
+        assert r.status_code == 201, r.text
+        try:
+            deadline = time.monotonic() + 20.0
+            message = ws.receive()
+            while message["type"] != "websocket.close" and time.monotonic() < deadline:
+                message = ws.receive()
+            assert message == {"type": "websocket.close", "code": 4403,
+                               "reason": "not authorised any more"}  # fmt: skip
+        finally:
+            c.post(f"/api/v1/sessions/{r.json()['id']}/stop", headers=a)
+    with sqlite3.connect(rig.settings.data_dir / "pamdash.db") as db:
+        denied = db.execute(
+            "SELECT count(*) FROM audit_log WHERE username = 't.seven.b' AND action = 'denied' "
+            "AND resource = 'hand_view' AND patient_id = ?", (patient,)).fetchone()[0]  # fmt: skip
+    assert denied == 1

@@ -97,6 +97,18 @@ def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession 
     return auth
 
 
+def still_logged_in(conn: HTTPConnection) -> bool:
+    """Whether the connection carries a live login, without counting this as its use (for
+    a check before a body is read, and the periodic one of an open WebSocket). Blocking:
+    run it in a thread from async code."""
+    found = token_of(conn)
+    if found is None:
+        return False
+    settings: Settings = conn.app.state.settings
+    with Session(conn.app.state.engine) as db:
+        return session_for_token(db, found[0], settings.idle_timeout_s, activity=False) is not None
+
+
 NOT_LOGGED_IN = "not logged in, or logged off after being idle"
 
 

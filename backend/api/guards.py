@@ -8,7 +8,8 @@ session running beside it.
   ``Retry-After``. The stop path (every ``…/emergency-stop``) is never limited.
 
 Body sizes are limited by FastAPI's own ``max_body_size`` (the app's default for JSON,
-more for a take's upload), which refuses an oversized ``Content-Length`` before reading.
+more for a take's upload), which refuses an oversized ``Content-Length`` before reading;
+:class:`CloseRefusedBodies` then closes the connection instead of draining the body.
 Both guards are plain ASGI, as :class:`backend.app.SecurityHeaders` is.
 """
 
@@ -20,18 +21,19 @@ import threading
 import time
 from collections import OrderedDict
 
-from sqlalchemy.orm import Session
+from starlette.datastructures import MutableHeaders
 from starlette.requests import HTTPConnection
 from starlette.responses import JSONResponse
-from starlette.types import ASGIApp, Receive, Scope, Send
+from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.deps import NOT_LOGGED_IN, SAFE_METHODS, token_of
-from backend.auth.service import session_for_token
-from backend.settings import Settings
+from backend.api.deps import NOT_LOGGED_IN, SAFE_METHODS, still_logged_in
 
 JSON_BODY_LIMIT = 64 * 1024
 """Bytes of a JSON request body (the largest real one, a calibration, is under 2 KiB)."""
 STOP_SUFFIX = "/emergency-stop"
+CLOSE = {"Connection": "close"}
+"""On an answer sent before the request's body was read: the server closes the connection
+rather than receive the rest."""
 
 
 def _api(scope: Scope, prefix: str) -> bool:
@@ -64,21 +66,35 @@ class AuthenticateBeforeBody:
         ):
             await self.app(scope, receive, send)
             return
-        conn = HTTPConnection(scope)
-        found = token_of(conn)
-        if found is not None and await asyncio.to_thread(self._live, conn, found[0]):
+        if await asyncio.to_thread(still_logged_in, HTTPConnection(scope)):
             await self.app(scope, receive, send)
             return
         response = JSONResponse(
-            {"detail": NOT_LOGGED_IN}, status_code=401, headers={"WWW-Authenticate": "Bearer"}
+            {"detail": NOT_LOGGED_IN},
+            status_code=401,
+            headers={"WWW-Authenticate": "Bearer", **CLOSE},
         )
         await response(scope, receive, send)
 
-    @staticmethod
-    def _live(conn: HTTPConnection, token: str) -> bool:
-        settings: Settings = conn.app.state.settings
-        with Session(conn.app.state.engine) as db:
-            return session_for_token(db, token, settings.idle_timeout_s, activity=False) is not None
+
+class CloseRefusedBodies:
+    """A body refused as too large (413) is not drained: the connection is closed. Else the
+    server would still receive, and parse, the 40 MB it refused, on its event loop."""
+
+    def __init__(self, app: ASGIApp) -> None:
+        self.app = app
+
+    async def __call__(self, scope: Scope, receive: Receive, send: Send) -> None:
+        if scope["type"] != "http":
+            await self.app(scope, receive, send)
+            return
+
+        async def closing(message: Message) -> None:
+            if message["type"] == "http.response.start" and message["status"] == 413:
+                MutableHeaders(scope=message)["Connection"] = "close"
+            await send(message)
+
+        await self.app(scope, receive, closing)
 
 
 class TokenBuckets:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import time
+from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Literal
 
 from fastapi import (
@@ -20,7 +22,15 @@ from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.deps import CurrentUser, SessionDep, authenticate, may_see, patient_for
+from backend.api.deps import (
+    CurrentUser,
+    SessionDep,
+    authenticate,
+    current_login,
+    may_see,
+    patient_for,
+    still_logged_in,
+)
 from backend.api.errors import Conflict, Forbidden, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit, audit_entry
@@ -291,15 +301,24 @@ NOTHING_RUNS: dict[int | str, dict[str, Any]] = {
 }
 
 
+def _emergency_stop_lane(request: Request, station_id: int) -> StationCommandOut:
+    # The sessions' own connection pool: a flood of requests cannot hold this one up.
+    with Session(registry(request).engine, expire_on_commit=False) as db:
+        user = current_login(request, db).user
+        return _by_station(request, db, user, station_id, "emergency-stop")
+
+
 @station_router.post(
     "/{station_id}/emergency-stop",
-    responses=NOTHING_RUNS,
+    responses={**NOTHING_RUNS, 401: {"description": "not logged in"}},
     summary="Vent the station's glove now, whoever's session it is (anyone logged in)",
 )
-def station_emergency_stop(
-    request: Request, db: SessionDep, user: CurrentUser, station_id: int
-) -> StationCommandOut:
-    return _by_station(request, db, user, station_id, "emergency-stop")
+async def station_emergency_stop(request: Request, station_id: int) -> StationCommandOut:
+    """On a lane of its own: not the request threads (all may be busy under a flood), not
+    their connection pool; no dependency runs in the request threads first."""
+    lane: ThreadPoolExecutor = request.app.state.stop_lane
+    loop = asyncio.get_running_loop()
+    return await loop.run_in_executor(lane, _emergency_stop_lane, request, station_id)
 
 
 @station_router.post(
@@ -384,6 +403,10 @@ def samples(
     return StreamingResponse(sample_json(run_id, block, points), media_type="application/json")
 
 
+RECHECK_S = 5.0
+"""How often an open telemetry stream checks that its login is still live, s."""
+
+
 @router.websocket("/{run_id}/live")
 async def live(websocket: WebSocket, run_id: int) -> None:
     """The session's telemetry at the display rate: JSON messages of type ``sample``
@@ -418,6 +441,7 @@ async def live(websocket: WebSocket, run_id: int) -> None:
                 await websocket.receive_text()
 
     closer = asyncio.create_task(watch_close())
+    checked = time.monotonic()
     try:
         while True:
             getter = asyncio.ensure_future(viewer.queue.get())
@@ -429,6 +453,11 @@ async def live(websocket: WebSocket, run_id: int) -> None:
             if message is None:
                 await websocket.close(code=1013 if viewer.dropped else 1000)
                 return
+            if time.monotonic() - checked > RECHECK_S:  # logged out, disabled, password changed
+                checked = time.monotonic()
+                if not await asyncio.to_thread(still_logged_in, websocket):
+                    await websocket.close(code=4401)
+                    return
             await websocket.send_text(message)
     except (WebSocketDisconnect, RuntimeError):
         return

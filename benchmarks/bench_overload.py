@@ -1,0 +1,221 @@
+"""Overload beside a running session (issue 13): viewers, a flood of reads, and an
+unauthenticated flood of large bodies and bogus logins; the stop must stay fast.
+
+The server runs as in ``bench_telemetry.py`` (uvicorn in a spawned process, SQLite in
+a temporary directory, the control loop in its own process below it), a passive session
+on the station. Each phase lasts ``--duration`` seconds:
+
+1. ``quiet``: ``--viewers`` (20) telemetry viewers only;
+2. ``reads``: the viewers, plus ``--rate`` (100) authenticated GETs per second sent open
+   loop (at fixed times whatever the answers), alternately ``/stations`` and
+   ``/bookings?day=…``;
+3. ``flood``: all of that, plus an unauthenticated flood: ``--flooders`` (8) clients in
+   a loop each, half posting a ``--body-mb`` (40) MB JSON array to ``/patients`` (a
+   ``Content-Length`` the server can refuse before reading), half posting bogus logins.
+
+Throughout each phase, an emergency stop by station every 0.5 s (the first one faults the
+session; the rest are the harmless repeats a panicking person makes), timed from send to
+answer. Between phases the session is reset and resumed. Printed per phase: telemetry
+latency p50/p99/max and viewers dropped, the GETs' latency from their scheduled time and
+their status codes, the emergency stops' latency p50/p99/max and status codes, the flood's
+status codes, and the control loop's lateness and missed deadlines.
+
+All clients run in this one process, from one address: the server's per-address rate
+limit (``--rate-limit``, the default 20/s; 0 turns it off) sees them as one client.
+
+Run: ``.venv/bin/python benchmarks/bench_overload.py [--duration 15] [--rate-limit 20]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import multiprocessing as mp
+import time
+from collections import Counter
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from datetime import UTC, datetime
+
+import httpx
+import numpy as np
+from bench_telemetry import LoopWatch, Phase, Server, _watch, machine, server
+
+from backend.settings import Settings
+
+
+@dataclass
+class Timed:
+    latencies_s: list[float] = field(default_factory=list)
+    statuses: Counter[int] = field(default_factory=Counter)
+
+    def add(self, latency_s: float, status: int) -> None:
+        self.latencies_s.append(latency_s)
+        self.statuses[status] += 1
+
+    def row(self, name: str) -> str:
+        if not self.latencies_s:
+            return f"   {name}: none"
+        ms = np.asarray(self.latencies_s) * 1e3
+        p50, p99 = np.percentile(ms, [50, 99])
+        codes = ", ".join(f"{code or 'no answer'}×{n}" for code, n in sorted(self.statuses.items()))
+        return (
+            f"   {name}: {ms.size} requests  p50 {p50:7.2f} ms  p99 {p99:7.2f} ms  "
+            f"max {ms.max():8.2f} ms  [{codes}]"
+        )
+
+
+async def _stops(srv: Server, seconds: float, out: Timed) -> None:
+    """An emergency stop by station every 0.5 s, timed from send to answer."""
+    async with httpx.AsyncClient(base_url=srv.base, timeout=30.0, headers=srv.auth) as client:
+        end = time.perf_counter() + seconds
+        while time.perf_counter() < end:
+            t0 = time.perf_counter()
+            try:
+                r = await client.post(f"/api/v1/stations/{srv.station_id}/emergency-stop")
+                out.add(time.perf_counter() - t0, r.status_code)
+            except httpx.TransportError:
+                out.add(time.perf_counter() - t0, 0)
+            await asyncio.sleep(max(0.0, 0.5 - (time.perf_counter() - t0)))
+
+
+async def _reads(base: str, auth: dict[str, str], rate: float, seconds: float, out: Timed) -> None:
+    """``rate`` GETs per second at fixed times (open loop), latency from the schedule."""
+    day = datetime.now(UTC).date().isoformat()
+    paths = ["/api/v1/stations", f"/api/v1/bookings?day={day}"]
+    limits = httpx.Limits(max_connections=200, max_keepalive_connections=200)
+    async with httpx.AsyncClient(
+        base_url=base, timeout=30.0, headers=auth, limits=limits
+    ) as client:
+
+        async def one(k: int, scheduled: float) -> None:
+            try:
+                r = await client.get(paths[k % 2])
+                out.add(time.perf_counter() - scheduled, r.status_code)
+            except httpx.TransportError:
+                out.add(time.perf_counter() - scheduled, 0)
+
+        start = time.perf_counter()
+        tasks = []
+        for k in range(int(rate * seconds)):
+            scheduled = start + k / rate
+            await asyncio.sleep(max(0.0, scheduled - time.perf_counter()))
+            tasks.append(asyncio.create_task(one(k, scheduled)))
+        await asyncio.gather(*tasks)
+
+
+async def _flood(base: str, flooders: int, body_mb: float, seconds: float, out: Timed) -> None:
+    """Unauthenticated clients in a loop: large JSON bodies and bogus logins."""
+    body = b"[" + b"0," * int(body_mb * 1e6 / 2) + b"0]"
+    end = time.perf_counter() + seconds
+
+    async def flooder(k: int) -> None:
+        async with httpx.AsyncClient(base_url=base, timeout=30.0) as client:
+            n = 0
+            while time.perf_counter() < end:
+                t0 = time.perf_counter()
+                try:
+                    if k % 2 == 0:
+                        r = await client.post(
+                            "/api/v1/patients",
+                            content=body,
+                            headers={"Content-Type": "application/json"},
+                        )
+                    else:
+                        r = await client.post(
+                            "/api/v1/auth/token",
+                            json={"username": f"bogus{k}-{n}", "password": "guess"},
+                        )
+                    out.add(time.perf_counter() - t0, r.status_code)
+                except httpx.TransportError:
+                    out.add(time.perf_counter() - t0, 0)
+                    await asyncio.sleep(0.05)
+                n += 1
+
+    await asyncio.gather(*(flooder(k) for k in range(flooders)))
+
+
+@dataclass
+class Overload:
+    name: str
+    phase: Phase
+    stops: Timed
+    reads: Timed
+    flood: Timed
+
+
+def _load(
+    kind: str, base: str, auth: dict[str, str], args: argparse.Namespace, seconds: float
+) -> Timed:
+    """One kind of load, run in a process of its own (so that this process's viewers and
+    stops are measured without the load's client work in their way)."""
+    out = Timed()
+    if kind == "reads":
+        asyncio.run(_reads(base, auth, args.rate, seconds, out))
+    else:
+        asyncio.run(_flood(base, args.flooders, args.body_mb, seconds, out))
+    return out
+
+
+async def _phase(
+    srv: Server, run_id: int, name: str, args: argparse.Namespace, pool: ProcessPoolExecutor
+) -> Overload:
+    stops = Timed()
+    watch = LoopWatch(srv, run_id)
+    watch.begin()
+    seconds = args.duration + 1.0
+    loop = asyncio.get_running_loop()
+    kinds: list[str] = {"quiet": [], "reads": ["reads"], "flood": ["reads", "flood"]}[name]
+    loads = [
+        loop.run_in_executor(pool, _load, kind, srv.base, srv.auth, args, seconds) for kind in kinds
+    ]
+    logs, _ = await asyncio.gather(
+        _watch(srv, run_id, args.viewers, args.duration), _stops(srv, seconds, stops)
+    )
+    timed: list[Timed] = [*(await asyncio.gather(*loads)), Timed(), Timed()]
+    reads, flood = timed[:2]
+    return Overload(name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads,
+                    flood)  # fmt: skip
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    parser.add_argument("--duration", type=float, default=15.0, help="seconds per phase")
+    parser.add_argument("--viewers", type=int, default=20)
+    parser.add_argument("--rate", type=float, default=100.0, help="authenticated GETs/s")
+    parser.add_argument("--flooders", type=int, default=8)
+    parser.add_argument("--body-mb", type=float, default=40.0)
+    parser.add_argument(
+        "--rate-limit",
+        type=float,
+        default=Settings.model_fields["rate_limit_per_s"].default,
+        help="the server's per-address limit, requests/s (0: off)",
+    )
+    args = parser.parse_args()
+    print(f"{machine()}; {args.viewers} viewers, {args.rate:g} GET/s, {args.flooders} "
+          f"flooders ({args.body_mb:g} MB bodies, bogus logins), rate limit "
+          f"{args.rate_limit:g}/s per address")  # fmt: skip
+    spawn = mp.get_context("spawn")
+    with (
+        server(rate_limit_per_s=args.rate_limit) as srv,
+        ProcessPoolExecutor(2, mp_context=spawn) as pool,
+    ):
+        run_id = srv.start_session(4 * (args.duration + 15.0))
+        time.sleep(2.0)
+        for name in ("quiet", "reads", "flood"):
+            result = asyncio.run(_phase(srv, run_id, name, args, pool))
+            print(f"{name}:", flush=True)
+            for row in result.phase.rows():
+                print("   " + row)
+            print(result.stops.row("emergency stop"))
+            print(result.reads.row("GETs (from their schedule)"))
+            print(result.flood.row("flood"), flush=True)
+            time.sleep(2.0)  # the limiter's bucket refills; the stops' audit rows land
+            for verb in ("reset", "resume"):
+                srv.http.post(f"/api/v1/sessions/{run_id}/{verb}", headers=srv.auth)
+        end = srv.stop_session(run_id)
+        print(f"session {run_id}: {end.get('status')} ({end.get('end_reason')})")
+
+
+if __name__ == "__main__":
+    main()
