@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import asyncio
 from collections.abc import AsyncIterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from pathlib import Path
 
@@ -23,7 +24,15 @@ from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.api.deps import authenticate, may_see
 from backend.api.errors import NotFound, install_error_handlers
+from backend.api.guards import (
+    JSON_BODY_LIMIT,
+    AuthenticateBeforeBody,
+    CloseRefusedBodies,
+    RateLimit,
+    TokenBuckets,
+)
 from backend.audit import audit
+from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
 from backend.hand_proxy import hand_view_router
 from backend.hand_view import HandViews
@@ -33,6 +42,7 @@ from backend.reports.views import router as reports_router
 from backend.scheduling.views import router as scheduling_router
 from backend.sessions.service import SessionRegistry
 from backend.sessions.views import router as sessions_router
+from backend.sessions.views import station_router as station_commands_router
 from backend.settings import Settings, get_settings
 from backend.stations.views import router as stations_router
 from backend.storage.database import make_engine, require_current
@@ -151,14 +161,23 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.engine = engine
         app.state.settings = settings
         app.state.hand_views = views
-        app.state.sessions = SessionRegistry(
-            engine, settings, asyncio.get_running_loop(), on_frame=show_frame
+        app.state.login_throttle = LoginThrottle(
+            UnknownNames(),
+            PasswordChecks(settings.password_check_workers, settings.password_check_queue),
         )
+        # The sessions' own pool: a flood of requests cannot take their connections.
+        recording = make_engine(settings.resolved_database_url(), pool_size=4, max_overflow=8)
+        app.state.sessions = SessionRegistry(
+            recording, settings, asyncio.get_running_loop(), on_frame=show_frame
+        )
+        app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
         try:
             yield
         finally:
+            app.state.stop_lane.shutdown(wait=False)
             await asyncio.to_thread(app.state.sessions.shutdown)
             views.stop_all()
+            recording.dispose()
             engine.dispose()
 
     app = FastAPI(
@@ -170,14 +189,25 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         "header) or POST /api/v1/auth/token (bearer token). Angles are radians, pressures kPa.",
         lifespan=lifespan,
         openapi_url=f"{API_PREFIX}/openapi.json",
-        docs_url=f"{API_PREFIX}/docs",
+        # Off: FastAPI's Swagger UI and ReDoc load from a CDN, which the app's own CSP
+        # blocks (a blank page) and an offline clinic cannot reach; the schema stays.
+        docs_url=None,
         redoc_url=None,
     )
     install_error_handlers(app)
 
-    app.add_middleware(SecurityHeaders)
+    logins = frozenset({f"{API_PREFIX}/auth/login", f"{API_PREFIX}/auth/token"})
+    app.add_middleware(AuthenticateBeforeBody, prefix=API_PREFIX, open_paths=logins)
+    if settings.rate_limit_per_s > 0:
+        buckets = TokenBuckets(settings.rate_limit_per_s, settings.rate_limit_burst)
+        app.add_middleware(RateLimit, prefix=API_PREFIX, buckets=buckets)
+    app.add_middleware(CloseRefusedBodies)
+    app.add_middleware(SecurityHeaders)  # outermost: refusals carry the headers too
 
-    api = APIRouter(prefix=API_PREFIX)
+    # Bodies beyond the limit are refused (413) before they are read; an upload says more.
+    # On the router, not the app: the app's limiter answers outside the middleware, which
+    # could then not close the connection (CloseRefusedBodies) nor add the headers.
+    api = APIRouter(prefix=API_PREFIX, max_body_size=JSON_BODY_LIMIT)
 
     @api.get("/health", tags=["server"], summary="Liveness, without logging in")
     def health() -> dict[str, str]:
@@ -189,12 +219,18 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         stations_router,
         scheduling_router,
         sessions_router,
+        station_commands_router,
         reports_router,
         mirror_router,
     ):
         api.include_router(router)
     app.include_router(api)
-    app.include_router(hand_view_router(views, authorise), prefix=API_PREFIX)
+
+    def shown_on(station_id: int) -> int | None:
+        runner = app.state.sessions.on_station(station_id)
+        return None if runner is None else runner.patient_id
+
+    app.include_router(hand_view_router(views, authorise, shown_on), prefix=API_PREFIX)
 
     if (FRONTEND_DIST / "index.html").is_file():
         # The built dashboard (frontend/, built by make run and make test): one address

@@ -23,8 +23,8 @@ session, by the own therapist; the matrix then checks that the denied callers ar
 refused before anything starts, and that allowed ones get past authorisation (the
 station is busy: 409).
 
-The WebSockets likewise, while the session runs: the live session's is closed before it
-is accepted (4401 nobody logged in, 4403 someone else's patient, audited as ``denied``);
+The WebSockets likewise, while the session runs: the live session's is accepted and then
+closed (4401 nobody logged in, 4403 someone else's patient, audited as ``denied``);
 the 3D hand's is refused at the handshake (401 nobody logged in, 403 someone else's
 patient, audited as ``denied``; a viewer's WebSocket audited as ``read``).
 
@@ -35,6 +35,7 @@ entry here fails the test.
 from __future__ import annotations
 
 import itertools
+import time
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from datetime import UTC, datetime, timedelta
@@ -66,8 +67,6 @@ must not change is still there to change (the live session, before anyone stops 
 V = API_PREFIX
 NOT_IN_MATRIX = {
     ("GET", f"{V}/openapi.json"),
-    ("GET", f"{V}/docs"),
-    ("GET", "/docs/oauth2-redirect"),  # Swagger UI's OAuth page, at FastAPI's default address
     ("GET", f"{V}/health"),
     ("*", "/assets"),  # the built dashboard's scripts and styles (when it is built)
     ("GET", "/{name}"),  # its other static files
@@ -407,6 +406,16 @@ def start_body(w: World) -> dict[str, Any]:
     return {"patient_id": w.patient, "station_id": w.station, "parameters": PASSIVE_LONG}
 
 
+def retract(kind: str, record: dict[str, Any]) -> Build:
+    """Retract a record of the patient's made for this call."""
+
+    def build(w: World, role: Role) -> Call:
+        made = w.admin_post(f"{V}/patients/{w.patient}/{kind}", record)["id"]
+        return Call(f"{V}/patients/{w.patient}/{kind}/{made}")
+
+    return build
+
+
 def delete_fresh(w: World, role: Role) -> Call:
     patient = w.new_patient()
     return Call(f"{V}/patients/{patient}", patient=patient)
@@ -452,6 +461,7 @@ def matrix() -> list[Case]:
     p = f"{V}/patients/{{patient_id}}"
     b = f"{V}/bookings/{{booking_id}}"
     s = f"{V}/sessions/{{run_id}}"
+    st = f"{V}/stations/{{station_id}}"
     new_user = {"full_name": "New", "role": "therapist", "password": PASSWORD}
     return [
         Case("GET", "/", public()),  # the landing page: says where the API is, nothing more
@@ -514,6 +524,9 @@ def matrix() -> list[Case]:
         ),
         patient_case("GET", f"{p}/range-of-motion"),
         patient_case("POST", f"{p}/range-of-motion", body(ROM)),
+        patient_case(
+            "DELETE", f"{p}/range-of-motion/{{record_id}}", retract("range-of-motion", ROM)
+        ),
         patient_case("GET", f"{p}/plans"),
         patient_case("POST", f"{p}/plans", body(PLAN)),
         patient_case("GET", f"{p}/calibrations"),
@@ -532,6 +545,9 @@ def matrix() -> list[Case]:
         Case("GET", f"{V}/marker-sets", logged_in()),
         Case("POST", f"{V}/marker-sets", admin_only(), new_marker_set),
         patient_case("POST", f"{p}/calibrations", body(CALIBRATION)),
+        patient_case(
+            "DELETE", f"{p}/calibrations/{{record_id}}", retract("calibrations", CALIBRATION)
+        ),
         # -- reports and exports of the patient (the live session is in them, in progress)
         patient_case("GET", f"{p}/report.pdf"),
         patient_case("GET", f"{p}/statistics"),
@@ -638,8 +654,17 @@ def matrix() -> list[Case]:
         patient_case("GET", f"{s}/report.pdf"),
         patient_case("POST", f"{s}/pause", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/resume", ok=STATEFUL),
+        # the stop path by station: the glove's station is what a person beside it knows
+        patient_case("POST", f"{st}/pause", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/emergency-stop", ok=STATEFUL),
+        Case(
+            "POST",
+            f"{st}/emergency-stop",
+            {"anonymous": UNAUTHENTICATED, "admin": STATEFUL, "own": STATEFUL, "foreign": STATEFUL},
+            audited=concerned,  # anyone beside a glove may vent it, and is named for it
+        ),
         patient_case("POST", f"{s}/reset", ok=STATEFUL),
+        patient_case("POST", f"{st}/stop", body({"reason": "matrix"}), ok=STATEFUL),
         patient_case("POST", f"{s}/stop", body({"reason": "matrix"}), ok=STATEFUL),
     ]
 
@@ -711,8 +736,13 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
     username = w.credentials[role]["username"]
     if r.is_success:
         if case.audited is not None and role != "anonymous":
-            seen = {p for u, a, p in rows if u == username and a != "denied"}
-            missing = case.audited(w, call, r) - seen
+            missing = case.audited(w, call, r)
+            for _ in range(20):  # a live session's commands are audited by its pump, soon after
+                rows = audit_since(w, mark)
+                missing -= {p for u, a, p in rows if u == username and a != "denied"}
+                if not missing:
+                    break
+                time.sleep(0.05)
             if missing:
                 problems.append(f"{who}: no audit row names patient(s) {sorted(missing)}")
         if case.check is not None and (msg := case.check(w, role, r)) is not None:
@@ -728,12 +758,14 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
 
 def connect(w: World, url: str, role: Role, subprotocols: list[str] | None) -> str:
     """Open a WebSocket as ``role``: ``accepted`` (and a first message came), ``refused
-    <status>`` (the handshake denied) or ``closed <code>`` (closed before it was accepted)."""
+    <status>`` (the handshake denied) or ``closed <code>`` (closed with that code)."""
     try:
         # A copy: the test client adds the subprotocols header to the dict it is given.
         headers = dict(w.headers[role])
         with w.client.websocket_connect(url, headers=headers, subprotocols=subprotocols) as ws:
             first = ws.receive()
+        if first["type"] == "websocket.close":
+            return f"closed {first['code']}"
         return "accepted" if first["type"] == "websocket.send" else f"sent {first}"
     except WebSocketDenialResponse as refused:
         return f"refused {refused.status_code}"

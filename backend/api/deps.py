@@ -20,6 +20,7 @@ from starlette.requests import HTTPConnection
 from backend.api.errors import Forbidden, NotFound
 from backend.audit import audit
 from backend.auth.service import session_for_token
+from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, User
 
@@ -46,6 +47,15 @@ def get_settings(request: Request) -> Settings:
 
 
 SettingsDep = Annotated[Settings, Depends(get_settings)]
+
+
+def get_live_sessions(request: Request) -> SessionRegistry:
+    reg: SessionRegistry = request.app.state.sessions
+    return reg
+
+
+LiveSessions = Annotated[SessionRegistry, Depends(get_live_sessions)]
+"""The live sessions of this server (:class:`SessionRegistry`)."""
 
 
 def _unauthorised(message: str) -> HTTPException:
@@ -87,10 +97,25 @@ def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession 
     return auth
 
 
+def still_logged_in(conn: HTTPConnection) -> bool:
+    """Whether the connection carries a live login, without counting this as its use (for
+    a check before a body is read, and the periodic one of an open WebSocket). Blocking:
+    run it in a thread from async code."""
+    found = token_of(conn)
+    if found is None:
+        return False
+    settings: Settings = conn.app.state.settings
+    with Session(conn.app.state.engine) as db:
+        return session_for_token(db, found[0], settings.idle_timeout_s, activity=False) is not None
+
+
+NOT_LOGGED_IN = "not logged in, or logged off after being idle"
+
+
 def current_login(request: Request, db: SessionDep) -> AuthSession:
     auth = authenticate(request, db, request.method)
     if auth is None:
-        raise _unauthorised("not logged in, or logged off after being idle")
+        raise _unauthorised(NOT_LOGGED_IN)
     return auth
 
 

@@ -12,14 +12,19 @@ from __future__ import annotations
 
 import hashlib
 import secrets
+import threading
+from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timedelta
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
-from sqlalchemy import delete, select
+from sqlalchemy import case, delete, or_, select, update
 from sqlalchemy.orm import Session, joinedload
 
+from backend.audit import audit
 from backend.storage.models import AuthSession, User, utcnow
 
 MIN_PASSWORD_LENGTH = 12
@@ -83,42 +88,163 @@ class Login:
     csrf_token: str
 
 
+def lock_s(failures: int, attempts: int) -> float:
+    """How long an account (or an unknown name) is locked after ``failures`` in a row."""
+    return float(min(LOCK_BASE_S * 2 ** (failures - attempts), LOCK_MAX_S))
+
+
+class UnknownNames:
+    """Failed logins of usernames that do not exist, counted and locked exactly as an
+    account's are: a lock (429) must not tell that a name exists. This server's memory,
+    at most ``capacity`` names (the oldest forgotten first)."""
+
+    def __init__(self, capacity: int = 10_000) -> None:
+        self.capacity = capacity
+        self._names: OrderedDict[str, tuple[int, datetime | None]] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def reserve(self, username: str, attempts: int, now: datetime) -> float | None:
+        """Count a failure of ``username`` before its check, as :func:`login` does for an
+        account; the seconds to wait if it is locked (then nothing is counted)."""
+        with self._lock:
+            failures, locked_until = self._names.pop(username, (0, None))
+            if locked_until is not None and locked_until > now:
+                self._names[username] = (failures, locked_until)
+                return (locked_until - now).total_seconds()
+            failures += 1
+            if failures >= attempts:
+                locked_until = now + timedelta(seconds=lock_s(failures, attempts))
+            self._names[username] = (failures, locked_until)
+            while len(self._names) > self.capacity:
+                self._names.popitem(last=False)
+            return None
+
+
+class LoginsBusyError(Exception):
+    """More logins at once than the server checks passwords for; try again shortly."""
+
+
+class PasswordChecks:
+    """At most ``workers`` argon2 checks of logins at once (each costs ~0.3 s of a core and
+    64 MiB), and at most ``queue`` more waiting; beyond that a login is refused at once
+    (:class:`LoginsBusyError`: 503 with ``Retry-After``) instead of piling up threads and memory
+    that the running session's server needs."""
+
+    def __init__(self, workers: int, queue: int, wait_s: float = 10.0) -> None:
+        self.capacity = workers + queue
+        self.wait_s = wait_s
+        self._slots = threading.BoundedSemaphore(workers)
+        self._inside = 0  # checking or waiting to
+        self._lock = threading.Lock()
+
+    @contextmanager
+    def slot(self) -> Iterator[None]:
+        with self._lock:
+            if self._inside >= self.capacity:
+                raise LoginsBusyError("too many logins at once; try again in a second")
+            self._inside += 1
+        try:
+            if not self._slots.acquire(timeout=self.wait_s):
+                raise LoginsBusyError("too many logins at once; try again in a second")
+            try:
+                yield
+            finally:
+                self._slots.release()
+        finally:
+            with self._lock:
+                self._inside -= 1
+
+
+@dataclass(frozen=True)
+class LoginThrottle:
+    """What a server keeps to throttle logins: the unknown names' failures and the gate of
+    the password checks."""
+
+    unknown: UnknownNames
+    checks: PasswordChecks
+
+
+def _refuse(db: Session, user: User | None, detail: str) -> None:
+    audit(db, user, "denied", "login", detail=detail)
+    db.commit()
+
+
 def login(
-    db: Session, username: str, password: str, attempts: int, now: datetime | None = None
+    db: Session,
+    username: str,
+    password: str,
+    attempts: int,
+    throttle: LoginThrottle,
+    now: datetime | None = None,
 ) -> Login:
     """Check the password; a new session token. Commits the attempt's outcome.
 
+    The attempt is counted as a failure before the password is checked (one atomic
+    ``UPDATE … RETURNING``), so parallel guesses cannot slip past the count: at most
+    ``attempts`` are checked before the lock. Every outcome costs one argon2 check, so
+    neither a lock nor an unknown name answers faster. Failures are audited.
+
     Raises:
         AuthError: wrong username or password, a disabled account, or a locked one.
+        LoginsBusyError: too many logins at once (nothing counted).
     """
-    now = now or utcnow()
-    user = db.scalar(select(User).where(User.username == username))
-    if user is None:
-        # Same cost as a real check, so timing does not tell which usernames exist.
-        _verify(_DUMMY_HASH, password)
-        raise AuthError("wrong username or password")
-    if user.locked_until is not None and user.locked_until > now:
-        wait = (user.locked_until - now).total_seconds()
+    with throttle.checks.slot():
+        return _login(db, username, password, attempts, throttle.unknown, now or utcnow())
+
+
+def _login(
+    db: Session, username: str, password: str, attempts: int, unknown: UnknownNames, now: datetime
+) -> Login:
+    reserved = db.execute(
+        update(User)
+        .where(User.username == username)
+        .where(or_(User.locked_until.is_(None), User.locked_until <= now))
+        .values(
+            failed_logins=User.failed_logins + 1,
+            # the attempt that reaches the limit locks at once; parallel ones find it locked
+            locked_until=case(
+                (User.failed_logins + 1 >= attempts, now + timedelta(seconds=LOCK_BASE_S)),
+                else_=User.locked_until,
+            ),
+        )
+        .returning(User.id, User.failed_logins)
+        .execution_options(synchronize_session=False)
+    ).first()
+    db.commit()
+    if reserved is None:
+        user = db.scalar(select(User).where(User.username == username))
+        _verify(_DUMMY_HASH, password)  # the same cost as a real check, whatever the reason
+        if user is None:
+            wait = unknown.reserve(username, attempts, now)
+            _refuse(db, None, "unknown username" + (", throttled" if wait else ""))
+            if wait is None:
+                raise AuthError("wrong username or password")
+        else:
+            locked = user.locked_until or now + timedelta(seconds=LOCK_BASE_S)
+            wait = max((locked - now).total_seconds(), 1.0)
+            _refuse(db, user, "refused: locked after failed logins")
         raise AuthError(f"too many failed logins; try again in {wait:.0f} s", wait)
+    user_id, failures = reserved
+    user = db.get_one(User, user_id)
+    db.refresh(user)
     if not _verify(user.password_hash, password) or not user.active:
-        user.failed_logins += 1
-        if user.failed_logins >= attempts:
-            lock = min(LOCK_BASE_S * 2 ** (user.failed_logins - attempts), LOCK_MAX_S)
-            user.locked_until = now + timedelta(seconds=lock)
-        db.commit()
+        if failures >= attempts:
+            user.locked_until = now + timedelta(seconds=lock_s(failures, attempts))
+        _refuse(db, user, f"wrong password or disabled ({failures} in a row)")
         raise AuthError("wrong username or password")
     user.failed_logins = 0
     user.locked_until = None
     if _hasher.check_needs_rehash(user.password_hash):
         user.password_hash = _hasher.hash(password)
     token, csrf = secrets.token_urlsafe(32), secrets.token_urlsafe(24)
+    begins = max(now, utcnow())  # after the check: its time is not idle time of the login
     db.add(
         AuthSession(
             token_hash=_token_hash(token),
             csrf_token=csrf,
             user_id=user.id,
-            created_at=now,
-            last_seen_at=now,
+            created_at=begins,
+            last_seen_at=begins,
         )
     )
     db.commit()
@@ -161,6 +287,14 @@ def session_for_token(
         auth.last_seen_at = now
         db.commit()
     return auth
+
+
+def end_logins(db: Session, user: User, keep: int | None = None) -> None:
+    """Log ``user`` out everywhere but the login ``keep`` (in the caller's transaction):
+    after a new password, a new role or being disabled, no earlier login may go on."""
+    db.execute(
+        delete(AuthSession).where(AuthSession.user_id == user.id, AuthSession.id != (keep or -1))
+    )
 
 
 def logout(db: Session, token: str) -> None:

@@ -9,17 +9,19 @@ from backend.api.deps import (
     COOKIE,
     AdminUser,
     CurrentLogin,
+    LiveSessions,
     SessionDep,
     SettingsDep,
     token_of,
 )
 from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.auth import service
 from backend.auth.schemas import Credentials, LoginOut, TokenOut, UserCreate, UserOut, UserUpdate
 from backend.storage.models import User
 
-router = APIRouter(tags=["auth"])
+router = APIRouter(tags=["auth"], route_class=StrictJsonRoute)
 
 
 def user_out(user: User) -> UserOut:
@@ -33,9 +35,16 @@ def user_out(user: User) -> UserOut:
     )
 
 
-def _login(db: SessionDep, settings: SettingsDep, body: Credentials) -> service.Login:
+def _login(
+    request: Request, db: SessionDep, settings: SettingsDep, body: Credentials
+) -> service.Login:
+    throttle: service.LoginThrottle = request.app.state.login_throttle
     try:
-        return service.login(db, body.username, body.password, settings.login_attempts)
+        return service.login(db, body.username, body.password, settings.login_attempts, throttle)
+    except service.LoginsBusyError as exc:
+        raise HTTPException(
+            status.HTTP_503_SERVICE_UNAVAILABLE, str(exc), headers={"Retry-After": "1"}
+        ) from None
     except service.AuthError as exc:
         if exc.retry_after_s is not None:
             raise HTTPException(
@@ -51,13 +60,14 @@ def _login(db: SessionDep, settings: SettingsDep, body: Credentials) -> service.
     summary="Log in (browser): sets an HttpOnly session cookie",
     responses={
         401: {"description": "wrong username or password"},
-        429: {"description": "locked after too many failures"},
+        429: {"description": "locked after too many failures (Retry-After)"},
+        503: {"description": "too many logins at once (Retry-After)"},
     },
 )
 def login(
     request: Request, response: Response, db: SessionDep, settings: SettingsDep, body: Credentials
 ) -> LoginOut:
-    done = _login(db, settings, body)
+    done = _login(request, db, settings, body)
     secure = settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(
         COOKIE, done.token, httponly=True, secure=secure, samesite="strict", path="/"
@@ -74,11 +84,12 @@ def login(
     summary="Log in (clinic software): a bearer token",
     responses={
         401: {"description": "wrong username or password"},
-        429: {"description": "locked after too many failures"},
+        429: {"description": "locked after too many failures (Retry-After)"},
+        503: {"description": "too many logins at once (Retry-After)"},
     },
 )
-def token(db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:
-    done = _login(db, settings, body)
+def token(request: Request, db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:
+    done = _login(request, db, settings, body)
     audit(db, done.user, "login", "token")
     db.commit()
     return TokenOut(access_token=done.token, idle_timeout_s=settings.idle_timeout_s)
@@ -124,8 +135,20 @@ def create_user(db: SessionDep, admin: AdminUser, body: UserCreate) -> UserOut:
     return user_out(user)
 
 
-@router.patch("/users/{user_id}", tags=["users"], summary="Change an account (admin)")
-def update_user(db: SessionDep, admin: AdminUser, user_id: int, body: UserUpdate) -> UserOut:
+@router.patch(
+    "/users/{user_id}",
+    tags=["users"],
+    summary="Change an account (admin); a new password or disabling ends its logins",
+    responses={409: {"description": "your own account, or one whose live session is running"}},
+)
+def update_user(
+    db: SessionDep,
+    admin: AdminUser,
+    auth: CurrentLogin,
+    live: LiveSessions,
+    user_id: int,
+    body: UserUpdate,
+) -> UserOut:
     user = db.get(User, user_id)
     if user is None:
         raise NotFound("user", user_id)
@@ -134,6 +157,8 @@ def update_user(db: SessionDep, admin: AdminUser, user_id: int, body: UserUpdate
         changed.get("active") is False or changed.get("role") == "therapist"
     ):
         raise Conflict("you cannot disable or demote your own account", user_id=user.id)
+    if changed.get("active") is False:
+        live.refuse_while_live(db, "started_by_id", user_id, f"user {user_id}")
     password = changed.pop("password", None)
     if password is not None:
         try:
@@ -142,6 +167,10 @@ def update_user(db: SessionDep, admin: AdminUser, user_id: int, body: UserUpdate
             raise BadRequest("password", str(exc)) from None
     for name, value in changed.items():
         setattr(user, name, value)
+    if password is not None or changed.get("active") is False or "role" in changed:
+        # a stolen password or token stops working now (an admin's own change keeps the
+        # login that made it)
+        service.end_logins(db, user, keep=auth.id if user.id == admin.id else None)
     audit(
         db,
         admin,

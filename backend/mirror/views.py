@@ -9,8 +9,9 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, File, Form, HTTPException, Request, Response, UploadFile, status
 from sqlalchemy import select
 
-from backend.api.deps import AdminUser, CurrentUser, SessionDep, patient_for
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.mirror import service
 from backend.mirror.schemas import (
@@ -33,7 +34,7 @@ from hardware.sources import (
     TakeRecorder,
 )
 
-router = APIRouter(tags=["mirror"])
+router = APIRouter(tags=["mirror"], route_class=StrictJsonRoute)
 
 REFUSED: dict[int | str, dict[str, Any]] = {
     400: {"description": "the file or stream is refused; the sentence says why"}
@@ -55,7 +56,8 @@ def _take(db: SessionDep, user: CurrentUser, take_id: int, action: str) -> TakeR
 @router.post(
     "/patients/{patient_id}/takes",
     status_code=status.HTTP_201_CREATED,
-    responses=REFUSED,
+    responses={**REFUSED, 413: {"description": "larger than 50 MB"}},
+    max_body_size=MAX_TAKE_BYTES + 1_000_000,  # the file and the form around it
     summary="Upload a take: C3D, marker CSV or angle CSV",
 )
 async def upload_take(
@@ -147,9 +149,15 @@ def get_take(db: SessionDep, user: CurrentUser, take_id: int) -> TakePreview:
     return service.preview(rec)
 
 
-@router.delete("/takes/{take_id}", status_code=status.HTTP_204_NO_CONTENT, summary="Delete a take")
-def delete_take(db: SessionDep, user: CurrentUser, take_id: int) -> Response:
+@router.delete(
+    "/takes/{take_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Delete a take; not while a session plays it",
+    responses={409: {"description": "a live session plays the take; the body names it"}},
+)
+def delete_take(db: SessionDep, user: CurrentUser, live: LiveSessions, take_id: int) -> Response:
     rec = _take(db, user, take_id, "delete")
+    live.refuse_while_live(db, "take_id", take_id, f"take {take_id}")
     db.delete(rec)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -59,6 +59,13 @@ class TherapistAssignment(BaseModel):
     therapist_ids: list[int]
 
 
+RECORD_TEXT_PATTERN = r"^\S(.*\S)?$"
+"""The shape of every short text a record keeps (a range of motion's method among them):
+not empty, no line breaks, no leading or trailing space. Each such text is a valid FHIR
+``string`` (``tests/test_hardening.py`` checks it against the FHIR model): an empty one
+made the patient's FHIR export fail for good."""
+
+
 RomMethod = Literal[
     "goniometer, active", "goniometer, passive", "glove, active", "glove, passive", "manual"
 ]

@@ -6,8 +6,11 @@ from typing import Annotated
 
 from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import or_, select
+from sqlalchemy.orm import Session
 
-from backend.api.deps import AdminUser, CurrentUser, SessionDep, patient_for
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
+from backend.api.errors import NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.patients import service
 from backend.patients.schemas import (
@@ -21,10 +24,17 @@ from backend.patients.schemas import (
     RangeOfMotionOut,
     TherapistAssignment,
 )
-from backend.storage.models import Patient, PatientAssignment, TherapyPlan
+from backend.storage.models import (
+    CalibrationRecord,
+    Patient,
+    PatientAssignment,
+    RangeOfMotionRecord,
+    TherapyPlan,
+    User,
+)
 from hardware.calibration import FlexCalibration
 
-router = APIRouter(prefix="/patients", tags=["patients"])
+router = APIRouter(prefix="/patients", tags=["patients"], route_class=StrictJsonRoute)
 
 
 @router.get("", summary="Patients you may see, optionally filtered by code")
@@ -69,7 +79,7 @@ def update_patient(
     db: SessionDep, user: CurrentUser, patient_id: int, body: PatientUpdate
 ) -> PatientOut:
     patient = patient_for(db, user, patient_id, "update")
-    changed = service.update(db, patient, body)
+    changed = service.update(db, user, patient, body)
     audit(db, user, "update", "patient", patient.id, ", ".join(changed))
     db.commit()
     return service.out(patient)
@@ -78,10 +88,14 @@ def update_patient(
 @router.delete(
     "/{patient_id}",
     status_code=status.HTTP_204_NO_CONTENT,
-    summary="Delete a patient and all their data (admin)",
+    summary="Delete a patient and all their data (admin); not during their session",
+    responses={409: {"description": "a live session is the patient's; the body names it"}},
 )
-def delete_patient(db: SessionDep, user: AdminUser, patient_id: int) -> Response:
+def delete_patient(
+    db: SessionDep, user: AdminUser, live: LiveSessions, patient_id: int
+) -> Response:
     patient = patient_for(db, user, patient_id, "delete")
+    live.refuse_while_live(db, "patient_id", patient_id, f"patient {patient_id}")
     db.delete(patient)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
@@ -180,3 +194,46 @@ def add_calibration(
     rec = service.add_calibration(patient, body)
     db.commit()
     return service.calibration_out(rec)
+
+
+def _retract(
+    db: Session,
+    user: User,
+    patient_id: int,
+    record: RangeOfMotionRecord | CalibrationRecord | None,
+    what: str,
+    record_id: int,
+) -> Response:
+    """Delete a record entered in error; the audit row keeps what it said."""
+    belongs = record is not None and record.patient_id == patient_id
+    kept = "" if record is None or not belongs else f": {service.describe(record)}"
+    resource = "range_of_motion" if what == "range-of-motion" else "calibration"
+    patient_for(db, user, patient_id, "delete", resource, f"{what} {record_id} retracted{kept}")
+    if record is None or not belongs:
+        raise NotFound(f"{what} record", record_id)
+    db.delete(record)
+    db.commit()
+    return Response(status_code=status.HTTP_204_NO_CONTENT)
+
+
+@router.delete(
+    "/{patient_id}/range-of-motion/{record_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Retract a range of motion entered in error (audited with its values); "
+    "to correct one, retract it and record the right one",
+)
+def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id: int) -> Response:
+    record = db.get(RangeOfMotionRecord, record_id)
+    return _retract(db, user, patient_id, record, "range-of-motion", record_id)
+
+
+@router.delete(
+    "/{patient_id}/calibrations/{record_id}",
+    status_code=status.HTTP_204_NO_CONTENT,
+    summary="Retract a calibration entered in error (audited with its values)",
+)
+def retract_calibration(
+    db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
+) -> Response:
+    record = db.get(CalibrationRecord, record_id)
+    return _retract(db, user, patient_id, record, "calibration", record_id)

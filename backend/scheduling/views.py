@@ -9,14 +9,15 @@ from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
 from sqlalchemy import select
 
-from backend.api.deps import CurrentUser, SessionDep, patient_for
+from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
+from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.scheduling import service
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
 from backend.storage.models import Booking, PatientAssignment, User
 
-router = APIRouter(prefix="/bookings", tags=["scheduling"])
+router = APIRouter(prefix="/bookings", tags=["scheduling"], route_class=StrictJsonRoute)
 
 CLASH: dict[int | str, dict[str, Any]] = {
     409: {"description": "clashes with another booking, which the body shows"}
@@ -89,21 +90,25 @@ def get_booking(db: SessionDep, user: CurrentUser, booking_id: int) -> BookingOu
     "/{booking_id}", responses=CLASH, summary="Reschedule: new time, station or parameters"
 )
 def reschedule_booking(
-    db: SessionDep, user: CurrentUser, booking_id: int, body: BookingUpdate
+    db: SessionDep, user: CurrentUser, live: LiveSessions, booking_id: int, body: BookingUpdate
 ) -> BookingOut:
     booking = _booking(db, user, booking_id, "update")
-    service.reschedule(db, booking, body)
+    live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
+    service.reschedule(db, user, booking, body)
     db.commit()
     return service.out(booking)
 
 
 @router.post(
     "/{booking_id}/cancel",
-    responses={409: {"description": "not booked any more"}},
+    responses={409: {"description": "not booked any more, or its session is live"}},
     summary="Cancel a booking (it stays on record)",
 )
-def cancel_booking(db: SessionDep, user: CurrentUser, booking_id: int) -> BookingOut:
+def cancel_booking(
+    db: SessionDep, user: CurrentUser, live: LiveSessions, booking_id: int
+) -> BookingOut:
     booking = _booking(db, user, booking_id, "update")
+    live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
     service.cancel(booking)
     db.commit()
     return service.out(booking)

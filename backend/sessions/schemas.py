@@ -201,3 +201,13 @@ class SessionRecordOut(SessionRecordIn):
     run_id: int
     updated_at: datetime | None = Field(description="None until something was recorded")
     updated_by: str | None = Field(description="the full name of who recorded it last")
+
+
+class StationCommandOut(BaseModel):
+    """What a stop, pause or emergency stop by station did, from the server's memory (the
+    database is not read: it answers even when the database is locked or wrong)."""
+
+    station_id: int
+    run_id: int
+    status: str = Field(description="the session's status after the request")
+    fault: str | None

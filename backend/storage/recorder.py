@@ -9,7 +9,7 @@ the sequence numbers in the stored chunks show the gap.
 from __future__ import annotations
 
 import itertools
-from datetime import UTC, datetime
+from datetime import UTC, datetime, timedelta
 from typing import Any
 
 import numpy as np
@@ -178,15 +178,25 @@ def tracked_statistics(block: SampleBlock) -> tuple[list[FingerStatistic], float
     return out, float(tracked.sum()) * period_s
 
 
-def finish_run(engine: Engine, run_id: int, status: str, reason: str = "") -> None:
+def finish_run(
+    engine: Engine, run_id: int, status: str, reason: str = "", at_last_sample: bool = False
+) -> None:
     """End a run with ``status`` (and why); its per-finger statistics and tracked time
-    (``active_s``) from what was stored (:func:`tracked_statistics`)."""
-    statistics, active_s = tracked_statistics(load_samples(engine, run_id))
+    (``active_s``) from what was stored (:func:`tracked_statistics`).
+
+    It ends now, or with ``at_last_sample`` (a run a crash cut short, swept on the next
+    start) at its last stored sample: the downtime until the restart is no therapy.
+    """
+    block = load_samples(engine, run_id)
+    statistics, active_s = tracked_statistics(block)
     with Session(engine) as session, session.begin():
         run = session.get_one(SessionRun, run_id)
         run.status = status
         run.ended_at = datetime.now(UTC)
         run.active_s = active_s
+        if at_last_sample:  # a sample's t_s is the loop's time since the run started
+            last_s = float(block.t_s[-1]) if block.t_s.size else 0.0
+            run.ended_at = run.started_at + timedelta(seconds=last_s)
         if reason:
             run.end_reason = reason
         run.statistics.clear()
@@ -218,5 +228,6 @@ def abort_interrupted_runs(engine: Engine, server_id: str) -> list[int]:
             "aborted",
             "the server stopped during the session "
             "(crash or power loss); statistics from the samples stored until then",
+            at_last_sample=True,
         )
     return ids
