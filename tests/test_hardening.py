@@ -192,7 +192,7 @@ def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
     patient, other = rig.patient(admin, "P-RETRACT"), rig.patient(admin, "P-OTHER")
     base = f"/api/v1/patients/{patient}"
     wrong = rig.client.post(f"{base}/range-of-motion", headers=admin,
-                            json={**ROM, "source": "typo"}).json()  # fmt: skip
+                            json={**ROM, "source": "glove, passive"}).json()  # fmt: skip
     right = rig.client.post(f"{base}/range-of-motion", headers=admin, json=ROM).json()
     r = rig.client.delete(f"/api/v1/patients/{other}/range-of-motion/{wrong['id']}", headers=admin)
     assert r.status_code == 404
@@ -208,7 +208,7 @@ def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
         (detail,) = db.execute(
             "SELECT detail FROM audit_log WHERE action = 'delete' AND resource = 'range_of_motion'"
         ).fetchone()
-    assert f"range-of-motion {wrong['id']} retracted" in detail and "'typo'" in detail
+    assert f"range-of-motion {wrong['id']} retracted" in detail and "'glove, passive'" in detail
 
 
 def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
