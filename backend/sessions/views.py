@@ -89,7 +89,9 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         end_reason=run.end_reason,
         active_s=run.active_s,
         fault=None if runner is None else runner.fault,
-        pause_reason=None if runner is None or run.status != "paused" else runner.pause_reason,
+        pause_reason=None
+        if runner is None or runner.ended.is_set() or runner.status != "paused"
+        else runner.pause_reason,
         statistics=[
             FingerStatisticOut(
                 finger=s.finger,
