@@ -197,8 +197,10 @@ def pamdash_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, the
             s[STARTED] = 1.0
         # The reference's velocity, low-passed: a live source's setpoint arrives in
         # steps whose difference quotient the feed-forward would amplify.
+        # The filter's lag is made good with the desired acceleration where the trajectory
+        # gives one (a live source gives none, and its steps are what is filtered).
         s[REF_VELOCITY] += dt / (p[REF_FILTER] + dt) * (yd_dot[i] - s[REF_VELOCITY])
-        ref_velocity = s[REF_VELOCITY]
+        ref_velocity = s[REF_VELOCITY] + p[REF_FILTER] * yd_ddot[i]
         alpha, beta = alpha_beta_gains(p[NOISE_RATIO] * dt * dt)
         predicted = s[THETA_HAT] + dt * s[OMEGA_HAT]
         innovation = theta[i] - predicted
