@@ -26,7 +26,7 @@ from hardware.config import SerialGloveConfig, make_driver
 from hardware.errors import HardwareError
 from hardware.loop import ControlLoop
 from hardware.safety import SafetySupervisor
-from pamcore.controllers import ControllerSetup, make_controller
+from pamcore.controllers import DEFAULT_CONTROLLER, ControllerSetup, make_controller
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
@@ -40,7 +40,7 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=30.0, help="seconds")
     parser.add_argument("--peak", type=float, default=1.2, help="peak flexion, rad")
     parser.add_argument("--cycle", type=float, default=25.0, help="cycle period, s")
-    parser.add_argument("--controller", default="rbfnno-ff")
+    parser.add_argument("--controller", default=DEFAULT_CONTROLLER)
     args = parser.parse_args()
 
     trajectory = PassiveTrajectory(np.full(N_FINGERS, args.peak), args.cycle)

@@ -269,7 +269,10 @@ def test_chamber_a_pressure_bends_the_fingers_and_vent_releases_them(glove: Seri
     assert last.healthy and glove.last_status == Status(0)
 
     glove.vent()
-    frames = run(glove, 2.0, until=lambda f: bool(np.all(f.pressures_kpa < 5.0)))
+    # The worn finger lags its chamber (the twin's damping, docs/plant.md): wait until
+    # both the pressures and the fingers have come down, 2 s at most.
+    frames = run(glove, 2.0, until=lambda f: bool(
+        np.all(f.pressures_kpa < 5.0) and np.all(f.angles_rad < last.angles_rad)))  # fmt: skip
     assert np.all(frames[-1].pressures_kpa < 5.0), frames[-1].pressures_kpa
     assert glove.last_status == Status.VENTED
     assert np.all(frames[-1].angles_rad < last.angles_rad)
