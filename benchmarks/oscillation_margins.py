@@ -8,6 +8,10 @@ alarms the supervisor raised. The "never trips / must trip" table of ``docs/safe
 comes from this::
 
     python benchmarks/oscillation_margins.py [--duration 500] [--controller NAME ...]
+        [--family N]
+
+``--family N`` runs pamdash's controller instead on N hands of the robustness family
+(``pamcore.robustness.varied_plant``, seed 0), through the supervisor.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from hardware.supervised import run_supervised
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant_config import PlantConfig
+from pamcore.robustness import varied_plant
 from pamcore.simulation import TrackingRun
 from pamcore.tracking import TrackingExperiment
 
@@ -57,11 +62,39 @@ def largest_window_rms(run: TrackingRun, dt_s: float) -> tuple[FloatArray, Float
     return largest[:N_FINGERS], largest[N_FINGERS:].reshape(2, N_FINGERS).T
 
 
+def family(hands: int, duration_s: float) -> None:
+    """pamdash's controller on ``hands`` hands of the robustness family, supervised."""
+    rng = np.random.default_rng(0)
+    print(f"{platform.node()}, {time.strftime('%Y-%m-%d')}: pamdash on {hands} hands of the "
+          f"robustness family, passive protocol, {duration_s:g} s each, supervised")  # fmt: skip
+    latched_hands = 0
+    for k in range(hands):
+        plant = varied_plant(PlantConfig.paper_twin(), rng)
+        experiment = TrackingExperiment("pamdash", plant, "passive", duration_s, 0.01, seed=k)
+        result = run_supervised(experiment)
+        error, pressure = largest_window_rms(result.run, 0.01)
+        kinds = sorted({e.alarm.value for _, e in result.alarms})
+        latched = [e for _, e in result.alarms if e.latched]
+        latched_hands += bool(latched)
+        run = result.run
+        past = np.maximum(run.true_angle_rad - run.desired_rad.max(axis=0),
+                          run.desired_rad.min(axis=0) - run.true_angle_rad).max()  # fmt: skip
+        print(f"  hand {k:>2}: error {error.max():.4f} rad, chamber A {pressure[:, 0].max():.2f} "
+              f"kPa, B {pressure[:, 1].max():.2f} kPa; true angle past the prescription "
+              f"{max(past, 0.0):.3f} rad; events {len(result.alarms)} {kinds}"
+              f"{'; LATCHED ' + latched[0].message if latched else ''}")  # fmt: skip
+    print(f"hands with a latched alarm: {latched_hands} of {hands}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=500.0, help="simulated s")
     parser.add_argument("--controller", action="append", choices=list(RUNS), default=None)
+    parser.add_argument("--family", type=int, default=0, help="hands of the robustness family")
     args = parser.parse_args()
+    if args.family > 0:
+        family(args.family, args.duration)
+        return
     limits = SafetyLimits()
     print(f"{platform.node()}, {time.strftime('%Y-%m-%d')}: passive protocol (25 s cycle), "
           f"{args.duration:g} s, supervised; thresholds {limits.oscillation_error_rad:g} rad, "

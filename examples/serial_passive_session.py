@@ -10,8 +10,9 @@ then run, in another::
     .venv/bin/python examples/serial_passive_session.py --port /dev/pts/3 --duration 30
 
 It connects, runs passive flexion/extension (1.2 rad peak, 25 s cycle by default) with
-our RBFNNO-ff through the safety supervisor, prints each finger's tracking error and the
-safety events, and vents the glove at the end, or at once on Ctrl-C.
+the product's controller (pamdash's, ``--controller default``) through the safety
+supervisor, prints each finger's tracking error and the safety events, and vents the
+glove at the end, or at once on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ def main() -> int:
     parser.add_argument("--duration", type=float, default=30.0, help="seconds")
     parser.add_argument("--peak", type=float, default=1.2, help="peak flexion, rad")
     parser.add_argument("--cycle", type=float, default=25.0, help="cycle period, s")
-    parser.add_argument("--controller", default="rbfnno-ff")
+    # rbfnno-ff rings in chamber A on the re-identified twin and the supervisor vents it.
+    parser.add_argument("--controller", default="default")
     args = parser.parse_args()
 
     trajectory = PassiveTrajectory(np.full(N_FINGERS, args.peak), args.cycle)

@@ -184,6 +184,7 @@ class ControlLoop:
         self.controller.step(zeros, zeros, zeros, zeros, zeros, self.period_s)
         self.controller.reset()
         estimate_velocity(zeros, zeros.copy(), zeros.copy(), self.period_s, VELOCITY_FILTER_S)
+        self.supervisor.warm_up()
 
     def run(self, duration_s: float | None = None, watchdog: bool = False) -> None:
         """Run in this thread, for ``duration_s`` of trajectory time or until :meth:`stop`.

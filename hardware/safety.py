@@ -512,6 +512,21 @@ class SafetySupervisor:
             m = self.limits.overshoot_margin_rad
             self._prescription_edges = (peak + m, rest - m)
 
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the per-period kernels, on copies: a cold
+        cache would make the control loop's first period late. Changes nothing."""
+        zeros = np.zeros(N_FINGERS)
+        pressures = np.zeros((N_FINGERS, 2))
+        nan2 = np.full((N_FINGERS, 2), math.nan)
+        _finger_fault(zeros, pressures, zeros, True, self.period_s, 0.0, zeros + 1.0,
+                      zeros + 1.0, -1.0, 1.0, -1.0, 1.0, 1.0, 1.0, zeros, zeros,
+                      np.full(N_FINGERS, math.nan), pressures.copy(), 1.0, 1.0, nan2.copy(),
+                      1.0, 1.0)  # fmt: skip
+        _cap_and_rise(zeros.copy(), zeros.copy(), zeros, zeros, 1.0, 1.0, 1.0)
+        _hold_kernel(zeros.copy(), zeros.copy(), zeros, zeros, zeros, zeros + 1.0, zeros - 1.0,
+                     zeros, nan2, nan2.copy(), np.zeros((N_FINGERS, 2), dtype=np.bool_),
+                     nan2.copy(), 0.0, math.inf, 1.0, 1.0)  # fmt: skip
+
     # -- per-period checks -----------------------------------------------------
 
     def link_lost(self, reason: str) -> None:

@@ -105,6 +105,8 @@ def test_a_real_lsl_stream_drives_the_simulated_glove() -> None:
     outlet = pylsl.StreamOutlet(info)
     traj = PassiveTrajectory(peak_rad=np.full(5, 1.0), period_s=4.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, 0.01))
+    # The product's controller: the plain PID lags a 4 s cycle by about 0.24 rad RMS, and
+    # this passed with it only when the loop process started late enough to miss a cycle.
     spec = LoopSpec(
         SimulatedGloveConfig(),
         DEFAULT_CONTROLLER,
