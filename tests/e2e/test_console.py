@@ -324,6 +324,8 @@ def test_mirror_mode_from_an_uploaded_take(
 
     page.on("dialog", native_dialog)
     form.get_by_test_id("take-delete").click()
+    # The ended session has left the header's live count (the page learns it by polling).
+    expect(page.get_by_text(re.compile(r"\d+ sessions? live"))).to_have_count(0, timeout=20_000)
     # Asked in the page, not in a native dialog: Escape still reaches the emergency stop.
     page.keyboard.press("Escape")
     expect(page.get_by_test_id("estop-result")).to_have_text("Nothing is running.")
