@@ -65,7 +65,9 @@ class SweepResult:
         }
 
 
-def _hold(twin: DigitalTwin, pa: float, pb: float, hold_s: float) -> FloatArray:
+def hold_reading(twin: DigitalTwin, pa: float, pb: float, hold_s: float) -> FloatArray:
+    """Hold chambers A and B (kPa, every finger) for ``hold_s``; the sensor's mean over the
+    hold's last second (the whole hold if shorter), rad ``(5,)``."""
     steps = round(hold_s / SWEEP_DT_S)
     tail = min(steps, round(1.0 / SWEEP_DT_S))
     a = np.full(N_FINGERS, pa)
@@ -86,8 +88,8 @@ def quasi_static_sweep(
     """Chamber A up to 180 kPa and back down, then chamber B up to 60 kPa, on the twin."""
     twin = DigitalTwin(plant, seed)
     up = np.arange(0.0, CHAMBER_A_MAX_KPA + 1e-9, step_kpa)
-    rising = np.array([_hold(twin, p, 0.0, hold_s) for p in up])
-    falling = np.array([_hold(twin, p, 0.0, hold_s) for p in up[::-1]])[::-1]
+    rising = np.array([hold_reading(twin, p, 0.0, hold_s) for p in up])
+    falling = np.array([hold_reading(twin, p, 0.0, hold_s) for p in up[::-1]])[::-1]
     up_b = np.arange(0.0, CHAMBER_B_MAX_KPA + 1e-9, step_kpa / 3.0)
-    extension = np.array([_hold(twin, 0.0, p, hold_s) for p in up_b])
+    extension = np.array([hold_reading(twin, 0.0, p, hold_s) for p in up_b])
     return SweepResult(up, rising, falling, up_b, extension)

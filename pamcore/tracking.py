@@ -12,10 +12,10 @@ from pamcore.controllers import Controller, ControllerSetup, make_controller
 from pamcore.exceptions import ParameterError
 from pamcore.metrics import WINDOW_S, FingerStatistics
 from pamcore.model import FloatArray
-from pamcore.parameters import N_FINGERS
 from pamcore.plant import DigitalTwin, pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import TrackingRun, simulate
+from pamcore.sweep import hold_reading
 from pamcore.trajectories import PaperSine, PassiveTrajectory, Trajectory
 
 TRAJECTORIES = ("paper-sine", "passive")
@@ -71,18 +71,7 @@ def inflation_sweep(
     each reading is the mean of the sensor over the hold's last second.
     """
     twin = DigitalTwin(plant, seed)
-    dt = 0.01
-    steps = round(hold_s / dt)
-    tail = min(steps, round(1.0 / dt))
-    zeros = np.zeros(N_FINGERS)
-    out = np.empty((len(pressures_kpa), N_FINGERS))
-    for k, p in enumerate(pressures_kpa):
-        readings = np.empty((steps, N_FINGERS))
-        for j in range(steps):
-            twin.step(np.full(N_FINGERS, p), zeros, dt)
-            readings[j] = twin.measure()[0]
-        out[k] = readings[-tail:].mean(axis=0)
-    return out
+    return np.array([hold_reading(twin, p, 0.0, hold_s) for p in pressures_kpa])
 
 
 def identified_hysteresis(plant: PlantConfig, seed: int = 0) -> FloatArray:

@@ -20,6 +20,7 @@ from pamcore.controllers.pamdash import (
     alpha_beta_gains,
     make_pamdash,
 )
+from pamcore.controllers.settings import controller_settings
 from pamcore.exceptions import ParameterError
 from pamcore.metrics import high_passed_rms
 from pamcore.parameters import FINGERS, N_FINGERS
@@ -142,7 +143,7 @@ def test_observer_gains_are_the_steady_state_kalman_gains() -> None:
 )
 def test_bad_settings_name_the_setting(overrides: dict[str, float], field: str) -> None:
     with pytest.raises(ParameterError, match=field):
-        PamdashSettings().with_overrides(overrides)
+        controller_settings("pamdash", overrides)
 
 
 def test_robust_on_a_family_of_hands_it_was_not_tuned_on() -> None:

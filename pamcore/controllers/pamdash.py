@@ -35,7 +35,7 @@ from numba import njit
 from pamcore.calibration import calibrate_finger_load
 from pamcore.controllers.base import Controller, pack_split
 from pamcore.controllers.setup import ControllerSetup
-from pamcore.exceptions import ParameterError, require_finite_in_range
+from pamcore.exceptions import require_finite_in_range
 from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
 
@@ -134,15 +134,6 @@ class PamdashSettings:
             low, high = SETTING_RANGES[f.name]
             require_finite_in_range(f.name, getattr(self, f.name), low, high)
 
-    def with_overrides(self, overrides: dict[str, float]) -> PamdashSettings:
-        """A copy with some settings changed (validated): ``--set NAME=VALUE``."""
-        unknown = sorted(set(overrides) - {f.name for f in fields(self)})
-        if unknown:
-            allowed = ", ".join(f.name for f in fields(self))
-            raise ParameterError(unknown[0], f"unknown setting; allowed: {allowed}")
-        values = {f.name: getattr(self, f.name) for f in fields(self)}
-        return PamdashSettings(**{**values, **overrides})
-
 
 SETTING_RANGES: dict[str, tuple[float, float]] = {
     "kp": (0.0, 5000.0),
@@ -165,7 +156,8 @@ SETTING_RANGES: dict[str, tuple[float, float]] = {
     "rate_kpa_s": (1.0, 1e5),
     "reference_filter_s": (0.0, 1.0),
 }
-"""Allowed range of each setting, inclusive (``docs/control.md``)."""
+"""Allowed range of each setting, inclusive (``docs/control.md``); ``--set`` goes through
+:mod:`pamcore.controllers.settings`."""
 
 
 @njit(cache=True)

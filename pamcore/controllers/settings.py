@@ -62,11 +62,7 @@ SETTINGS: dict[str, SettingsKind] = {
     "rbfnno-ff": SettingsKind(
         (*RBF_SETTINGS, *FEEDFORWARD_SETTINGS), FeedforwardSettings, _feedforward
     ),
-    "pamdash": SettingsKind(
-        tuple(f.name for f in fields(PamdashSettings)),
-        PamdashSettings,
-        lambda s, o: s.with_overrides(dict(o)),
-    ),
+    "pamdash": _flat(PamdashSettings),
 }
 """Every controller's settings, by the names of :data:`pamcore.controllers.CONTROLLERS`."""
 
