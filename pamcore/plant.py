@@ -241,6 +241,36 @@ def update_setpoints(params: FloatArray, state: FloatArray, cmd_a: FloatArray,
 
 
 @njit(cache=True)
+def _substeps(p: FloatArray, dt: float, substeps: int) -> int:
+    """At least ``substeps``, more for a finger whose fastest rate needs them (plant_step)."""
+    return int(max(substeps, math.ceil(dt * p[FASTEST_RATE] / RK4_RATE_STEP)))
+
+
+@njit(cache=True)
+def _rk4_substep(p: FloatArray, x: FloatArray, ra: float, rb: float, dra: float, drb: float,
+                 sa: float, sb: float, h: float, k1: FloatArray, k2: FloatArray,
+                 k3: FloatArray, k4: FloatArray, tmp: FloatArray) -> None:  # fmt: skip
+    """One classical RK4 sub-step of length ``h`` of one finger's state ``x``, in place.
+
+    The disturbance on the chambers (``ra``, ``rb``) rises by ``dra``, ``drb`` over the
+    sub-step (0 for the ripple, held over a step; the change of a recorded pressure when
+    replaying); the valves' setpoints ``sa``, ``sb`` are held.
+    """
+    _derivative(p, x, ra, rb, sa, sb, k1)
+    for j in range(N_CONTINUOUS):
+        tmp[j] = x[j] + 0.5 * h * k1[j]
+    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, k2)
+    for j in range(N_CONTINUOUS):
+        tmp[j] = x[j] + 0.5 * h * k2[j]
+    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, k3)
+    for j in range(N_CONTINUOUS):
+        tmp[j] = x[j] + h * k3[j]
+    _derivative(p, tmp, ra + dra, rb + drb, sa, sb, k4)
+    for j in range(N_CONTINUOUS):
+        x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
 def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
                ripple_noise: FloatArray, dt: float, substeps: int) -> None:  # fmt: skip
     """Advance every finger by ``dt`` seconds (RK4, at least ``substeps`` sub-steps).
@@ -264,21 +294,10 @@ def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: 
         rb = x[RIPPLE_B]
         sa = x[SETPOINT_A]
         sb = x[SETPOINT_B]
-        n = max(substeps, math.ceil(dt * p[FASTEST_RATE] / RK4_RATE_STEP))
+        n = _substeps(p, dt, substeps)
         h = dt / n
         for _ in range(n):
-            _derivative(p, x, ra, rb, sa, sb, k1)
-            for j in range(N_CONTINUOUS):
-                tmp[j] = x[j] + 0.5 * h * k1[j]
-            _derivative(p, tmp, ra, rb, sa, sb, k2)
-            for j in range(N_CONTINUOUS):
-                tmp[j] = x[j] + 0.5 * h * k2[j]
-            _derivative(p, tmp, ra, rb, sa, sb, k3)
-            for j in range(N_CONTINUOUS):
-                tmp[j] = x[j] + h * k3[j]
-            _derivative(p, tmp, ra, rb, sa, sb, k4)
-            for j in range(N_CONTINUOUS):
-                x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+            _rk4_substep(p, x, ra, rb, 0.0, 0.0, sa, sb, h, k1, k2, k3, k4, tmp)
 
 
 @njit(cache=True)
@@ -425,25 +444,14 @@ def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray
         theta_out[0, i] = 0.0
         for k in range(n - 1):
             dt = t_s[k + 1] - t_s[k]
-            m = max(substeps, math.ceil(dt * p[FASTEST_RATE] / RK4_RATE_STEP))
+            m = _substeps(p, dt, substeps)
             h = dt / m
             pa0 = pressure_a[k, i]
             pb0 = pressure_b[k, i]
             dpa = (pressure_a[k + 1, i] - pa0) / m
             dpb = (pressure_b[k + 1, i] - pb0) / m
             for s in range(m):
-                a0 = pa0 + s * dpa
-                b0 = pb0 + s * dpb
-                _derivative(p, x, a0, b0, 0.0, 0.0, k1)
-                for j in range(N_CONTINUOUS):
-                    tmp[j] = x[j] + 0.5 * h * k1[j]
-                _derivative(p, tmp, a0 + 0.5 * dpa, b0 + 0.5 * dpb, 0.0, 0.0, k2)
-                for j in range(N_CONTINUOUS):
-                    tmp[j] = x[j] + 0.5 * h * k2[j]
-                _derivative(p, tmp, a0 + 0.5 * dpa, b0 + 0.5 * dpb, 0.0, 0.0, k3)
-                for j in range(N_CONTINUOUS):
-                    tmp[j] = x[j] + h * k3[j]
-                _derivative(p, tmp, a0 + dpa, b0 + dpb, 0.0, 0.0, k4)
-                for j in range(N_CONTINUOUS):
-                    x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                _rk4_substep(
+                    p, x, pa0 + s * dpa, pb0 + s * dpb, dpa, dpb, 0.0, 0.0, h, k1, k2, k3, k4, tmp
+                )
             theta_out[k + 1, i] = x[THETA]
