@@ -24,6 +24,7 @@ from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
 from hardware.driver import GloveDriver, SupervisedCommand
 from hardware.errors import HardwareError
+from hardware.hand_identification import StartupIdentification
 from hardware.safety import SafetySupervisor
 from pamcore.controllers import Controller
 from pamcore.exceptions import require_finite_in_range
@@ -75,10 +76,10 @@ class LoopSample:
     pressure_kpa: FloatArray
     safety_state: str
     late_s: float
-    commanded: bool
-    """The supervisor sent the controller's command this period: the glove was tracking.
-    False while paused, faulted, vented or with the link lost; statistics count only
-    the periods where it is true."""
+    tracking: bool
+    """The supervisor sent the tracking controller's command this period. False while
+    paused, faulted, vented, with the link lost, or while the hand is being identified at
+    the start (``startup``); statistics count only the periods where it is true."""
     clock_s: float = 0.0
     """When the sample was made, on the loop's clock (``time.perf_counter`` in real time,
     which is CLOCK_MONOTONIC: comparable across processes, for latency measurements)."""
@@ -106,10 +107,14 @@ class ControlLoop:
         supervisor: SafetySupervisor,
         period_s: float = 0.01,
         clock: Clock | None = None,
+        startup: StartupIdentification | None = None,
     ) -> None:
         require_finite_in_range("period_s", period_s, MIN_PERIOD_S, MAX_PERIOD_S)
         self.driver = driver
         self.controller = controller
+        self.startup = startup
+        """Identifies the hand before tracking starts (:mod:`hardware.hand_identification`):
+        its periods hold the trajectory's clock, as a pause does, and do not count."""
         self.trajectory = trajectory
         self.supervisor = supervisor
         bounds = trajectory.bounds()
@@ -244,8 +249,12 @@ class ControlLoop:
             self._resets_seen = sup.reset_count
             self.controller.reset()
             self._have_previous = False
+            if self.startup is not None:
+                self.startup.restart()
         if self._pause.is_set():
             return self._tick_paused(k, t_s, late_s)
+        if self.startup is not None and not self.startup.done:
+            return self._tick_identifying(k, t_s, late_s)
         self._trajectory_k = k - self._held_periods
         desired, desired_vel, desired_acc = self._desired(self._trajectory_k)
         try:
@@ -282,11 +291,40 @@ class ControlLoop:
         sup.vent()
         self.controller.reset()
         self._have_previous = False
+        if self.startup is not None:
+            self.startup.restart()
         return self._publish(t_s, desired, np.asarray(frame.angles_rad), frame.pressures_kpa, None,
                              late_s)  # fmt: skip
 
+    def _tick_identifying(self, k: int, t_s: float, late_s: float) -> LoopSample:
+        """A period of the start-up identification: its protocol's pressures through the
+        supervisor, the trajectory's clock held at its start (no setpoint is tracked, so
+        the supervisor watches pressures for oscillation, not the tracking error)."""
+        startup = self.startup
+        assert startup is not None
+        sup = self.supervisor
+        self._held_periods = k + 1 - self._trajectory_k
+        desired = self._desired(self._trajectory_k)[0]
+        try:
+            frame = self.driver.read_frame()
+        except HardwareError as exc:
+            sup.link_lost(str(exc))
+            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
+                                 None, late_s)  # fmt: skip
+        sup.check_frame(frame)
+        angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
+        pa, pb = startup.command()
+        sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
+        identified = startup.record(angles, sent)
+        if identified is not None:
+            self.controller = identified
+            self._have_previous = False
+        return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
+                             tracking=False)  # fmt: skip
+
     def _publish(self, t_s: float, desired: FloatArray, angles: FloatArray, pressures: FloatArray,
-                 cmd: SupervisedCommand | None, late_s: float) -> LoopSample:  # fmt: skip
+                 cmd: SupervisedCommand | None, late_s: float, tracking: bool = True,
+                 ) -> LoopSample:  # fmt: skip
         zeros = np.zeros(N_FINGERS)
         self._sequence += 1
         sample = LoopSample(
@@ -300,7 +338,7 @@ class ControlLoop:
             pressure_kpa=np.asarray(pressures),
             safety_state=self.supervisor.state,
             late_s=late_s,
-            commanded=cmd is not None,
+            tracking=cmd is not None and tracking,
             clock_s=self.clock.now(),
         )
         self.samples.publish(sample)

@@ -24,15 +24,19 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection
 from typing import Any
 
+import numpy as np
+
 from hardware.clock import MonotonicClock
 from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
 from hardware.errors import HardwareError
+from hardware.hand_identification import StartupIdentification
 from hardware.loop import ControlLoop, LoopSample, LoopTiming, realtime_priority
 from hardware.mirror import MirrorSpec, MirrorTrajectory, open_source
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
 from hardware.sources import AngleSource
-from pamcore.controllers import ControllerSetup, make_controller
+from pamcore.controllers import Controller, ControllerSetup, make_controller
 from pamcore.exceptions import PamcoreError
+from pamcore.hand_model import HandModel, startup_schedule, with_hand_model
 from pamcore.trajectories import Trajectory
 
 log = logging.getLogger(__name__)
@@ -58,6 +62,10 @@ class LoopSpec:
     mirror: MirrorSpec | None = None
     """A live mirror session: the child opens the source and follows it instead of
     ``trajectory`` (which then only placed the controller's RBF centres)."""
+    identify_target_rad: tuple[float, ...] | None = None
+    """Identify the hand before tracking (:mod:`hardware.hand_identification`), bending
+    each finger at most to this angle, rad (0: that finger is left at rest); the
+    identified :class:`~pamcore.hand_model.HandModel` goes to the parent with the events."""
 
 
 def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
@@ -102,7 +110,7 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
                                       m.max_rate_rad_s, notify=supervisor.notify,
                                       pause=pause_loop)  # fmt: skip
     loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
-                       supervisor, spec.period_s)  # fmt: skip
+                       supervisor, spec.period_s, startup=_startup(spec, events))  # fmt: skip
     loops.append(loop)
     signal.signal(signal.SIGUSR1, lambda *_: supervisor.emergency_stop("signal SIGUSR1"))
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
@@ -158,6 +166,24 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         _flush_or_drop((samples, events), FLUSH_TIMEOUT_S)
         with contextlib.suppress(OSError):  # the parent may be gone
             conn.send(("stopped", loop.timing()))
+
+
+def _startup(spec: LoopSpec, events: Any) -> StartupIdentification | None:
+    """The start-up identification ``spec`` asks for; its result joins the events queue."""
+    if spec.identify_target_rad is None:
+        return None
+    model = spec.setup.model
+    schedule = startup_schedule(model, np.asarray(spec.identify_target_rad), spec.period_s,
+                                spec.setup.limits.bias_kpa, spec.setup.hysteresis_n_m)  # fmt: skip
+
+    def build(hand: HandModel) -> Controller:
+        return make_controller(spec.controller, with_hand_model(spec.setup, hand))
+
+    def tell(hand: HandModel) -> None:
+        with contextlib.suppress(queue.Full):
+            events.put_nowait(hand)
+
+    return StartupIdentification(schedule, model, build, tell)
 
 
 def _flush_or_drop(queues: tuple[Any, ...], timeout_s: float) -> None:
@@ -280,7 +306,8 @@ class LoopProcess:
         """Samples received since the last call (oldest first; some may have been dropped)."""
         return self.drain(self._samples)
 
-    def events(self) -> list[SafetyEvent]:
+    def events(self) -> list[SafetyEvent | HandModel]:
+        """Safety events, and the hand identified at the start (once, if asked for)."""
         return self.drain(self._events)
 
     def stop(self, timeout_s: float = 10.0) -> None:

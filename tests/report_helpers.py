@@ -74,7 +74,7 @@ def synthetic_samples(spec: SyntheticSession, first_sequence: int = 1) -> Iterat
                 pressure_kpa=pressure[i],
                 safety_state="ok",
                 late_s=0.0,
-                commanded=True,
+                tracking=True,
             )
 
 

@@ -24,7 +24,7 @@ def _sample(clock_s: float, index_rad: float) -> LoopSample:
         safety_state="ok",
         late_s=0.0,
         clock_s=clock_s,
-        commanded=True,
+        tracking=True,
     )
 
 

@@ -12,7 +12,7 @@ import pytest
 from hardware.config import SerialGloveConfig, SimulatedGloveConfig
 from hardware.errors import HardwareError
 from hardware.process import LoopProcess, LoopSpec
-from hardware.safety import Alarm, SafetyLimits
+from hardware.safety import Alarm, SafetyEvent, SafetyLimits
 from pamcore.controllers import ControllerSetup
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
@@ -29,7 +29,7 @@ def _spec() -> LoopSpec:
 def _wait_for(proc: LoopProcess, alarm: Alarm, timeout_s: float = 2.0) -> float:
     start = time.perf_counter()
     while time.perf_counter() - start < timeout_s:
-        if any(e.alarm is alarm for e in proc.events()):
+        if any(isinstance(e, SafetyEvent) and e.alarm is alarm for e in proc.events()):
             return time.perf_counter() - start
         time.sleep(0.002)
     raise AssertionError(f"no {alarm} within {timeout_s} s")

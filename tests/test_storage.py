@@ -238,7 +238,7 @@ def test_statistics_count_only_the_time_the_glove_was_tracking(engine: Engine) -
     recorder.flush()
     finish_run(engine, run_id, "faulted")
 
-    tracking = np.array([s.commanded for s in samples])
+    tracking = np.array([s.tracking for s in samples])
     # Tracking: not paused and the supervisor not faulted (the e-stop, or an alarm of its
     # own while the glove catches up after the pause).
     expected = np.array([s.safety_state == "ok" for s in samples])

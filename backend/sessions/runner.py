@@ -39,6 +39,7 @@ from backend.telemetry.channel import TelemetryChannel
 from hardware.loop import LoopSample
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyEvent
+from pamcore.hand_model import PROTOCOL_S, HandModel
 from pamcore.parameters import finger_index
 from pamcore.trajectories import PassiveTrajectory
 
@@ -65,8 +66,9 @@ def _finite(values: np.ndarray) -> list[float | None]:
     return [round(float(v), 5) if math.isfinite(v) else None for v in values.ravel()]
 
 
-def sample_message(s: LoopSample, status: str) -> dict[str, Any]:
-    """The telemetry message of one sample: rad and kPa, NaN as null."""
+def sample_message(s: LoopSample, status: str, identifying: float | None = None) -> dict[str, Any]:
+    """The telemetry message of one sample: rad and kPa, NaN as null; while the hand is
+    identified at the start, how far that is (0-1, else null)."""
     return {
         "type": "sample",
         "sequence": s.sequence,
@@ -81,6 +83,8 @@ def sample_message(s: LoopSample, status: str) -> dict[str, Any]:
         "command_b_kpa": _finite(s.command_b_kpa),
         "safety_state": s.safety_state,
         "status": status,
+        "tracking": s.tracking,
+        "identifying": identifying,
     }
 
 
@@ -145,6 +149,9 @@ class SessionRunner:
         self._halt = threading.Event()
         self._thread: threading.Thread | None = None
         self.status = "running"
+        self.identifying = spec.identify_target_rad is not None
+        """The hand is being identified before tracking starts (``docs/control.md``)."""
+        self.identification_progress = 0.0
         self.fault: str | None = None
         self.pause_reason: str | None = None
         self.ended = threading.Event()
@@ -201,11 +208,16 @@ class SessionRunner:
             self._recorder.add(samples)
         except SQLAlchemyError as exc:  # busy or unreachable: the recorder keeps its buffer
             self._database_trouble(exc)
-        for event in events:
-            self._on_event(event, samples)
+        self._on_events(events, samples)
         if samples:
             newest = samples[-1]
-            self.telemetry.publish(sample_message(newest, self.status))
+            if self.identifying:
+                # Loop time since the start: the protocol's (a pause starts it over, so
+                # this is a lower bound of what is left, never more than 99 % until done).
+                self.identification_progress = round(min(newest.t_s / PROTOCOL_S, 0.99), 3)
+            self.telemetry.publish(sample_message(
+                newest, self.status, self.identification_progress if self.identifying else None
+            ))  # fmt: skip
             if self._on_frame is not None:
                 self._on_frame(newest)
         with self._lock:
@@ -214,6 +226,25 @@ class SessionRunner:
                 self._pause_locked(
                     f"no one has watched the session for {unwatched:.0f} s", "unattended"
                 )
+
+    def _on_events(self, events: list[SafetyEvent | HandModel], samples: list[LoopSample]) -> None:
+        for event in events:
+            if isinstance(event, HandModel):
+                self._on_hand_identified(event)
+            else:
+                self._on_event(event, samples)
+
+    def _on_hand_identified(self, hand: HandModel) -> None:
+        stored = hand.to_json()
+
+        def write(db: Session) -> None:
+            run = db.get(SessionRun, self.run_id)
+            if run is not None:
+                run.hand_model = stored
+
+        self._write(write)
+        self.identifying = False
+        self._store_event("hand_identified", "low", hand.summary())
 
     def _on_event(self, event: SafetyEvent, samples: list[LoopSample]) -> None:
         self._store_event(
@@ -398,8 +429,7 @@ class SessionRunner:
     def _pump_remaining(self) -> None:
         samples = self._proc.samples()
         self._recorder.extend(samples)
-        for event in self._proc.events():
-            self._on_event(event, samples)
+        self._on_events(self._proc.events(), samples)
 
     # -- requests (API threads) ------------------------------------------------------------
 

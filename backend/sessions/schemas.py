@@ -23,6 +23,28 @@ reason in ``end_reason``) for the audit, but not a session: reports, adherence, 
 and FHIR leave it out."""
 
 
+HandModelChoice = Literal["identify", "previous", "nominal"]
+
+
+class HandFingerOut(BaseModel):
+    """One finger of an identified hand (``docs/control.md``)."""
+
+    flexion_stiffness_n_m_rad: float | None
+    hysteresis_n_m: float | None
+    determined: bool
+    residual_rad: float | None = Field(description="the fit's RMS residual, as an angle")
+    moved_rad: float | None = Field(description="how far the finger moved in the protocol")
+    note: str = Field(description="why the finger is not determined; empty if it is")
+
+
+class HandModelOut(BaseModel):
+    """The hand the controller started from: identified at this session's start
+    (``identified``) or reused from an earlier one (``session N``)."""
+
+    source: str
+    fingers: dict[Finger, HandFingerOut]
+
+
 class ControllerSettings(BaseModel):
     """The controller and its settings: pamdash's own by default (``docs/control.md``); the
     paper's RBFNNO and the others are research controllers. ``nodes`` is for RBF networks."""
@@ -32,6 +54,13 @@ class ControllerSettings(BaseModel):
     name: ControllerName = cast(ControllerName, DEFAULT_CONTROLLER)
     nodes: Annotated[int, Field(ge=2, le=50, description="RBF hidden nodes")] = 10
     seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+    hand_model: HandModelChoice | None = Field(
+        default=None,
+        description="identify: 13 s of small chamber-A steps before tracking fit each "
+        "finger's stiffness and hysteresis (docs/control.md); previous: start from the "
+        "patient's last identified hand; nominal: Table 2's. Default: identify for "
+        "controllers with a hand model (pamdash), nominal for the others.",
+    )
 
 
 class PassiveParameters(BaseModel):
@@ -170,6 +199,12 @@ class SessionOut(BaseModel):
         "source gone quiet, a reset after a fault)",
     )
     statistics: list[FingerStatisticOut]
+    hand_model: HandModelOut | None = Field(
+        default=None, description="the identified hand; null: the controller's nominal"
+    )
+    identifying: float | None = Field(
+        default=None, description="while the hand is identified at the start: how far (0-1)"
+    )
 
 
 class SafetyEventOut(BaseModel):

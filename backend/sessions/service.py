@@ -12,6 +12,7 @@ import asyncio
 import math
 import threading
 from collections.abc import Callable
+from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
@@ -42,6 +43,7 @@ from hardware.mirror import GloveSourceSpec, LslSourceSpec, MirrorSpec
 from hardware.process import LoopSpec
 from hardware.safety import SafetyLimits
 from pamcore.controllers import ControllerSetup
+from pamcore.hand_model import HAND_MODEL_CONTROLLERS, TARGET_FRACTION, HandModel, with_hand_model
 from pamcore.mirror import MirrorMapping
 from pamcore.parameters import FINGERS, N_FINGERS, table2_arrays
 from pamcore.plant import pam_model
@@ -190,6 +192,47 @@ def mirror_spec(
                     limits, LOOP_PERIOD_S, duration_s=duration, mirror=mirror)  # fmt: skip
 
 
+def plan_hand(db: Session, patient: Patient, controller: ControllerSettings,
+              spec: LoopSpec) -> LoopSpec:  # fmt: skip
+    """``spec`` with the hand model the controller settings ask for (``docs/control.md``):
+    the start-up identification, the patient's last identified hand, or neither.
+
+    Raises:
+        BadRequest: a hand model for a controller without one; ``previous`` for a patient
+            without an identified hand.
+    """
+    with_model = controller.name in HAND_MODEL_CONTROLLERS
+    choice = controller.hand_model or ("identify" if with_model else "nominal")
+    if choice == "nominal":
+        return spec
+    if not with_model:
+        raise BadRequest(
+            "controller.hand_model",
+            f"the {controller.name} controller has no hand model to {choice}; use nominal "
+            f"(controllers with one: {', '.join(sorted(HAND_MODEL_CONTROLLERS))})",
+        )
+    if choice == "previous":
+        last = db.scalars(
+            select(SessionRun)
+            .where(SessionRun.patient_id == patient.id, SessionRun.hand_model.is_not(None))
+            .order_by(SessionRun.started_at.desc(), SessionRun.id.desc())
+            .limit(1)
+        ).first()
+        if last is None or last.hand_model is None:
+            raise BadRequest(
+                "controller.hand_model",
+                f"patient {patient.code} has no earlier session with an identified hand; "
+                "use identify",
+            )
+        hand = HandModel.from_json(last.hand_model, f"session {last.id}")
+        return replace(spec, setup=with_hand_model(spec.setup, hand))
+    bounds = spec.trajectory.bounds()
+    reach = spec.limits.flexion_limit_rad * MIRROR_RANGE_FRACTION
+    peak = reach if bounds is None or spec.mirror is not None else np.minimum(bounds[0], reach)
+    target = TARGET_FRACTION * np.asarray(peak, dtype=np.float64)
+    return replace(spec, identify_target_rad=tuple(float(v) for v in target))
+
+
 class SessionRegistry:
     """The live session of each station; starts them and ends them with the server."""
 
@@ -276,6 +319,7 @@ class SessionRegistry:
             spec = mirror_spec(db, station, patient, params, body.controller, self)
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
+        spec = plan_hand(db, patient, body.controller, spec)
         self._claim(station.id, patient.id)
         try:
             settings: dict[str, Any] = {

@@ -38,6 +38,7 @@ from backend.reports.exports import sample_csv, sample_json
 from backend.sessions.runner import IllegalTransitionError, SessionRunner
 from backend.sessions.schemas import (
     FingerStatisticOut,
+    HandModelOut,
     Reason,
     SafetyEventOut,
     SessionOut,
@@ -104,6 +105,10 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
             )
             for s in sorted(run.statistics, key=lambda s: FINGERS.index(s.finger))
         ],
+        hand_model=None if run.hand_model is None else HandModelOut.model_validate(run.hand_model),
+        identifying=None
+        if runner is None or runner.ended.is_set() or not runner.identifying
+        else runner.identification_progress,
     )
 
 

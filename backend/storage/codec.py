@@ -5,7 +5,7 @@ sensor's resolution (0.001 rad for angles, 0.1 kPa for pressures, 1 µs for
 time), delta-coded along time (slow signals give small integers), and the
 columns are zlib-compressed together. Missing readings (NaN, a dropped-out
 sensor) are kept in a validity bitmap, so they come back as NaN. A last bitmap
-says, per sample, whether the glove was tracking (``LoopSample.commanded``):
+says, per sample, whether the glove was tracking (``LoopSample.tracking``):
 statistics count only those samples.
 
 Decoding returns each value within half its resolution of what was recorded.

@@ -226,6 +226,9 @@ class SessionRun(Base):
     )
     settings: Mapped[dict[str, Any]] = mapped_column(JSON, default=dict)
     """Mode parameters and controller settings, as requested."""
+    hand_model: Mapped[dict[str, Any] | None] = mapped_column(JSON, default=None)
+    """The hand as identified at the start, or as reused from an earlier session
+    (:meth:`pamcore.hand_model.HandModel.to_json`); ``None``: the controller's nominal."""
     server_id: Mapped[str | None] = mapped_column(String(128), default=None)
     """The server that ran it (``Settings.server_id``); ``None`` for runs from before 0005."""
     end_reason: Mapped[str] = mapped_column(Text, default="")

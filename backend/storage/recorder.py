@@ -40,7 +40,7 @@ def _columns(samples: list[LoopSample]) -> SampleBlock:
     return SampleBlock(
         np.array([s.t_s for s in samples], dtype=np.float64),
         channels,
-        np.array([s.commanded for s in samples], dtype=bool),
+        np.array([s.tracking for s in samples], dtype=bool),
     )
 
 

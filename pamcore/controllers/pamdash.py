@@ -238,10 +238,16 @@ def pack_pamdash(setup: ControllerSetup, settings: PamdashSettings) -> FloatArra
     """The kernel's ``(5, N_PARAMS)`` parameter array."""
     s = settings
     m = setup.model
-    # The finger's stiffness at Table 2's reach, not at the patient's measured range: a
-    # range limited by anything but the glove's pressure (a contracture, a clinician's
-    # caution) would read as a stiff finger and make the feed-forward overshoot.
+    # The finger's stiffness as identified at the session's start (pamcore.hand_model),
+    # else at Table 2's reach; never from the patient's measured range: a range limited
+    # by anything but the glove's pressure (a contracture, a clinician's caution) would
+    # read as a stiff finger and make the feed-forward overshoot.
     load = calibrate_finger_load(m)
+    flexion_stiffness = (
+        load.flexion_stiffness_n_m_rad
+        if setup.finger_stiffness_n_m_rad is None
+        else np.asarray(setup.finger_stiffness_n_m_rad, dtype=np.float64)
+    )
     split = pack_split(m, setup.limits)
     p = np.zeros((N_FINGERS, N_PARAMS))
     p[:, KP] = s.kp
@@ -253,7 +259,7 @@ def pack_pamdash(setup: ControllerSetup, settings: PamdashSettings) -> FloatArra
     p[:, TORQUE_A] = m.torque_a_n_m_per_kpa
     p[:, K_LIN] = m.linear_stiffness_n_m_rad
     p[:, K_CUB] = m.cubic_stiffness_n_m_rad2
-    p[:, K_FLEX] = load.flexion_stiffness_n_m_rad
+    p[:, K_FLEX] = flexion_stiffness
     p[:, K_EXT] = load.extension_stiffness_n_m_rad
     p[:, DAMPING0] = m.damping_n_m_s_rad + s.damping_prior_n_m_s_rad
     p[:, HYST0] = np.asarray(setup.hysteresis_n_m, dtype=np.float64)

@@ -36,6 +36,9 @@ class ControllerSetup:
             for controllers that use a load model (Table 2 by default).
         hysteresis_n_m: the identified hysteresis torque per finger
             (:func:`pamcore.calibration.identify_hysteresis`); zero if unknown.
+        finger_stiffness_n_m_rad: the patient's finger stiffness in flexion, identified
+            at a session's start (:mod:`pamcore.hand_model`), for controllers with a
+            static model; ``None``: the stiffness that stops each PAM at Table 2's reach.
     """
 
     model: PamModel
@@ -46,6 +49,7 @@ class ControllerSetup:
     flexion_rad: FloatArray = field(default_factory=_table2_flexion)
     extension_rad: FloatArray = field(default_factory=_table2_extension)
     hysteresis_n_m: FloatArray = field(default_factory=lambda: np.zeros(N_FINGERS))
+    finger_stiffness_n_m_rad: FloatArray | None = None
 
     def __post_init__(self) -> None:
         if isinstance(self.nodes, bool) or not isinstance(self.nodes, int) or self.nodes < 1:
