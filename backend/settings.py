@@ -44,6 +44,9 @@ class Settings(BaseSettings):
     """Mark the session cookie Secure; set it when a TLS proxy sits in front."""
     unattended_pause_s: Annotated[float, Field(gt=0)] = 15.0
     """A running session with no authorised viewer for this long pauses (vents)."""
+    identify_hand: bool = True
+    """A session whose request does not say (``controller.hand_model`` unset) starts with
+    the 13 s identification of the patient's hand, for controllers with a hand model."""
     telemetry_hz: Annotated[float, Field(ge=30, le=60)] = 50.0
     """Display rate of live telemetry (the loop runs faster)."""
     login_attempts: Annotated[int, Field(ge=1)] = 5

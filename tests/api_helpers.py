@@ -85,6 +85,9 @@ def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settin
     overrides.setdefault("hand_view_port", 0)  # tests run side by side: system-chosen ports
     # A test client calls far faster than a person; tests/test_hardening.py tests the limit.
     overrides.setdefault("rate_limit_per_s", 0.0)
+    # The start-up identification adds 13 s to each session; tests/test_hand_model_api.py
+    # runs it (and a request's controller.hand_model still asks for it anywhere).
+    overrides.setdefault("identify_hand", False)
     settings = Settings(data_dir=data_dir, database_url=database_url, **overrides)
     engine = make_engine(database_url)
     made = first_start(engine)

@@ -192,19 +192,23 @@ def mirror_spec(
                     limits, LOOP_PERIOD_S, duration_s=duration, mirror=mirror)  # fmt: skip
 
 
-def plan_hand(db: Session, patient: Patient, controller: ControllerSettings,
-              spec: LoopSpec) -> LoopSpec:  # fmt: skip
+def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spec: LoopSpec,
+              identify_by_default: bool = True) -> tuple[LoopSpec, HandModel | None]:  # fmt: skip
     """``spec`` with the hand model the controller settings ask for (``docs/control.md``):
-    the start-up identification, the patient's last identified hand, or neither.
+    the start-up identification, the patient's last identified hand, or neither; unset,
+    the identification if ``identify_by_default`` and the controller has a hand model.
+    With it, the reused hand (to store with the new run), ``None`` otherwise.
 
     Raises:
         BadRequest: a hand model for a controller without one; ``previous`` for a patient
             without an identified hand.
     """
     with_model = controller.name in HAND_MODEL_CONTROLLERS
-    choice = controller.hand_model or ("identify" if with_model else "nominal")
+    choice = controller.hand_model or (
+        "identify" if with_model and identify_by_default else "nominal"
+    )
     if choice == "nominal":
-        return spec
+        return spec, None
     if not with_model:
         raise BadRequest(
             "controller.hand_model",
@@ -224,13 +228,16 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings,
                 f"patient {patient.code} has no earlier session with an identified hand; "
                 "use identify",
             )
-        hand = HandModel.from_json(last.hand_model, f"session {last.id}")
-        return replace(spec, setup=with_hand_model(spec.setup, hand))
+        stored = last.hand_model
+        # Reused again, it still names the session that identified it.
+        origin = f"session {last.id}" if stored.get("source") == "identified" else stored["source"]
+        hand = HandModel.from_json(stored, str(origin))
+        return replace(spec, setup=with_hand_model(spec.setup, hand)), hand
     bounds = spec.trajectory.bounds()
     reach = spec.limits.flexion_limit_rad * MIRROR_RANGE_FRACTION
     peak = reach if bounds is None or spec.mirror is not None else np.minimum(bounds[0], reach)
     target = TARGET_FRACTION * np.asarray(peak, dtype=np.float64)
-    return replace(spec, identify_target_rad=tuple(float(v) for v in target))
+    return replace(spec, identify_target_rad=tuple(float(v) for v in target)), None
 
 
 class SessionRegistry:
@@ -319,7 +326,7 @@ class SessionRegistry:
             spec = mirror_spec(db, station, patient, params, body.controller, self)
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
-        spec = plan_hand(db, patient, body.controller, spec)
+        spec, reused = plan_hand(db, patient, body.controller, spec, self.settings.identify_hand)
         self._claim(station.id, patient.id)
         try:
             settings: dict[str, Any] = {
@@ -339,6 +346,7 @@ class SessionRegistry:
                 started_by_id=user.id,
                 settings=settings,
                 server_id=self.settings.server_id,
+                hand_model=None if reused is None else reused.to_json(),
             )
             frame = None
             if self.on_frame is not None:
