@@ -305,7 +305,14 @@ export interface ControllerForm {
   name: string;
   nodes: string;
   seed: string;
+  /** "": the server's default (identify first, for a controller with a hand model). */
+  hand_model?: "" | HandModelChoice;
 }
+
+export const HAND_MODEL_CHOICES = ["identify", "previous", "nominal"] as const;
+export type HandModelChoice = (typeof HAND_MODEL_CHOICES)[number];
+/** Controllers whose feed-forward uses the identified hand (pamcore.hand_model). */
+export const HAND_MODEL_CONTROLLERS: readonly string[] = ["pamdash"];
 
 export const CONTROLLER_NAMES = ["pamdash", "rbfnno", "rbfnn", "pid", "fuzzy-pid", "bpnn", "rbfnno-ff"] as const;
 export type ControllerName = (typeof CONTROLLER_NAMES)[number];
@@ -314,6 +321,7 @@ export interface ControllerBody {
   name: ControllerName;
   nodes: number;
   seed: number;
+  hand_model?: HandModelChoice;
 }
 
 export function checkController(f: ControllerForm): Checked<ControllerBody> {
@@ -324,7 +332,8 @@ export function checkController(f: ControllerForm): Checked<ControllerBody> {
   const { nodes, seed } = LIMITS;
   const n = numberIn(errors, "nodes", f.nodes, nodes.min, nodes.max, "", true);
   const s = numberIn(errors, "seed", f.seed, seed.min, seed.max, "", true);
-  return result(errors, () => ({ name: f.name as ControllerName, nodes: n, seed: s }));
+  const hand = f.hand_model && HAND_MODEL_CONTROLLERS.includes(f.name) ? { hand_model: f.hand_model } : {};
+  return result(errors, () => ({ name: f.name as ControllerName, nodes: n, seed: s, ...hand }));
 }
 
 // -- bookings --------------------------------------------------------------------------

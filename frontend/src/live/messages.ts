@@ -19,6 +19,10 @@ export interface SampleMessage {
   command_b_kpa: Five;
   safety_state: string;
   status: string;
+  /** False while the glove is not tracking (paused, vented, identifying the hand). */
+  tracking: boolean;
+  /** While the hand is identified before tracking: how far (0-1); else null. */
+  identifying: number | null;
 }
 
 export interface EventMessage {
@@ -80,6 +84,8 @@ export function parseLiveMessage(text: string): LiveMessage | null {
       t_s: o.t_s,
       safety_state: str(o.safety_state) ? o.safety_state : "",
       status: str(o.status) ? o.status : "",
+      tracking: o.tracking !== false,
+      identifying: num(o.identifying) ? o.identifying : null,
     };
     for (const f of FIVE_FIELDS) {
       const v = five(o[f]);

@@ -222,7 +222,7 @@ export class LiveSession {
       for (let f = 0; f < 5; f++) row[s * 5 + f] = values[f] ?? null;
     }
     this.ring.push(m.t_s, row);
-    this.stats.add(m.error_rad, m.measured_rad);
+    if (m.tracking) this.stats.add(m.error_rad, m.measured_rad); // as the server's statistics
     this.received++;
     this.newest = m;
     this.version++;

@@ -29,6 +29,8 @@ import { degreesInText, formatDeg, formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import {
   CONTROLLER_NAMES,
+  HAND_MODEL_CONTROLLERS,
+  type HandModelChoice,
   type ControllerForm,
   checkController,
   checkPassive,
@@ -110,6 +112,7 @@ function controllerField(path: string): string | null {
   if (path === "controller.nodes") return "nodes";
   if (path === "controller.seed") return "seed";
   if (path === "controller.name") return "controller";
+  if (path === "controller.hand_model") return "hand_model";
   return null;
 }
 
@@ -311,6 +314,24 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
               </select>
             )}
           </Field>
+          {HAND_MODEL_CONTROLLERS.includes(controller.name) ? (
+            <Field id="start-hand-model" label="Patient's hand" error={errors.hand_model}>
+              {(aria) => (
+                <select
+                  {...aria}
+                  value={controller.hand_model ?? ""}
+                  onChange={(e) =>
+                    setController({ ...controller, hand_model: (e.currentTarget as HTMLSelectElement).value as HandModelChoice })
+                  }
+                >
+                  <option value="">As the clinic has set it (identify first, unless switched off)</option>
+                  <option value="identify">Identify it first (13 s of small steps)</option>
+                  <option value="previous">Start from the hand identified last time</option>
+                  <option value="nominal">Do not identify (the glove's nominal model)</option>
+                </select>
+              )}
+            </Field>
+          ) : null}
           <details class="fold">
             <summary>Controller settings</summary>
             <div class="row">
@@ -463,6 +484,17 @@ function VentState({ live }: { live: LiveSession }) {
   );
 }
 
+function IdentifyingState({ live }: { live: LiveSession }) {
+  const p = live.newest?.identifying;
+  if (p === null || p === undefined) return null;
+  return (
+    <p class="banner" role="status" data-testid="identifying">
+      Identifying the patient's hand before tracking: small pressure steps, {Math.round(p * 100)} % done. The
+      prescribed movement starts after.
+    </p>
+  );
+}
+
 function LiveConsole({ live, station }: { live: LiveSession; station: Station }) {
   const info = useStore(live.info);
   const now = useNow(500);
@@ -555,6 +587,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
           </p>
         </div>
         <GloveIndicator live={live} now={now} stream={info.stream} status={status} />
+        <IdentifyingState live={live} />
         <div class="connections" aria-label="Connections">
           <p class={`conn conn--${glove.level}`} data-testid="glove-state">
             <span class="dot" aria-hidden="true" /> Glove ({station.driver_type}): {glove.text}

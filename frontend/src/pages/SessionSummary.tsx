@@ -7,6 +7,7 @@ import type uPlot from "uplot";
 import { api, unwrap } from "../api/client";
 import { Chart, COLORS } from "../components/Chart";
 import { EventsList } from "../components/Events";
+import { HandModelTable } from "../components/HandModel";
 import { SessionRecordForm } from "../components/SessionRecordForm";
 import { StatsTable } from "../components/StatsTable";
 import { FINGERS, FINGER_LABEL, type Finger, isFinger } from "../lib/fingers";
@@ -164,6 +165,11 @@ export function SessionSummaryPage({ id }: { id: number }) {
         ) : (
           <p class="muted">Statistics come when the session ends.</p>
         )}
+      </section>
+
+      <section class="card" aria-labelledby="sum-hand">
+        <h2 id="sum-hand">Patient's hand</h2>
+        <HandModelTable hand={r.hand_model} />
       </section>
 
       <section class="card" aria-labelledby="sum-plots">
