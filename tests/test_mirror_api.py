@@ -51,11 +51,13 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
     )
     with running(create_app(settings)) as base:
         s = Server(base, password, station_id)
-        # A grasp every 3 s: the paper twin's glove closes a finger fully in about 1.5 s.
-        points, _truth = grasp_take_points(9.0, 100.0, period_s=3.0)
+        # A grasp every 6 s, mapped onto 90 % of the range: within what the glove can give
+        # (benchmarks/bench_mirror_take.py: faster grasps that deep saturate chamber A on
+        # the 120 mm PAMs, and no controller then keeps up).
+        points, _truth = grasp_take_points(12.0, 100.0, period_s=6.0)
         code, take = _upload(s, write_c3d(tmp_path / "grasp.c3d", points, 100.0))
         assert code == 201, take
-        assert take["frames"] == 900 and take["bad"] == []
+        assert take["frames"] == 1200 and take["bad"] == []
         # A corrupt file: 400 with a sentence, and nothing stored.
         bad = tmp_path / "broken.c3d"
         bad.write_bytes(b"\x02\x50" + b"\x00" * 300)
@@ -72,9 +74,13 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
         r = _start_mirror(s, station_id, source={"kind": "take", "take_id": take["id"]})
         assert r.status_code == 201, r.text
         run = s.wait_status(r.json()["id"], "completed", 30.0)
-        index = next(f for f in run["statistics"] if f["finger"] == "index")
-        assert index["samples"] > 800 and index["rmse_rad"] < 0.3
-        assert index["repetitions"] >= 2  # the take's grasps, reproduced by the glove
+        stats = {f["finger"]: f for f in run["statistics"]}
+        assert stats["index"]["samples"] > 1100
+        # The control issue's goal: RMSE <= 0.05 rad against the mapped setpoint, every finger.
+        assert all(f["rmse_rad"] <= 0.05 for f in stats.values()), {
+            f: s["rmse_rad"] for f, s in stats.items()
+        }
+        assert stats["index"]["repetitions"] >= 2  # the take's grasps, reproduced by the glove
         assert s.http.delete(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 204
         assert s.http.get(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 404
         s.http.close()
