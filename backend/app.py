@@ -22,7 +22,8 @@ from starlette.datastructures import MutableHeaders
 from starlette.requests import HTTPConnection
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.deps import authenticate, may_see
+from backend.api.access import stream_access
+from backend.api.deps import authenticate
 from backend.api.errors import NotFound, install_error_handlers
 from backend.api.guards import (
     JSON_BODY_LIMIT,
@@ -31,7 +32,6 @@ from backend.api.guards import (
     RateLimit,
     TokenBuckets,
 )
-from backend.audit import audit
 from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
 from backend.hand_proxy import hand_view_router
@@ -136,21 +136,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             runner = conn.app.state.sessions.on_station(station_id)
             if runner is None:
                 return None
-            patient = db.get(Patient, runner.patient_id)
-            if patient is None:
-                return 403
-            allowed = may_see(auth.user, patient)
-            if not allowed or conn.scope["type"] == "websocket":  # the pose stream, not assets
-                audit(
-                    db,
-                    auth.user,
-                    "read" if allowed else "denied",
-                    "hand_view",
-                    patient.id,
-                    f"station {station_id}",
-                )
-                db.commit()
-            return None if allowed else 403
+            present = db.get(Patient, runner.patient_id) is not None
+            access = stream_access(db, auth.user, runner.patient_id if present else None,
+                                   "hand_view", f"station {station_id}",
+                                   audit_allowed=conn.scope["type"] == "websocket")  # fmt: skip
+            return None if access == "allowed" else 403
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:

@@ -17,6 +17,7 @@ from fastapi import Depends, HTTPException, Request, status
 from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
+from backend.api.access import may_see
 from backend.api.errors import Forbidden, NotFound
 from backend.audit import audit
 from backend.auth.service import session_for_token
@@ -138,11 +139,6 @@ def require_admin(user: CurrentUser) -> User:
 AdminUser = Annotated[User, Depends(require_admin)]
 
 
-def may_see(user: User, patient: Patient) -> bool:
-    """Admins see every patient; a therapist only those assigned to them."""
-    return user.role == "admin" or any(t.id == user.id for t in patient.therapists)
-
-
 def patient_for(
     db: Session,
     user: User,
@@ -159,7 +155,7 @@ def patient_for(
     patient = db.get(Patient, patient_id)
     if patient is None:
         raise NotFound("patient", patient_id)
-    if not may_see(user, patient):
+    if not may_see(db, user, patient_id):
         audit(db, user, "denied", resource, patient_id, f"{action} refused: not assigned")
         db.commit()
         raise Forbidden(f"patient {patient_id} is not assigned to you")

@@ -8,7 +8,7 @@ from datetime import UTC, timedelta
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.deps import may_see
+from backend.api.access import may_see
 from backend.api.errors import BadRequest, Conflict
 from backend.patients.schemas import (
     CalibrationOut,
@@ -79,7 +79,8 @@ def _unique_code(db: Session, user: User, code: str, patient_id: int | None = No
     other = db.scalar(select(Patient).where(Patient.code == code))
     if other is not None and other.id != patient_id:
         raise Conflict(
-            f"patient code {code!r} is taken", patient_id=other.id if may_see(user, other) else None
+            f"patient code {code!r} is taken",
+            patient_id=other.id if may_see(db, user, other.id) else None,
         )
 
 

@@ -8,6 +8,7 @@ from fastapi import APIRouter, Query, Response, status
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
+from backend.api.access import only_visible
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
@@ -27,7 +28,6 @@ from backend.patients.schemas import (
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
-    PatientAssignment,
     RangeOfMotionRecord,
     TherapyPlan,
     User,
@@ -43,13 +43,7 @@ def list_patients(
     user: CurrentUser,
     q: Annotated[str | None, Query(max_length=32, description="part of the code")] = None,
 ) -> list[PatientOut]:
-    stmt = select(Patient).order_by(Patient.code)
-    if user.role != "admin":
-        stmt = stmt.where(
-            Patient.id.in_(
-                select(PatientAssignment.patient_id).where(PatientAssignment.user_id == user.id)
-            )
-        )
+    stmt = only_visible(select(Patient).order_by(Patient.code), Patient.id, user)
     if q:
         stmt = stmt.where(or_(Patient.code.contains(q, autoescape=True)))
     patients = list(db.scalars(stmt))

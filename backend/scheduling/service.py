@@ -15,7 +15,7 @@ from datetime import datetime
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
-from backend.api.deps import may_see
+from backend.api.access import may_see
 from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate, check_slot
 from backend.sessions.schemas import ModeParameters
@@ -75,8 +75,9 @@ def _refuse_clash(
     clash = find_clash(db, patient_id, station_id, starts_at, ends_at, ignore_id)
     if clash is not None:
         what = "station" if clash.station_id == station_id else "patient"
-        theirs = db.get_one(Patient, clash.patient_id)
-        if not may_see(user, theirs):  # another therapist's: only that a booking exists
+        if not may_see(
+            db, user, clash.patient_id
+        ):  # another therapist's: only that a booking exists
             raise Conflict(
                 f"the {what} is already booked at that time, by another therapist",
                 clashing_booking=None,

@@ -9,13 +9,14 @@ from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
 from sqlalchemy import select
 
+from backend.api.access import only_visible
 from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.scheduling import service
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
-from backend.storage.models import Booking, PatientAssignment, User
+from backend.storage.models import Booking, User
 
 router = APIRouter(prefix="/bookings", tags=["scheduling"], route_class=StrictJsonRoute)
 
@@ -58,12 +59,7 @@ def list_bookings(
         stmt = stmt.where(Booking.station_id == station_id)
     if not include_cancelled:
         stmt = stmt.where(Booking.status != "cancelled")
-    if user.role != "admin":
-        stmt = stmt.where(
-            Booking.patient_id.in_(
-                select(PatientAssignment.patient_id).where(PatientAssignment.user_id == user.id)
-            )
-        )
+    stmt = only_visible(stmt, Booking.patient_id, user)
     bookings = list(db.scalars(stmt.limit(1000)))
     for b in bookings:
         audit(db, user, "read", "booking", b.patient_id, f"booking {b.id}")

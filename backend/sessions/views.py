@@ -22,12 +22,12 @@ from fastapi.responses import StreamingResponse
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.api.access import may_see, only_visible, stream_access
 from backend.api.deps import (
     CurrentUser,
     SessionDep,
     authenticate,
     current_login,
-    may_see,
     patient_for,
     still_logged_in,
 )
@@ -51,7 +51,6 @@ from backend.sessions.service import SessionRegistry
 from backend.storage.models import (
     Booking,
     Patient,
-    PatientAssignment,
     SafetyEventRecord,
     SessionRecord,
     SessionRun,
@@ -169,12 +168,7 @@ def list_sessions(
         stmt = stmt.where(SessionRun.station_id == station_id)
     if status_ is not None:
         stmt = stmt.where(SessionRun.status == status_)
-    if user.role != "admin":
-        stmt = stmt.where(
-            SessionRun.patient_id.in_(
-                select(PatientAssignment.patient_id).where(PatientAssignment.user_id == user.id)
-            )
-        )
+    stmt = only_visible(stmt, SessionRun.patient_id, user)
     runs = list(db.scalars(stmt.order_by(SessionRun.started_at.desc()).limit(limit)))
     for r in runs:
         audit(db, user, "read", "session", r.patient_id, f"session {r.id}: listed")
@@ -226,9 +220,9 @@ def command_live(
     row is written with the session's own writes, so a busy database does not delay it.
     """
     anyone = by_station and verb == "emergency-stop"
-    if not anyone and user.role != "admin":
-        patient = db.get(Patient, runner.patient_id)
-        if patient is None or not may_see(user, patient):
+    if not anyone:
+        present = db.get(Patient, runner.patient_id) is not None
+        if not may_see(db, user, runner.patient_id if present else None):
             refused = f"session {runner.run_id}: {verb} refused: not assigned"
             audit(db, user, "denied", "session", runner.patient_id, refused)
             db.commit()
@@ -428,14 +422,10 @@ async def live(websocket: WebSocket, run_id: int) -> None:
         auth = authenticate(websocket, db, "GET")
         run = db.get(SessionRun, run_id)
         patient = None if run is None or run.patient_id is None else db.get(Patient, run.patient_id)
-        code = 4401 if auth is None else 4404 if patient is None else None
-        if auth is not None and patient is not None:
-            if may_see(auth.user, patient):
-                audit(db, auth.user, "read", "session", patient.id, f"session {run_id}: live")
-            else:
-                audit(db, auth.user, "denied", "session", patient.id, f"session {run_id}: live")
-                code = 4403
-            db.commit()
+        access = stream_access(db, None if auth is None else auth.user,
+                               None if patient is None else patient.id, "session",
+                               f"session {run_id}: live")  # fmt: skip
+        code = {"allowed": None, "logged_out": 4401, "no_patient": 4404, "forbidden": 4403}[access]
         run_status = "" if run is None else run.status
     await websocket.accept()  # then the close code: refused at the handshake, a browser
     if code is not None:  # would see only "failed", never which refusal it was

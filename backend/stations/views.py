@@ -9,7 +9,8 @@ from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, may_see
+from backend.api.access import may_see
+from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
 from backend.api.errors import Conflict, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
@@ -84,9 +85,9 @@ def _out(request: Request, db: Session, user: User, st: Station) -> StationOut:
     reg: SessionRegistry = request.app.state.sessions
     runner = reg.on_station(st.id)
     run_id, run_status = (None, None) if runner is None else (runner.run_id, runner.status)
-    if runner is not None and user.role != "admin":
-        patient = db.get(Patient, runner.patient_id)
-        if patient is None or not may_see(user, patient):
+    if runner is not None:
+        present = db.get(Patient, runner.patient_id) is not None
+        if not may_see(db, user, runner.patient_id if present else None):
             run_id, run_status = None, BUSY  # another therapist's session: only that one runs
     return StationOut(
         id=st.id,
