@@ -49,10 +49,8 @@ from backend.reports.fhir import (
 from backend.reports.history import (
     AngleSeries,
     BookingRecord,
-    FingerResult,
     PatientRecord,
     RangeRecord,
-    SafetyEvent,
     SessionRecord,
     TherapyHistory,
     Window,
@@ -62,6 +60,7 @@ from backend.reports.history import (
     therapy_history,
 )
 from backend.reports.summary import duration, events_phrase, progress_summary
+from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import CHANNELS, SampleBlock
 from backend.storage.models import (
     AuditEntry,
@@ -640,7 +639,7 @@ def _record(
     reached_rad: float,
     booking_id: int | None = None,
     source: dict[str, Any] | None = None,
-    events: tuple[SafetyEvent, ...] = (),
+    events: tuple[SafetyEventOut, ...] = (),
 ) -> SessionRecord:
     start = datetime(2027, 1, 4 + day, 9, tzinfo=UTC)
     params: dict[str, Any] = {"mode": mode}
@@ -650,7 +649,11 @@ def _record(
         params |= {"source": source or {"kind": "take", "take_id": 1}, "cutoff_hz": 4.0,
                    "duration_s": 300.0, "healthy_flexion_rad": None,
                    "healthy_extension_rad": None}  # fmt: skip
-    stats = tuple(FingerResult(f, 1000, 0.2, 0.1, 0.12, reached_rad, 3) for f in FINGERS)
+    stats = tuple(
+        FingerStatisticOut(finger=f, samples=1000, max_error_rad=0.2, mean_error_rad=0.1,
+                           rmse_rad=0.12, reached_flexion_rad=reached_rad, repetitions=3)
+        for f in FINGERS
+    )  # fmt: skip
     return SessionRecord(
         id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
         ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
@@ -732,10 +735,12 @@ def test_pdf_tables_are_laid_out_from_their_content() -> None:
     three 15 s cycles (44.99 s from first to last sample at 100 Hz)."""
     at = datetime(2027, 1, 5, 1, 45, 19, tzinfo=UTC)
     events = (
-        SafetyEvent(at, "source_hold", "medium",
-                    "no sample from the healthy hand for 0.26 s: holding", None, False),
-        SafetyEvent(at, "sensor_implausible", "high", "the ring finger's sensor jumped by "
-                    "0.9 rad in one period, faster than a finger moves", "ring", True),
+        SafetyEventOut(id=1, at=at, alarm="source_hold", priority="medium",
+                       message="no sample from the healthy hand for 0.26 s: holding",
+                       finger=None, latched=False),
+        SafetyEventOut(id=2, at=at, alarm="sensor_implausible", priority="high",
+                       message="the ring finger's sensor jumped by 0.9 rad in one period, "
+                       "faster than a finger moves", finger="ring", latched=True),
     )  # fmt: skip
     lsl = {"kind": "lsl", "name": "HealthyHand", "stream_type": None}
     mirror = _record(2, "mirror", 1, 1.5, source=lsl, events=events)

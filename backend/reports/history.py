@@ -21,6 +21,7 @@ import numpy as np
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session, selectinload
 
+from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import SampleBlock, decode
 from backend.storage.models import (
     Booking,
@@ -120,29 +121,6 @@ def report_window(
 
 
 @dataclass(frozen=True)
-class FingerResult:
-    """One finger over one session, as stored (``FingerStatistic``), rad."""
-
-    finger: str
-    samples: int
-    max_error_rad: float | None
-    mean_error_rad: float | None
-    rmse_rad: float | None
-    reached_flexion_rad: float | None
-    repetitions: int
-
-
-@dataclass(frozen=True)
-class SafetyEvent:
-    at: datetime
-    alarm: str
-    priority: str
-    message: str
-    finger: str | None
-    latched: bool
-
-
-@dataclass(frozen=True)
 class SessionRecord:
     """One session with its statistics (empty until it ends) and safety events."""
 
@@ -162,9 +140,9 @@ class SessionRecord:
     station_id: int | None
     station: str
     booking_id: int | None
-    statistics: tuple[FingerResult, ...]
+    statistics: tuple[FingerStatisticOut, ...]
     """In :data:`~pamcore.parameters.FINGERS` order; empty while the session runs."""
-    events: tuple[SafetyEvent, ...]
+    events: tuple[SafetyEventOut, ...]
 
     @property
     def parameters(self) -> dict[str, Any]:
@@ -211,11 +189,11 @@ class SessionRecord:
             return None
         return (self.ended_at - self.started_at).total_seconds()
 
-    def result(self, finger: str) -> FingerResult | None:
+    def result(self, finger: str) -> FingerStatisticOut | None:
         return next((r for r in self.statistics if r.finger == finger), None)
 
     @property
-    def exercised(self) -> tuple[FingerResult, ...]:
+    def exercised(self) -> tuple[FingerStatisticOut, ...]:
         """Statistics of the fingers the session moved."""
         return tuple(r for r in self.statistics if r.finger in self.fingers)
 
@@ -365,16 +343,14 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
     stations = dict(
         db.execute(select(Station.id, Station.name).where(Station.id.in_(station_ids))).all()
     )
-    events: dict[int, list[SafetyEvent]] = {r.id: [] for r in runs}
+    events: dict[int, list[SafetyEventOut]] = {r.id: [] for r in runs}
     rows = db.scalars(
         select(SafetyEventRecord)
         .where(SafetyEventRecord.run_id.in_(list(events)))
         .order_by(SafetyEventRecord.at, SafetyEventRecord.id)
     )
     for e in rows:
-        events[e.run_id].append(
-            SafetyEvent(e.at, e.alarm, e.priority, e.message, e.finger, e.latched)
-        )
+        events[e.run_id].append(SafetyEventOut.model_validate(e))
     order = {f: i for i, f in enumerate(FINGERS)}
     return [
         SessionRecord(
@@ -393,15 +369,7 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
             station=stations.get(r.station_id or -1, "–"),
             booking_id=r.booking_id,
             statistics=tuple(
-                FingerResult(
-                    s.finger,
-                    s.samples,
-                    s.max_error_rad,
-                    s.mean_error_rad,
-                    s.rmse_rad,
-                    s.reached_flexion_rad,
-                    s.repetitions,
-                )
+                FingerStatisticOut.model_validate(s)
                 for s in sorted(r.statistics, key=lambda s: order.get(s.finger, len(order)))
             ),
             events=tuple(events[r.id]),

@@ -41,9 +41,7 @@ from reportlab.platypus import (  # type: ignore[import-untyped]
 from backend.reports import charts
 from backend.reports.history import (
     AngleSeries,
-    FingerResult,
     PatientRecord,
-    SafetyEvent,
     SessionRecord,
     TherapyHistory,
 )
@@ -55,6 +53,7 @@ from backend.reports.summary import (
     session_summary,
     trend_sessions,
 )
+from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.sessions.service import (
     DEFAULT_HEALTHY_EXTENSION_RAD,
     DEFAULT_HEALTHY_FLEXION_RAD,
@@ -262,7 +261,7 @@ STATISTICS_HEADER = (
 )
 
 
-def statistics_rows(results: Sequence[FingerResult], moved: Sequence[str]) -> list[list[str]]:
+def statistics_rows(results: Sequence[FingerStatisticOut], moved: Sequence[str]) -> list[list[str]]:
     """Table 3's columns (max, mean and RMS error per finger), degrees, plus reached
     flexion, repetitions and valid samples; a finger the session did not move is marked."""
     rows = [list(STATISTICS_HEADER)]
@@ -283,7 +282,7 @@ def statistics_rows(results: Sequence[FingerResult], moved: Sequence[str]) -> li
 
 
 def _events_table(
-    events: Sequence[tuple[int | None, SafetyEvent]], tz: tzinfo, limit: int = MAX_EVENT_ROWS
+    events: Sequence[tuple[int | None, SafetyEventOut]], tz: tzinfo, limit: int = MAX_EVENT_ROWS
 ) -> list[Any]:
     if not events:
         return [_p("No safety events.")]
@@ -559,7 +558,7 @@ def _weekly(history: TherapyHistory) -> tuple[list[date], list[int], list[int], 
     return weeks, scheduled, held, completed
 
 
-def _pooled(sessions: Sequence[SessionRecord]) -> list[FingerResult]:
+def _pooled(sessions: Sequence[SessionRecord]) -> list[FingerStatisticOut]:
     """Table 3 over many sessions, per finger: the largest max error, and the mean and RMS
     error over all their samples (each session weighted by its samples)."""
     pooled = []
@@ -575,20 +574,22 @@ def _pooled(sessions: Sequence[SessionRecord]) -> list[FingerResult]:
         ]
         n = sum(r.samples for r in rs)
         if not n:
-            pooled.append(FingerResult(finger, 0, None, None, None, None, 0))
+            pooled.append(FingerStatisticOut(finger=finger, samples=0, max_error_rad=None,
+                                             mean_error_rad=None, rmse_rad=None,
+                                             reached_flexion_rad=None, repetitions=0))  # fmt: skip
             continue
         pooled.append(
-            FingerResult(
-                finger,
-                n,
-                max(r.max_error_rad or 0.0 for r in rs),
-                sum((r.mean_error_rad or 0.0) * r.samples for r in rs) / n,
-                math.sqrt(sum((r.rmse_rad or 0.0) ** 2 * r.samples for r in rs) / n),
-                max(
+            FingerStatisticOut(
+                finger=finger,
+                samples=n,
+                max_error_rad=max(r.max_error_rad or 0.0 for r in rs),
+                mean_error_rad=sum((r.mean_error_rad or 0.0) * r.samples for r in rs) / n,
+                rmse_rad=math.sqrt(sum((r.rmse_rad or 0.0) ** 2 * r.samples for r in rs) / n),
+                reached_flexion_rad=max(
                     (r.reached_flexion_rad for r in rs if r.reached_flexion_rad is not None),
                     default=None,
                 ),
-                sum(r.repetitions for r in rs),
+                repetitions=sum(r.repetitions for r in rs),
             )
         )
     return pooled

@@ -163,8 +163,15 @@ class Reason(BaseModel):
     reason: Annotated[str, Field(max_length=500)] = ""
 
 
+_ROW = ConfigDict(from_attributes=True, frozen=True)
+"""A record read from its ORM row (``model_validate(row)``), and not changed after."""
+
+
 class FingerStatisticOut(BaseModel):
-    """One finger over a run, as the paper's Table 3 (rad), plus reached flexion and repetitions."""
+    """One finger over a run, as the paper's Table 3 (rad), plus reached flexion and
+    repetitions; the API's, the reports' and the exports' one record of it."""
+
+    model_config = _ROW
 
     finger: Finger
     samples: int
@@ -208,6 +215,10 @@ class SessionOut(BaseModel):
 
 
 class SafetyEventOut(BaseModel):
+    """One stored safety event (``SafetyEventRecord``), for the API and the reports."""
+
+    model_config = _ROW
+
     id: int
     at: datetime
     alarm: str

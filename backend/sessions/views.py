@@ -93,15 +93,7 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         if runner is None or runner.ended.is_set() or runner.status != "paused"
         else runner.pause_reason,
         statistics=[
-            FingerStatisticOut(
-                finger=s.finger,
-                samples=s.samples,
-                max_error_rad=s.max_error_rad,
-                mean_error_rad=s.mean_error_rad,
-                rmse_rad=s.rmse_rad,
-                reached_flexion_rad=s.reached_flexion_rad,
-                repetitions=s.repetitions,
-            )
+            FingerStatisticOut.model_validate(s)
             for s in sorted(run.statistics, key=lambda s: FINGERS.index(s.finger))
         ],
         hand_model=None if run.hand_model is None else HandModelOut.model_validate(run.hand_model),
@@ -362,18 +354,7 @@ def events(db: SessionDep, user: CurrentUser, run_id: int) -> list[SafetyEventOu
         .where(SafetyEventRecord.run_id == run_id)
         .order_by(SafetyEventRecord.id)
     )
-    return [
-        SafetyEventOut(
-            id=e.id,
-            at=e.at,
-            alarm=e.alarm,
-            priority=e.priority,
-            message=e.message,
-            finger=e.finger,
-            latched=e.latched,
-        )
-        for e in rows
-    ]
+    return [SafetyEventOut.model_validate(e) for e in rows]
 
 
 @router.get(
