@@ -19,11 +19,8 @@ from fastapi.staticfiles import StaticFiles
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 from starlette.datastructures import MutableHeaders
-from starlette.requests import HTTPConnection
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.access import stream_access
-from backend.api.deps import authenticate
 from backend.api.errors import NotFound, install_error_handlers
 from backend.api.guards import (
     JSON_BODY_LIMIT,
@@ -34,8 +31,9 @@ from backend.api.guards import (
 )
 from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
-from backend.hand_proxy import hand_view_router
-from backend.hand_view import HandViews
+from backend.hand.proxy import hand_view_router
+from backend.hand.registry import HandViews
+from backend.hand.station import StationHands
 from backend.mirror.views import router as mirror_router
 from backend.patients.views import router as patients_router
 from backend.reports.views import router as reports_router
@@ -46,9 +44,8 @@ from backend.sessions.views import station_router as station_commands_router
 from backend.settings import Settings, get_settings
 from backend.stations.views import router as stations_router
 from backend.storage.database import make_engine, require_current
-from backend.storage.models import Patient, Station
+from backend.storage.models import Station
 from backend.storage.recorder import abort_interrupted_runs
-from hardware.loop import LoopSample
 
 API_PREFIX = "/api/v1"
 FRONTEND_DIST = Path(__file__).resolve().parents[1] / "frontend" / "dist"
@@ -112,35 +109,6 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     """The application; nothing is opened until its lifespan starts."""
     settings = settings or get_settings()
     views = HandViews(host="127.0.0.1", base_port=settings.hand_view_port)
-    hand_of: dict[int, int] = {}  # station → the patient whose hand its scene is sized to
-
-    def show_frame(station_id: int, sample: LoopSample) -> None:
-        scene = views.get(station_id)
-        runner = app.state.sessions.on_station(station_id)
-        if scene is None or runner is None:
-            return
-        if hand_of.get(station_id) != runner.patient_id:
-            with Session(app.state.engine) as db:
-                patient = db.get_one(Patient, runner.patient_id)
-                scene.set_hand(patient.finger_lengths_mm, patient.affected_side)  # type: ignore[arg-type]
-            hand_of[station_id] = runner.patient_id
-        scene.show(sample.measured_rad, sample.desired_rad)
-
-    async def authorise(conn: HTTPConnection, station_id: int) -> int | None:
-        """The 3D hand shows the patient on the station: the same rule as their data
-        (401 nobody logged in, 403 someone else's patient, audited as ``denied``)."""
-        with Session(conn.app.state.engine) as db:
-            auth = authenticate(conn, db, "GET")
-            if auth is None:
-                return 401
-            runner = conn.app.state.sessions.on_station(station_id)
-            if runner is None:
-                return None
-            present = db.get(Patient, runner.patient_id) is not None
-            access = stream_access(db, auth.user, runner.patient_id if present else None,
-                                   "hand_view", f"station {station_id}",
-                                   audit_allowed=conn.scope["type"] == "websocket")  # fmt: skip
-            return None if access == "allowed" else 403
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
@@ -158,7 +126,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         # The sessions' own pool: a flood of requests cannot take their connections.
         recording = make_engine(settings.resolved_database_url(), pool_size=4, max_overflow=8)
         app.state.sessions = SessionRegistry(
-            recording, settings, asyncio.get_running_loop(), on_frame=show_frame
+            recording, settings, asyncio.get_running_loop(), on_frame=hands.show_frame
         )
         app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
         try:
@@ -216,11 +184,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         api.include_router(router)
     app.include_router(api)
 
-    def shown_on(station_id: int) -> int | None:
-        runner = app.state.sessions.on_station(station_id)
-        return None if runner is None else runner.patient_id
-
-    app.include_router(hand_view_router(views, authorise, shown_on), prefix=API_PREFIX)
+    hands = StationHands(app, views)
+    app.include_router(hand_view_router(views, hands.authorise, hands.shown_on), prefix=API_PREFIX)
 
     if (FRONTEND_DIST / "index.html").is_file():
         # The built dashboard (frontend/, built by make run and make test): one address

@@ -21,8 +21,8 @@ import time
 import numpy as np
 from playwright.sync_api import sync_playwright
 
-from backend.hand_proxy import CLINICAL_STYLE
-from backend.hand_view import HandScene
+from backend.hand.proxy import CLINICAL_STYLE
+from backend.hand.scene import HandScene
 
 CHROMIUM = "/usr/bin/chromium"
 DISPLAY_HZ = 60.0

@@ -32,18 +32,17 @@ from websockets.sync.client import connect as ws_connect
 from websockets.sync.connection import Connection
 from websockets.typing import Subprotocol
 
-from backend.hand_proxy import CLINICAL_STYLE, hand_view_router
-from backend.hand_view import (
+from backend.hand.kinematics import (
     DEFAULT_FINGER_LENGTHS_MM,
     JOINT_FRACTIONS,
     PHALANX_FRACTIONS,
-    HandScene,
-    HandViews,
     finger_segment_poses,
     hand_geometry,
-    superellipsoid_mesh,
-    tapered_tube_mesh,
 )
+from backend.hand.meshes import superellipsoid_mesh, tapered_tube_mesh
+from backend.hand.proxy import CLINICAL_STYLE, hand_view_router
+from backend.hand.registry import HandViews
+from backend.hand.scene import HandScene
 from pamcore.exceptions import ParameterError
 from pamcore.parameters import finger_index
 

@@ -1,7 +1,7 @@
 """Authorised access to the stations' 3D hands: the API proxies each viser server.
 
 viser has no authentication, so its servers listen on loopback only
-(:class:`backend.hand_view.HandViews`) and browsers reach them through these routes,
+(:class:`backend.hand.registry.HandViews`) and browsers reach them through these routes,
 which ask ``authorise`` first. With the router included under ``/api/v1``:
 
 - ``GET /api/v1/stations/{id}/view/`` (and anything below it) is forwarded to
@@ -55,7 +55,8 @@ from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 from websockets.typing import Subprotocol
 
-from backend.hand_view import HandScene, HandViews
+from backend.hand.registry import HandViews
+from backend.hand.scene import HandScene
 
 Authorise = Callable[[HTTPConnection, int], Awaitable[int | None]]
 """``await authorise(connection, station_id)``: ``None`` when this request may see this
