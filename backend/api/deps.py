@@ -14,13 +14,14 @@ from collections.abc import Iterator
 from typing import Annotated
 
 from fastapi import Depends, HTTPException, Request, status
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
 from backend.api.access import may_see
 from backend.api.errors import Forbidden, NotFound
 from backend.audit import audit
-from backend.auth.service import session_for_token
+from backend.auth.service import LoginThrottle, session_for_token
 from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, User
@@ -57,6 +58,24 @@ def get_live_sessions(request: Request) -> SessionRegistry:
 
 LiveSessions = Annotated[SessionRegistry, Depends(get_live_sessions)]
 """The live sessions of this server (:class:`SessionRegistry`)."""
+
+
+def get_engine(request: Request) -> Engine:
+    engine: Engine = request.app.state.engine
+    return engine
+
+
+EngineDep = Annotated[Engine, Depends(get_engine)]
+"""The server's database engine, for work outside the request's session (streaming)."""
+
+
+def get_login_throttle(request: Request) -> LoginThrottle:
+    throttle: LoginThrottle = request.app.state.login_throttle
+    return throttle
+
+
+LoginThrottleDep = Annotated[LoginThrottle, Depends(get_login_throttle)]
+"""The server's password checks and unknown-name throttle (``backend.auth.service``)."""
 
 
 def _unauthorised(message: str) -> HTTPException:

@@ -10,6 +10,7 @@ from backend.api.deps import (
     AdminUser,
     CurrentLogin,
     LiveSessions,
+    LoginThrottleDep,
     SessionDep,
     SettingsDep,
     token_of,
@@ -36,9 +37,8 @@ def user_out(user: User) -> UserOut:
 
 
 def _login(
-    request: Request, db: SessionDep, settings: SettingsDep, body: Credentials
+    throttle: LoginThrottleDep, db: SessionDep, settings: SettingsDep, body: Credentials
 ) -> service.Login:
-    throttle: service.LoginThrottle = request.app.state.login_throttle
     try:
         return service.login(db, body.username, body.password, settings.login_attempts, throttle)
     except service.LoginsBusyError as exc:
@@ -65,9 +65,14 @@ def _login(
     },
 )
 def login(
-    request: Request, response: Response, db: SessionDep, settings: SettingsDep, body: Credentials
+    request: Request,
+    response: Response,
+    throttle: LoginThrottleDep,
+    db: SessionDep,
+    settings: SettingsDep,
+    body: Credentials,
 ) -> LoginOut:
-    done = _login(request, db, settings, body)
+    done = _login(throttle, db, settings, body)
     secure = settings.secure_cookies or request.url.scheme == "https"
     response.set_cookie(
         COOKIE, done.token, httponly=True, secure=secure, samesite="strict", path="/"
@@ -88,8 +93,10 @@ def login(
         503: {"description": "too many logins at once (Retry-After)"},
     },
 )
-def token(request: Request, db: SessionDep, settings: SettingsDep, body: Credentials) -> TokenOut:
-    done = _login(request, db, settings, body)
+def token(
+    throttle: LoginThrottleDep, db: SessionDep, settings: SettingsDep, body: Credentials
+) -> TokenOut:
+    done = _login(throttle, db, settings, body)
     audit(db, done.user, "login", "token")
     db.commit()
     return TokenOut(access_token=done.token, idle_timeout_s=settings.idle_timeout_s)

@@ -6,7 +6,7 @@ import asyncio
 import time
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, File, Form, HTTPException, Request, Response, UploadFile, status
+from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile, status
 from sqlalchemy import select
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
@@ -22,7 +22,6 @@ from backend.mirror.schemas import (
     TakePreview,
     TakeRecording,
 )
-from backend.sessions.service import SessionRegistry
 from backend.storage.models import Station, TakeRecord
 from hardware.errors import HardwareError
 from hardware.sources import (
@@ -200,7 +199,7 @@ async def upload_marker_set(
 
 
 @router.get("/mirror/sources", summary="Live sources a mirror session could use now")
-def sources(request: Request, db: SessionDep, user: CurrentUser) -> SourcesOut:
+def sources(live: LiveSessions, db: SessionDep, user: CurrentUser) -> SourcesOut:
     import pylsl  # type: ignore[import-untyped]  # noqa: PLC0415  (loads liblsl)
 
     streams = [
@@ -209,7 +208,6 @@ def sources(request: Request, db: SessionDep, user: CurrentUser) -> SourcesOut:
                      usable=i.channel_count() in (LSL_ANGLE_CHANNELS, LSL_MARKER_CHANNELS))
         for i in pylsl.resolve_streams(wait_time=0.5)
     ]  # fmt: skip
-    reg: SessionRegistry = request.app.state.sessions
     idle = [s for s in db.scalars(select(Station.id).where(Station.active))
-            if reg.on_station(s) is None]  # fmt: skip
+            if live.on_station(s) is None]  # fmt: skip
     return SourcesOut(lsl_streams=streams, glove_stations=idle)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Request, status
+from fastapi import APIRouter, status
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -81,9 +81,8 @@ class StationOut(BaseModel):
     hand_view_path: str = Field(description="the 3D hand, to embed in an iframe")
 
 
-def _out(request: Request, db: Session, user: User, st: Station) -> StationOut:
-    reg: SessionRegistry = request.app.state.sessions
-    runner = reg.on_station(st.id)
+def _out(live: SessionRegistry, db: Session, user: User, st: Station) -> StationOut:
+    runner = live.on_station(st.id)
     run_id, run_status = (None, None) if runner is None else (runner.run_id, runner.status)
     if runner is not None:
         present = db.get(Patient, runner.patient_id) is not None
@@ -103,21 +102,23 @@ def _out(request: Request, db: Session, user: User, st: Station) -> StationOut:
 
 
 @router.get("", summary="Every station and what runs on it")
-def list_stations(request: Request, db: SessionDep, user: CurrentUser) -> list[StationOut]:
-    return [_out(request, db, user, s) for s in db.scalars(select(Station).order_by(Station.name))]
+def list_stations(live: LiveSessions, db: SessionDep, user: CurrentUser) -> list[StationOut]:
+    return [_out(live, db, user, s) for s in db.scalars(select(Station).order_by(Station.name))]
 
 
 @router.get("/{station_id}", summary="One station's status")
-def get_station(request: Request, db: SessionDep, user: CurrentUser, station_id: int) -> StationOut:
+def get_station(
+    live: LiveSessions, db: SessionDep, user: CurrentUser, station_id: int
+) -> StationOut:
     st = db.get(Station, station_id)
     if st is None:
         raise NotFound("station", station_id)
-    return _out(request, db, user, st)
+    return _out(live, db, user, st)
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, summary="Add a station (admin)")
 def create_station(
-    request: Request, db: SessionDep, admin: AdminUser, body: StationCreate
+    live: LiveSessions, db: SessionDep, admin: AdminUser, body: StationCreate
 ) -> StationOut:
     if db.scalar(select(Station).where(Station.name == body.name)) is not None:
         raise Conflict(f"a station is called {body.name!r} already")
@@ -126,7 +127,7 @@ def create_station(
     db.flush()
     audit(db, admin, "create", "station", detail=body.name)
     db.commit()
-    return _out(request, db, admin, st)
+    return _out(live, db, admin, st)
 
 
 @router.patch(
@@ -135,7 +136,6 @@ def create_station(
     responses={409: {"description": "a live session runs on it; the body names it"}},
 )
 def update_station(
-    request: Request,
     db: SessionDep,
     admin: AdminUser,
     live: LiveSessions,
@@ -155,4 +155,4 @@ def update_station(
         setattr(st, name, value)
     audit(db, admin, "update", "station", detail=f"{st.name}: {', '.join(sorted(changed))}")
     db.commit()
-    return _out(request, db, admin, st)
+    return _out(live, db, admin, st)
