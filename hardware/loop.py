@@ -22,7 +22,7 @@ import numpy as np
 
 from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
-from hardware.driver import GloveDriver, SupervisedCommand
+from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
 from hardware.safety import SafetySupervisor
@@ -257,12 +257,9 @@ class ControlLoop:
             return self._tick_identifying(k, t_s, late_s)
         self._trajectory_k = k - self._held_periods
         desired, desired_vel, desired_acc = self._desired(self._trajectory_k)
-        try:
-            frame = self.driver.read_frame()
-        except HardwareError as exc:
-            sup.link_lost(str(exc))
-            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
-                                 None, late_s)  # fmt: skip
+        frame = self._read(t_s, desired, late_s)
+        if isinstance(frame, LoopSample):
+            return frame
         sup.check_frame(frame, desired)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
         finite = np.where(np.isfinite(angles), angles, 0.0)  # a dropout trips the supervisor
@@ -276,17 +273,24 @@ class ControlLoop:
         sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
         return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s)
 
+    def _read(self, t_s: float, desired: FloatArray, late_s: float) -> SensorFrame | LoopSample:
+        """This period's frame; if the glove does not answer, the link is lost (the
+        supervisor vents and latches) and the period's sample, without readings."""
+        try:
+            return self.driver.read_frame()
+        except HardwareError as exc:
+            self.supervisor.link_lost(str(exc))
+            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
+                                 None, late_s)  # fmt: skip
+
     def _tick_paused(self, k: int, t_s: float, late_s: float) -> LoopSample:
         sup = self.supervisor
         # The trajectory clock stands still: on resume it goes on from here.
         self._held_periods = k + 1 - self._trajectory_k  # resume repeats the held period
         desired = self._desired(self._trajectory_k)[0]
-        try:
-            frame = self.driver.read_frame()
-        except HardwareError as exc:
-            sup.link_lost(str(exc))
-            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
-                                 None, late_s)  # fmt: skip
+        frame = self._read(t_s, desired, late_s)
+        if isinstance(frame, LoopSample):
+            return frame
         sup.check_frame(frame, desired)
         sup.vent()
         self.controller.reset()
@@ -305,12 +309,9 @@ class ControlLoop:
         sup = self.supervisor
         self._held_periods = k + 1 - self._trajectory_k
         desired = self._desired(self._trajectory_k)[0]
-        try:
-            frame = self.driver.read_frame()
-        except HardwareError as exc:
-            sup.link_lost(str(exc))
-            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
-                                 None, late_s)  # fmt: skip
+        frame = self._read(t_s, desired, late_s)
+        if isinstance(frame, LoopSample):
+            return frame
         sup.check_frame(frame)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
         pa, pb = startup.command()

@@ -10,8 +10,8 @@ request that changes anything must carry the login's CSRF token in the
 from __future__ import annotations
 
 import secrets
-from collections.abc import Iterator
-from typing import Annotated
+from collections.abc import Callable, Iterator
+from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request, status
 from sqlalchemy import Engine
@@ -43,38 +43,22 @@ def get_db(request: Request) -> Iterator[Session]:
 SessionDep = Annotated[Session, Depends(get_db)]
 
 
-def get_settings(request: Request) -> Settings:
-    settings: Settings = request.app.state.settings
-    return settings
+def _state(attribute: str) -> Callable[[Request], Any]:
+    """A dependency giving the server's object ``app.state.<attribute>`` (set by the
+    lifespan in ``backend.app``): views never read ``app.state`` themselves."""
+
+    def get(request: Request) -> Any:
+        return getattr(request.app.state, attribute)
+
+    return get
 
 
-SettingsDep = Annotated[Settings, Depends(get_settings)]
-
-
-def get_live_sessions(request: Request) -> SessionRegistry:
-    reg: SessionRegistry = request.app.state.sessions
-    return reg
-
-
-LiveSessions = Annotated[SessionRegistry, Depends(get_live_sessions)]
+SettingsDep = Annotated[Settings, Depends(_state("settings"))]
+LiveSessions = Annotated[SessionRegistry, Depends(_state("sessions"))]
 """The live sessions of this server (:class:`SessionRegistry`)."""
-
-
-def get_engine(request: Request) -> Engine:
-    engine: Engine = request.app.state.engine
-    return engine
-
-
-EngineDep = Annotated[Engine, Depends(get_engine)]
+EngineDep = Annotated[Engine, Depends(_state("engine"))]
 """The server's database engine, for work outside the request's session (streaming)."""
-
-
-def get_login_throttle(request: Request) -> LoginThrottle:
-    throttle: LoginThrottle = request.app.state.login_throttle
-    return throttle
-
-
-LoginThrottleDep = Annotated[LoginThrottle, Depends(get_login_throttle)]
+LoginThrottleDep = Annotated[LoginThrottle, Depends(_state("login_throttle"))]
 """The server's password checks and unknown-name throttle (``backend.auth.service``)."""
 
 
