@@ -21,7 +21,7 @@ from sqlalchemy.orm import Session
 from starlette.datastructures import MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.errors import NotFound, install_error_handlers
+from backend.api.errors import COMMON_RESPONSES, NotFound, install_error_handlers
 from backend.api.guards import (
     JSON_BODY_LIMIT,
     AuthenticateBeforeBody,
@@ -165,7 +165,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     # Bodies beyond the limit are refused (413) before they are read; an upload says more.
     # On the router, not the app: the app's limiter answers outside the middleware, which
     # could then not close the connection (CloseRefusedBodies) nor add the headers.
-    api = APIRouter(prefix=API_PREFIX, max_body_size=JSON_BODY_LIMIT)
+    api = APIRouter(prefix=API_PREFIX, max_body_size=JSON_BODY_LIMIT, responses=COMMON_RESPONSES)
 
     @api.get("/health", tags=["server"], summary="Liveness, without logging in")
     def health() -> dict[str, str]:

@@ -29,6 +29,7 @@ from schemathesis.specs.openapi.checks import (
     content_type_conformance,
     response_headers_conformance,
     response_schema_conformance,
+    status_code_conformance,
     unsupported_method,
 )
 
@@ -69,10 +70,10 @@ CHECKS = [
     content_type_conformance,
     response_headers_conformance,
     unsupported_method,  # a method the path does not have is a 405
+    status_code_conformance,  # every status a route answers is in its schema
 ]
-"""Not ``status_code_conformance``: the routes document their success and 422 only, while
-401, 403, 404 and 409 come from the dependencies and handlers (``backend.api.errors``).
-Not ``positive_data_acceptance``: a valid request may rightly get a 409 or 422 the state
+"""Every route declares the refusals its dependencies, handlers and middleware may give
+(``backend.api.errors.COMMON_RESPONSES``) beside its own. Not ``positive_data_acceptance``: a valid request may rightly get a 409 or 422 the state
 makes so (a taken name, a clashing booking, a password of spaces). Not
 ``negative_data_rejection``: pydantic's lax parsing accepts some values the schema does not
 describe, harmlessly (``?start=0.5`` is the Unix time 0.5 s, not a refused date-time)."""

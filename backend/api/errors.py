@@ -16,6 +16,7 @@ from typing import Any
 
 from fastapi import FastAPI, HTTPException, Request, status
 from fastapi.responses import JSONResponse
+from pydantic import BaseModel
 from sqlalchemy.exc import DataError, OperationalError, StatementError
 from sqlalchemy.exc import TimeoutError as SqlTimeoutError
 
@@ -100,3 +101,34 @@ def install_error_handlers(app: FastAPI) -> None:
         # A bug of ours: logged with its traceback, the client gets a sentence.
         log.exception("unexpected error on %s %s", request.method, request.url.path)
         return JSONResponse({"detail": "internal error; it has been logged"}, status_code=500)
+
+
+class ErrorOut(BaseModel):
+    """What every refusal carries: a sentence, or an object with ``message`` and what
+    explains it (409), or a list of field errors (422)."""
+
+    detail: str | dict[str, Any] | list[Any]
+
+
+def _refusal(description: str) -> dict[str, Any]:
+    # JSON whatever the route's own media type (a PDF route's 404 is JSON all the same):
+    # an inline schema, not "model", which FastAPI would file under the route's type.
+    return {
+        "description": description,
+        "content": {"application/json": {"schema": ErrorOut.model_json_schema()}},
+    }
+
+
+COMMON_RESPONSES: dict[int | str, dict[str, Any]] = {
+    400: _refusal("a body that cannot be read (not UTF-8, or not the form it says it is)"),
+    401: _refusal("not logged in, or the login ended"),
+    403: _refusal("not yours to see or change (another therapist's patient), a role that "
+                  "may not, or a missing CSRF token"),
+    404: _refusal("an id that does not exist"),
+    409: _refusal("the current state does not allow it; the body says why and what it is"),
+    413: _refusal("a body larger than the route accepts"),
+    429: _refusal("too many requests from this address, or a locked account (Retry-After)"),
+    503: _refusal("the server is too busy now (Retry-After)"),
+}  # fmt: skip
+"""Declared on every API route (``backend.app``): the refusals its dependencies, handlers
+and middleware may give, whatever the route (``docs/api.md``, "Errors")."""
