@@ -359,3 +359,27 @@ def test_mirror_mode_from_an_uploaded_take(
     form.get_by_test_id("take-delete-confirm").click()
     expect(takes.get_by_test_id("take-report")).to_have_count(0)
     assert e2e_server.get(f"/api/v1/patients/{e2e_server.patient_id}/takes") == []
+
+
+def test_the_hand_is_identified_first_then_shown_in_the_summary(
+    page: Page, e2e_server: E2EServer
+) -> None:
+    log_in(page)
+    page.goto("/#/console")
+    form = page.get_by_test_id("start-form")
+    form.get_by_label("Patient", exact=True).select_option(label=e2e_server.patient_code)
+    form.get_by_label("Peak flexion (°)").fill("40")
+    form.get_by_label("Cycle period (s)").fill("4")
+    form.get_by_label("Repetitions").fill("1")
+    form.get_by_label("Patient's hand").select_option("identify")
+    form.get_by_test_id("start").click()
+    banner = page.get_by_test_id("identifying")
+    expect(banner).to_contain_text(re.compile(r"Identifying the patient's hand .* \d+ % done"),
+                                   timeout=20_000)  # fmt: skip
+    expect(banner).to_be_hidden(timeout=30_000)  # the prescribed movement starts after
+    expect(page.get_by_test_id("run-status")).to_have_text("COMPLETED", timeout=30_000)
+    page.get_by_test_id("open-summary").click()
+    hand = page.get_by_test_id("hand-model")
+    expect(hand).to_contain_text("identified at this session's start")
+    expect(hand.locator("tbody tr")).to_have_count(5)
+    expect(hand).not_to_contain_text("not determined")
