@@ -73,10 +73,11 @@ CHECKS = [
     status_code_conformance,  # every status a route answers is in its schema
 ]
 """Every route declares the refusals its dependencies, handlers and middleware may give
-(``backend.api.errors.COMMON_RESPONSES``) beside its own. Not ``positive_data_acceptance``: a valid request may rightly get a 409 or 422 the state
-makes so (a taken name, a clashing booking, a password of spaces). Not
-``negative_data_rejection``: pydantic's lax parsing accepts some values the schema does not
-describe, harmlessly (``?start=0.5`` is the Unix time 0.5 s, not a refused date-time)."""
+(``backend.api.errors.COMMON_RESPONSES``) beside its own. Not ``positive_data_acceptance``:
+a valid request may rightly get a 409 or 422 the state makes so (a taken name, a clashing
+booking, a password of spaces). Not ``negative_data_rejection``: pydantic's lax parsing
+accepts some values the schema does not describe, harmlessly (``?start=0.5`` is the Unix
+time 0.5 s, not a refused date-time)."""
 MAX_EXAMPLES = 10
 """Fuzzing-phase examples per operation (the examples and coverage phases add their own
 few): the whole file takes about 20 s."""
