@@ -37,6 +37,7 @@ from backend.hand.station import StationHands
 from backend.mirror.views import router as mirror_router
 from backend.patients.views import router as patients_router
 from backend.reports.views import router as reports_router
+from backend.scales.views import router as scales_router
 from backend.scheduling.views import router as scheduling_router
 from backend.sessions.service import SessionRegistry
 from backend.sessions.views import router as sessions_router
@@ -174,6 +175,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     for router in (
         auth_router,
         patients_router,
+        scales_router,
         stations_router,
         scheduling_router,
         sessions_router,

@@ -376,3 +376,24 @@ class MarkerSetRecord(Base):
     created_by_id: Mapped[int | None] = mapped_column(
         ForeignKey("app_user.id", ondelete="SET NULL"), default=None
     )
+
+
+class ClinicalScaleRecord(Base):
+    """A clinical scale the therapist assessed and entered (``backend.scales``): the
+    scale's name and its scores as the API took them (``scores``: the items of the
+    Fugl-Meyer parts, the ARAT total, the blocks of each hand, the Ashworth grade of
+    each finger)."""
+
+    __tablename__ = "clinical_scale"
+    __table_args__ = (Index("ix_clinical_scale_patient_time", "patient_id", "assessed_at"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"))
+    scale: Mapped[str] = mapped_column(String(32))
+    assessed_at: Mapped[datetime] = mapped_column()
+    scores: Mapped[dict[str, Any]] = mapped_column(JSON)
+    notes: Mapped[str | None] = mapped_column(Text, default=None)
+    entered_at: Mapped[datetime] = mapped_column(default=utcnow)
+    entered_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("app_user.id", ondelete="SET NULL"), default=None
+    )

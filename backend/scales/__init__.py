@@ -1,0 +1,2 @@
+"""Clinical scales the therapist enters: Fugl-Meyer wrist and hand, ARAT, Box and Block,
+Modified Ashworth."""
