@@ -7,11 +7,11 @@ from __future__ import annotations
 from collections.abc import Iterator
 from datetime import UTC, datetime, timedelta
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import pytest
 from alembic import command
-from sqlalchemy import inspect, select
+from sqlalchemy import Select, inspect, select
 from sqlalchemy.orm import Session
 
 from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
@@ -20,6 +20,7 @@ from backend.storage.models import AuditEntry, ClinicalScaleRecord
 from tests.api_helpers import ApiRig, api_rig
 from tests.conftest import _create_pg, _drop_pg
 
+Row = TypeVar("Row")
 WRIST = {i.key: 1 for i in FUGL_MEYER_WRIST}
 HAND = {i.key: 2 for i in FUGL_MEYER_HAND}
 FINGER_GRADES = {"thumb": "1+", "index": "2", "middle": "1", "ring": None, "little": "0"}
@@ -50,33 +51,31 @@ def rig(
             _drop_pg(name)
 
 
-def stored(rig: ApiRig, patient_id: int) -> list[ClinicalScaleRecord]:
+def _rows(rig: ApiRig, stmt: Select[Row]) -> list[Row]:
+    """What the database holds, read apart from the server."""
+    assert rig.settings.database_url is not None
     engine = make_engine(rig.settings.database_url)
     try:
         with Session(engine) as db:
-            return list(
-                db.scalars(
-                    select(ClinicalScaleRecord).where(ClinicalScaleRecord.patient_id == patient_id)
-                )
-            )
+            return list(db.scalars(stmt))
     finally:
         engine.dispose()
+
+
+def stored(rig: ApiRig, patient_id: int) -> list[ClinicalScaleRecord]:
+    return _rows(
+        rig, select(ClinicalScaleRecord).where(ClinicalScaleRecord.patient_id == patient_id)
+    )
 
 
 def audit_rows(rig: ApiRig, patient_id: int) -> list[AuditEntry]:
-    engine = make_engine(rig.settings.database_url)
-    try:
-        with Session(engine) as db:
-            return list(
-                db.scalars(
-                    select(AuditEntry)
-                    .where(AuditEntry.patient_id == patient_id)
-                    .where(AuditEntry.resource == "clinical_scale")
-                    .order_by(AuditEntry.id)
-                )
-            )
-    finally:
-        engine.dispose()
+    return _rows(
+        rig,
+        select(AuditEntry)
+        .where(AuditEntry.patient_id == patient_id)
+        .where(AuditEntry.resource == "clinical_scale")
+        .order_by(AuditEntry.id),
+    )
 
 
 def test_each_scale_is_entered_listed_and_retracted_with_a_reason(rig: ApiRig) -> None:
@@ -249,12 +248,13 @@ def test_only_the_patient_s_therapists_see_or_change_their_scales(rig: ApiRig) -
     r = rig.client.post(scales_url(patient, "arat"), headers=own, json={"total": 40})
     assert r.status_code == 201
     record = r.json()["id"]
-    for method, url, kwargs in [
+    calls: list[tuple[str, str, dict[str, Any]]] = [
         ("GET", scales_url(patient), {}),
         ("POST", scales_url(patient, "arat"), {"json": {"total": 41}}),
         ("POST", scales_url(patient, "fugl-meyer"), {"json": fm()}),
         ("DELETE", scales_url(patient, str(record)), {"params": {"reason": "not mine"}}),
-    ]:
+    ]
+    for method, url, kwargs in calls:
         r = rig.client.request(method, url, headers=other, **kwargs)
         assert r.status_code == 403, (method, url, r.text)
     assert len(stored(rig, patient)) == 1
