@@ -204,6 +204,10 @@ def references(value: Any) -> Iterator[str]:
             yield from references(item)
 
 
+UCUM_CODES = {"deg", "{score}", "{blocks}"}
+"""Angles in degrees; the clinical scales' points and blocks (UCUM annotations)."""
+
+
 def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
     """The Bundle validates (fhir.resources R4B) and is internally sound: every reference
     resolves inside it, the codes of required bindings are allowed ones, every quantity is
@@ -226,10 +230,10 @@ def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
         if kind == "Observation":
             assert resource["status"] == "final"
             quantities = [resource.get("valueQuantity")] + [
-                c["valueQuantity"] for c in resource.get("component", [])
+                c.get("valueQuantity") for c in resource.get("component", [])
             ]
             for q in filter(None, quantities):
-                assert q["system"] == UCUM and q["code"] == "deg", q
+                assert q["system"] == UCUM and q["code"] in UCUM_CODES, q
         if bundle_type == "transaction":
             ident = resource["identifier"][0]
             assert entry["request"]["method"] == "PUT"

@@ -19,6 +19,7 @@ from backend.storage.database import alembic_config, make_engine, upgrade
 from backend.storage.models import AuditEntry, ClinicalScaleRecord
 from tests.api_helpers import ApiRig, api_rig
 from tests.conftest import _create_pg, _drop_pg
+from tests.test_reports import check_bundle, pdf_text
 
 Row = TypeVar("Row")
 WRIST = {i.key: 1 for i in FUGL_MEYER_WRIST}
@@ -285,3 +286,81 @@ def test_the_migration_goes_down_and_up_again(database: str, tmp_path: Path) -> 
     finally:
         if database == "postgresql":
             _drop_pg(name)
+
+
+def test_the_progress_pdf_and_the_fhir_bundle_carry_the_scales(rig: ApiRig) -> None:
+    headers = rig.admin()
+    patient = rig.patient(headers, "SC-REPORT")
+    entries = [
+        ("fugl-meyer", "2026-11-02T09:00:00+00:00", fm()),  # 5 + 14 = 19
+        ("fugl-meyer", "2026-11-30T09:00:00+00:00",
+         {"wrist": dict.fromkeys(WRIST, 2), "hand": HAND}),  # 10 + 14 = 24
+        ("arat", "2026-11-03T09:00:00+00:00", {"total": 23}),
+        ("arat", "2026-12-01T09:00:00+00:00", {"total": 34}),
+        ("box-and-block", "2026-11-04T09:00:00+00:00",
+         {"affected_blocks": 9, "unaffected_blocks": 61}),
+        ("modified-ashworth", "2026-11-05T09:00:00+00:00",
+         {"fingers": FINGER_GRADES, "notes": "after the stretch"}),
+        ("arat", "2026-10-01T09:00:00+00:00", {"total": 5}),  # before the window
+    ]  # fmt: skip
+    for scale, at, body in entries:
+        r = rig.client.post(
+            scales_url(patient, scale), headers=headers, json={**body, "assessed_at": at}
+        )
+        assert r.status_code == 201, r.text
+    window = {"start": "2026-11-01", "end": "2026-12-10"}
+
+    r = rig.client.get(f"/api/v1/patients/{patient}/report.pdf", headers=headers, params=window)
+    assert r.status_code == 200
+    text = " ".join(pdf_text(r.content).split())
+    for words in (
+        "Fugl-Meyer upper extremity, wrist and hand",
+        "first to last assessment: 19 → 24 points (+5)",
+        "Action Research Arm Test",
+        "first to last assessment: 23 → 34 points (+11)",
+        "Box and Block Test",
+        "15 %",  # 9 of 61 blocks
+        "Modified Ashworth Scale, finger flexors",
+        "after the stretch",
+        "not tested",
+    ):
+        assert words in text, words
+    assert "→ 34" in text and "5 → 34" not in text  # the October one is outside the window
+
+    r = rig.client.get(f"/api/v1/patients/{patient}/fhir", headers=headers, params=window)
+    assert r.status_code == 200
+    bundle = check_bundle(r.text)
+    observations = [
+        e["resource"] for e in bundle["entry"] if e["resource"]["resourceType"] == "Observation"
+    ]
+    by_code: dict[str, list[dict[str, Any]]] = {}
+    for o in observations:
+        assert o["category"][0]["coding"][0]["code"] == "survey"
+        by_code.setdefault(o["code"]["coding"][0]["code"], []).append(o)
+    fugl_meyer = by_code["fugl-meyer-wrist-hand"]
+    assert [o["valueQuantity"]["value"] for o in fugl_meyer] == [19, 24]
+    items = {c["code"]["coding"][0]["code"]: c for c in fugl_meyer[0]["component"]}
+    assert items["fugl-meyer-wrist"]["valueQuantity"]["value"] == 5
+    assert items["fugl-meyer-hand-pincer_grasp"]["valueInteger"] == 2
+    assert len(items) == 2 + 12
+    assert [o["valueQuantity"]["value"] for o in by_code["arat-total"]] == [23, 34]
+    (bbt,) = by_code["box-and-block"]
+    assert [c["valueQuantity"]["value"] for c in bbt["component"]] == [9, 61]
+    ashworth = by_code["modified-ashworth-finger-flexors"]
+    assert {o["bodySite"]["text"]: o["valueCodeableConcept"]["text"] for o in ashworth} == {
+        "right thumb": "1+",
+        "right index": "2",
+        "right middle": "1",
+        "right little": "0",
+    }  # the ring finger was not tested: no Observation
+    assert ashworth[0]["note"] == [{"text": "after the stretch"}]
+    # Every code the export names is one it defines, and none is LOINC's.
+    assert "loinc" not in r.text.lower()
+    assert check_bundle(
+        rig.client.get(
+            f"/api/v1/patients/{patient}/fhir",
+            headers=headers,
+            params={**window, "type": "transaction"},
+        ).text,
+        "transaction",
+    )

@@ -13,11 +13,12 @@ import io
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from datetime import date, datetime
+from datetime import date, datetime, timedelta
 
 import numpy as np
+from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.dates import AutoDateLocator, ConciseDateFormatter
+from matplotlib.dates import AutoDateLocator, ConciseDateFormatter, date2num
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
@@ -216,13 +217,62 @@ def per_finger_trend_chart(
             label=finger,
             markevery=max(1, len(x) // 25),
         )
+    _dated(ax, ylabel)
+    ax.legend(fontsize=7, ncols=5, loc="best")
+    return _png(fig)
+
+
+def _dated(ax: Axes, ylabel: str) -> None:
+    """A dated x axis, the y label and grid of a trend chart."""
     locator = AutoDateLocator(minticks=3, maxticks=8)  # type: ignore[no-untyped-call]
     ax.xaxis.set_major_locator(locator)
     ax.xaxis.set_major_formatter(ConciseDateFormatter(locator))  # type: ignore[no-untyped-call]
     ax.set_ylabel(ylabel, fontsize=8)
     ax.grid(True, color="#bbbbbb", linewidth=0.5)
     ax.tick_params(labelsize=7)
-    ax.legend(fontsize=7, ncols=5, loc="best")
+
+
+def score_trend_chart(
+    lines: Mapping[str, tuple[Sequence[datetime], Sequence[float | None]]],
+    ylabel: str,
+    y_max: float,
+    y_labels: Sequence[str] | None = None,
+    width_in: float = 7.0,
+    height_in: float = 2.2,
+) -> bytes:
+    """Clinical scale scores across assessments: one line per label, each with its own
+    dates (naive local times, as the caller converted them), from 0 to ``y_max``.
+    ``y_labels`` names the whole-number positions 0, 1, … of an ordinal scale (the
+    Modified Ashworth grades), evenly spaced: ranks, not distances. A finger's line is
+    drawn in that finger's style; other lines take the styles in turn; the legend stands
+    above the plot, so no line hides behind it."""
+    fig = _figure(width_in, height_in, top_in=0.4)
+    ax = fig.add_subplot()
+    styles = list(FINGER_STYLES.values())
+    for k, (label, (when, values)) in enumerate(lines.items()):
+        style = FINGER_STYLES.get(label, styles[k % len(styles)])
+        ax.plot(
+            np.array([w.replace(tzinfo=None) for w in when], dtype="datetime64[s]"),
+            np.array([np.nan if v is None else v for v in values], dtype=np.float64),
+            color=style.colour,
+            linestyle=style.line,
+            marker=style.marker,
+            markersize=4,
+            linewidth=1.2,
+            label=label,
+        )
+    if y_labels is not None:
+        ax.set_yticks(range(len(y_labels)), list(y_labels))
+    else:
+        ax.yaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylim(-0.04 * y_max, y_max * 1.04)
+    days = {w.date() for when, _ in lines.values() for w in when}
+    if len(days) == 1:  # one day: a week around it, not the years the locator would choose
+        (day,) = days
+        week = (day - timedelta(days=3), day + timedelta(days=4))
+        ax.set_xlim(*(float(date2num(d)) for d in week))  # type: ignore[no-untyped-call]
+    _dated(ax, ylabel)
+    ax.legend(fontsize=7, ncols=5, loc="lower left", bbox_to_anchor=(0.0, 1.0), frameon=False)
     return _png(fig)
 
 

@@ -36,7 +36,14 @@ from urllib.parse import quote
 
 from fhir.resources.R4B.bundle import Bundle
 
-from backend.reports.history import SessionRecord, TherapyHistory
+from backend.reports.history import ScaleRecord, SessionRecord, TherapyHistory
+from backend.scales.definitions import (
+    FUGL_MEYER_PARTS,
+    MAS_FINGERS,
+    MAS_MEANING,
+    SCALE_TITLES,
+    fugl_meyer_totals,
+)
 
 FHIR_VERSION = "4.0"
 """The ``fhirVersion`` media-type parameter of the export: R4 (``docs/fhir.md``)."""
@@ -76,8 +83,25 @@ LOCAL_CODES: dict[str, str] = {
     "flexion": "Flexion",
     "extension": "Extension",
     "soft-robotic-glove": "Soft robotic glove with pneumatic finger actuators",
+    "fugl-meyer-wrist-hand": "Fugl-Meyer assessment, upper extremity: wrist and hand parts, "
+    "12 items each 0-2, total 0-24",
+    "fugl-meyer-wrist": "Fugl-Meyer wrist part: 5 items, 0-10",
+    "fugl-meyer-hand": "Fugl-Meyer hand part: 7 items, 0-14",
+    **{
+        f"fugl-meyer-{part}-{item.key}": f"Fugl-Meyer {part}: {item.label}"
+        for part, items in FUGL_MEYER_PARTS.items()
+        for item in items
+    },
+    "arat-total": "Action Research Arm Test, total of 19 items each 0-3: 0-57",
+    "box-and-block": "Box and Block Test: blocks moved in 60 s, each hand",
+    "box-and-block-affected": "Box and Block Test, affected hand: blocks moved in 60 s",
+    "box-and-block-unaffected": "Box and Block Test, other hand: blocks moved in 60 s",
+    "modified-ashworth-finger-flexors": "Modified Ashworth Scale grade of a finger's flexors",
+    **{f"mas-{grade}": f"Modified Ashworth grade {grade}: {m}" for grade, m in MAS_MEANING.items()},
 }
-"""pamdash's own codes, in the code system :func:`systems` names ``codes``."""
+"""pamdash's own codes, in the code system :func:`systems` names ``codes``. The clinical
+scales' are local too: no LOINC code for them could be confirmed here (``docs/fhir.md``)."""
+SURVEY = {"system": OBSERVATION_CATEGORY, "code": "survey", "display": "Survey"}
 
 PROCEDURE_STATUS = {
     "completed": "completed",
@@ -112,6 +136,14 @@ def _coding(system: str, code: tuple[str, str] | str) -> dict[str, str]:
 
 def _degrees(rad: float) -> dict[str, Any]:
     return {"value": round(math.degrees(rad), 2), "unit": "°", "system": UCUM, "code": "deg"}
+
+
+def _score(value: int) -> dict[str, Any]:
+    return {"value": value, "unit": "score", "system": UCUM, "code": "{score}"}
+
+
+def _blocks(value: int) -> dict[str, Any]:
+    return {"value": value, "unit": "blocks", "system": UCUM, "code": "{blocks}"}
 
 
 def _instant(at: datetime) -> str:
@@ -394,6 +426,91 @@ class _Builder:
                     },
                 )
 
+    def scale_observations(self, patient: str) -> None:
+        """An Observation per clinical scale entered (per finger for the Modified
+        Ashworth): category ``survey``, the scores as pamdash stores them."""
+        side = self.history.patient.affected_side
+        hand = {"coding": [_coding(SNOMED, HAND[side])], "text": f"{side} hand"}
+        for r in self.history.scales:
+            common: dict[str, Any] = {
+                "resourceType": "Observation",
+                "status": "final",
+                "category": [{"coding": [SURVEY]}],
+                "subject": {"reference": patient},
+                "effectiveDateTime": _instant(r.assessed_at),
+            }
+            if r.notes:
+                common["note"] = [{"text": r.notes}]
+            for suffix, resource in self._scale_resources(r, hand):
+                key = f"scale-{r.id}{suffix}"
+                self.add(
+                    f"observation/{self.history.patient.code}/{key}",
+                    {
+                        **common,
+                        "identifier": self.identifier(
+                            "observation", f"{self.history.patient.code}-{key}"
+                        ),
+                        **resource,
+                    },
+                )
+
+    def _scale_resources(
+        self, r: ScaleRecord, hand: dict[str, Any]
+    ) -> list[tuple[str, dict[str, Any]]]:
+        """(identifier suffix, the Observation's own elements) of one entry."""
+        title = SCALE_TITLES[r.scale]
+        if r.scale == "fugl-meyer":
+            sums = fugl_meyer_totals(r.scores)
+            parts = [
+                {
+                    "code": {"coding": [self.local(f"fugl-meyer-{part}")]},
+                    "valueQuantity": _score(sums[f"{part}_total"]),
+                }
+                for part in FUGL_MEYER_PARTS
+            ]
+            items = [
+                {
+                    "code": {"coding": [self.local(f"fugl-meyer-{part}-{item.key}")]},
+                    "valueInteger": r.scores[part][item.key],
+                }
+                for part, of_part in FUGL_MEYER_PARTS.items()
+                for item in of_part
+            ]
+            code, value = "fugl-meyer-wrist-hand", {"valueQuantity": _score(sums["total"])}
+            return [("", {"code": self._code(code, title), "bodySite": hand, **value,
+                          "component": parts + items})]  # fmt: skip
+        if r.scale == "arat":
+            value = {"valueQuantity": _score(r.scores["total"])}
+            return [("", {"code": self._code("arat-total", title), "bodySite": hand, **value})]
+        if r.scale == "box-and-block":
+            components = [
+                {
+                    "code": {"coding": [self.local(f"box-and-block-{which}")]},
+                    "valueQuantity": _blocks(r.scores[f"{which}_blocks"]),
+                }
+                for which in ("affected", "unaffected")
+            ]
+            return [("", {"code": self._code("box-and-block", title), "component": components})]
+        grades: dict[str, str | None] = r.scores["fingers"]
+        return [
+            (
+                f"-{finger}",
+                {
+                    "code": self._code("modified-ashworth-finger-flexors", f"{title}, {finger}"),
+                    "bodySite": self.finger_site(finger),
+                    "valueCodeableConcept": {
+                        "coding": [self.local(f"mas-{grade}")],
+                        "text": grade,
+                    },
+                },
+            )
+            for finger in MAS_FINGERS
+            if (grade := grades[finger]) is not None
+        ]
+
+    def _code(self, code: str, text: str) -> dict[str, Any]:
+        return {"coding": [self.local(code)], "text": text}
+
     def build(self) -> Bundle:
         patient = self.patient()
         for s in self.history.sessions:
@@ -403,6 +520,7 @@ class _Builder:
             procedure = self.procedure(s, patient, device, encounter, practitioner)
             self.session_observations(s, patient, procedure, device, encounter)
         self.assessments(patient)
+        self.scale_observations(patient)
         return Bundle.model_validate(
             {
                 "resourceType": "Bundle",

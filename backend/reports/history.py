@@ -25,6 +25,7 @@ from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import SampleBlock, decode
 from backend.storage.models import (
     Booking,
+    ClinicalScaleRecord,
     Patient,
     RangeOfMotionRecord,
     SafetyEventRecord,
@@ -230,6 +231,18 @@ class RangeRecord:
 
 
 @dataclass(frozen=True)
+class ScaleRecord:
+    """A clinical scale the therapist entered (``backend.scales``), its scores as stored:
+    the Fugl-Meyer parts' items, the ARAT total, each hand's blocks, each finger's grade."""
+
+    id: int
+    scale: str
+    assessed_at: datetime
+    scores: dict[str, Any] = field(hash=False)
+    notes: str | None
+
+
+@dataclass(frozen=True)
 class BookingRecord:
     id: int
     starts_at: datetime
@@ -276,13 +289,19 @@ class Adherence:
 
 @dataclass(frozen=True)
 class TherapyHistory:
-    """A patient's therapy in a window: sessions oldest first, assessments, bookings."""
+    """A patient's therapy in a window: sessions oldest first, assessments, bookings,
+    clinical scales (oldest first)."""
 
     patient: PatientRecord
     window: Window
     sessions: tuple[SessionRecord, ...]
     ranges: tuple[RangeRecord, ...]
     bookings: tuple[BookingRecord, ...]
+    scales: tuple[ScaleRecord, ...] = ()
+
+    def scale(self, name: str) -> tuple[ScaleRecord, ...]:
+        """The entries of one scale (``backend.scales.definitions.ScaleName``)."""
+        return tuple(s for s in self.scales if s.scale == name)
 
     @property
     def scheduled(self) -> tuple[BookingRecord, ...]:
@@ -407,6 +426,13 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         .where(RangeOfMotionRecord.measured_at < end_at)
         .order_by(RangeOfMotionRecord.measured_at)
     )
+    scales = db.scalars(
+        select(ClinicalScaleRecord)
+        .where(ClinicalScaleRecord.patient_id == patient.id)
+        .where(ClinicalScaleRecord.assessed_at >= start_at)
+        .where(ClinicalScaleRecord.assessed_at < end_at)
+        .order_by(ClinicalScaleRecord.assessed_at, ClinicalScaleRecord.id)
+    )
     return TherapyHistory(
         patient=patient_record(patient),
         window=window,
@@ -416,6 +442,9 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
             for r in ranges
         ),
         bookings=tuple(BookingRecord(*b) for b in bookings),
+        scales=tuple(
+            ScaleRecord(s.id, s.scale, s.assessed_at, dict(s.scores), s.notes) for s in scales
+        ),
     )
 
 

@@ -42,6 +42,7 @@ from backend.reports import charts
 from backend.reports.history import (
     AngleSeries,
     PatientRecord,
+    ScaleRecord,
     SessionRecord,
     TherapyHistory,
 )
@@ -52,6 +53,15 @@ from backend.reports.summary import (
     progress_summary,
     session_summary,
     trend_sessions,
+)
+from backend.scales.definitions import (
+    ARAT_MAX,
+    FUGL_MEYER_HAND_MAX,
+    FUGL_MEYER_WRIST_MAX,
+    MAS_FINGERS,
+    MAS_GRADES,
+    SCALE_TITLES,
+    fugl_meyer_totals,
 )
 from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.sessions.service import (
@@ -835,9 +845,101 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             _p("Range of motion assessments in the period (degrees)", "h2"),
             _table(rows, numeric_from=2),
         ]
+    story += _scales_story(history, tz)
     events = [(s.id, e) for s in history.sessions for e in s.events]
     story += [CondPageBreak(40 * mm), _p("Safety events", "h2"), *_events_table(events, tz)]
     return _build(story, "Progress report", patient.code, tz)
+
+
+def _change(values: Sequence[float], unit: str) -> str:
+    if len(values) == 1:
+        return f"one assessment in the period: {values[0]:g} {unit}"
+    first, last = values[0], values[-1]
+    return f"first to last assessment: {first:g} → {last:g} {unit} ({last - first:+g})"
+
+
+def _scale_section(
+    name: str,
+    entries: Sequence[ScaleRecord],
+    tz: tzinfo,
+    header: Sequence[str],
+    values: Sequence[tuple[str, Sequence[float | None]]],
+    y_label: str,
+    y_max: float,
+    y_labels: Sequence[str] | None = None,
+    cells: Sequence[Sequence[str]] | None = None,
+    note: str = "",
+) -> list[Any]:
+    """One scale in the period: its trend (a line per value), a row per assessment (the
+    values, or ``cells`` where they read otherwise), and ``note``."""
+    when = [e.assessed_at.astimezone(tz) for e in entries]
+    shown = cells or [
+        ["–" if v is None else f"{v:g}" for v in row]
+        for row in zip(*(v for _, v in values), strict=True)
+    ]
+    rows = [["Assessed", "Notes", *header]] + [
+        [_when(e.assessed_at, tz), e.notes or "", *row]
+        for e, row in zip(entries, shown, strict=True)
+    ]
+    chart = charts.score_trend_chart(
+        {label: (when, series) for label, series in values}, y_label, y_max, y_labels
+    )
+    return [
+        CondPageBreak(60 * mm),
+        KeepTogether([_p(_text(SCALE_TITLES[name]), "h2"), _image(chart)]),
+        _table(rows, numeric_from=2),
+        *([_p(_text(note), "note")] if note else []),
+    ]
+
+
+def _scales_story(history: TherapyHistory, tz: tzinfo) -> list[Any]:
+    """The clinical scales the therapists entered in the period, scale by scale: a trend
+    and a row per assessment (``docs/assessments.md``)."""
+    story: list[Any] = []
+    if fm := history.scale("fugl-meyer"):
+        sums = [fugl_meyer_totals(e.scores) for e in fm]
+        wrist, hand, total = (
+            [float(t[k]) for t in sums] for k in ("wrist_total", "hand_total", "total")
+        )
+        story += _scale_section(
+            "fugl-meyer", fm, tz,
+            [f"Wrist (0–{FUGL_MEYER_WRIST_MAX})", f"Hand (0–{FUGL_MEYER_HAND_MAX})",
+             f"Total (0–{FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX})"],
+            [("wrist", wrist), ("hand", hand), ("wrist and hand", total)],
+            "points", FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX,
+            note="Each item 0 (cannot), 1 (partly) or 2 (fully); "
+            + _change(total, "points"),
+        )  # fmt: skip
+    if arat := history.scale("arat"):
+        total = [float(e.scores["total"]) for e in arat]
+        story += _scale_section(
+            "arat", arat, tz, [f"Total (0–{ARAT_MAX})"], [("total", total)], "points", ARAT_MAX,
+            note=_change(total, "points"),
+        )  # fmt: skip
+    if bbt := history.scale("box-and-block"):
+        affected = [float(e.scores["affected_blocks"]) for e in bbt]
+        other = [float(e.scores["unaffected_blocks"]) for e in bbt]
+        share = [f"{100 * a / o:.0f} %" if o else "–" for a, o in zip(affected, other, strict=True)]
+        story += _scale_section(
+            "box-and-block", bbt, tz,
+            ["Affected hand (blocks in 60 s)", "Other hand (blocks in 60 s)", "Affected / other"],
+            [("affected hand", affected), ("other hand", other)],
+            "blocks in 60 s", max(10.0, *affected, *other),
+            cells=[[f"{a:g}", f"{o:g}", p] for a, o, p in zip(affected, other, share, strict=True)],
+            note="Affected hand, " + _change(affected, "blocks"),
+        )  # fmt: skip
+    if mas := history.scale("modified-ashworth"):
+        grades = [[e.scores["fingers"][f] for e in mas] for f in MAS_FINGERS]
+        story += _scale_section(
+            "modified-ashworth", mas, tz, [f"{f} (grade)" for f in MAS_FINGERS],
+            [(f, [None if g is None else float(MAS_GRADES.index(g)) for g in row])
+             for f, row in zip(MAS_FINGERS, grades, strict=True)],
+            "grade", len(MAS_GRADES) - 1, MAS_GRADES,
+            cells=[[g or "not tested" for g in row] for row in zip(*grades, strict=True)],
+            note="Grades 0, 1, 1+, 2, 3, 4 of each finger's flexors, drawn evenly spaced: "
+            "they are ranks, not distances.",
+        )  # fmt: skip
+    return story
 
 
 __all__ = ["progress_report", "session_report", "statistics_rows"]

@@ -24,7 +24,7 @@ clinic assesses with the scale's own form and manual, and records the scores her
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 from pamcore.parameters import FINGERS
 
@@ -151,6 +151,14 @@ FUGL_MEYER_PARTS: dict[str, tuple[FuglMeyerItem, ...]] = {
 FUGL_MEYER_ITEM_MAX = 2
 FUGL_MEYER_WRIST_MAX = FUGL_MEYER_ITEM_MAX * len(FUGL_MEYER_WRIST)
 FUGL_MEYER_HAND_MAX = FUGL_MEYER_ITEM_MAX * len(FUGL_MEYER_HAND)
+
+
+def fugl_meyer_totals(scores: dict[str, Any]) -> dict[str, int]:
+    """The sums of stored Fugl-Meyer scores: ``wrist_total`` (0-10), ``hand_total``
+    (0-14) and ``total`` (0-24)."""
+    wrist, hand = sum(scores["wrist"].values()), sum(scores["hand"].values())
+    return {"wrist_total": wrist, "hand_total": hand, "total": wrist + hand}
+
 
 ARAT_MAX = 57
 """19 items, 0-3 each (Lyle 1981)."""

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from datetime import UTC, datetime
-from typing import Any
 
 from pydantic import TypeAdapter
 from sqlalchemy import select
@@ -11,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from backend.api.errors import BadRequest
 from backend.patients.service import ROM_CLOCK_SLACK
+from backend.scales.definitions import fugl_meyer_totals
 from backend.scales.schemas import (
     AratIn,
     AshworthIn,
@@ -73,7 +73,7 @@ def out(db: Session, recs: list[ClinicalScaleRecord]) -> list[ScaleOut]:
         _OUT.validate_python(
             {
                 **r.scores,
-                **totals(r.scale, r.scores),
+                **(fugl_meyer_totals(r.scores) if r.scale == "fugl-meyer" else {}),
                 "scale": r.scale,
                 "id": r.id,
                 "patient_id": r.patient_id,
@@ -85,14 +85,6 @@ def out(db: Session, recs: list[ClinicalScaleRecord]) -> list[ScaleOut]:
         )
         for r in recs
     ]
-
-
-def totals(scale: str, scores: dict[str, Any]) -> dict[str, int]:
-    """The Fugl-Meyer sums (wrist, hand, both); the other scales have none to add."""
-    if scale != "fugl-meyer":
-        return {}
-    wrist, hand = sum(scores["wrist"].values()), sum(scores["hand"].values())
-    return {"wrist_total": wrist, "hand_total": hand, "total": wrist + hand}
 
 
 def describe(record: ClinicalScaleRecord) -> str:
