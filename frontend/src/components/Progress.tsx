@@ -1,7 +1,18 @@
 import { useMemo } from "preact/hooks";
 import type uPlot from "uplot";
 import type { Session } from "../api/types";
-import { FINGERS, FINGER_LABEL } from "../lib/fingers";
+import { FINGERS, FINGER_LABEL, isFinger } from "../lib/fingers";
+import {
+  FUGL_MEYER_MAX,
+  headline,
+  MAS_GRADES,
+  SCALE_LIMITS,
+  SCALE_NAMES,
+  SCALE_TITLE,
+  type ScaleEntry,
+  type ScaleName,
+  scaleTrend,
+} from "../lib/scales";
 import { formatDate, formatDateTime, parseIso } from "../lib/time";
 import { DEG_PER_RAD } from "../lib/units";
 import { Chart, COLORS } from "./Chart";
@@ -85,6 +96,73 @@ export function ProgressCharts({ sessions }: { sessions: Session[] }) {
         testId="progress-reached"
       />
       {d.t.length === 1 ? <p class="muted small">One session so far: a line needs two.</p> : null}
+    </div>
+  );
+}
+
+function scaleOptions(scale: ScaleName, labels: string[]): Omit<uPlot.Options, "width" | "height"> {
+  const ordinal = scale === "modified-ashworth";
+  const max = scale === "fugl-meyer" ? FUGL_MEYER_MAX.total : scale === "arat" ? SCALE_LIMITS.aratMax : null;
+  return {
+    scales: {
+      x: { time: true },
+      y: { range: (_u, _lo, hi) => [0, ordinal ? MAS_GRADES.length - 1 : (max ?? Math.max(10, hi))] },
+    },
+    axes: [
+      { values: (_u, ticks) => ticks.map((v) => formatDate(new Date(v * 1000))) },
+      ordinal
+        ? { label: "grade", splits: () => MAS_GRADES.map((_, i) => i), values: (_u, ticks) => ticks.map((v) => MAS_GRADES[v] ?? "") }
+        : { label: scale === "box-and-block" ? "blocks in 60 s" : "points" },
+    ],
+    series: [
+      { label: "assessed", value: (_u: uPlot, v: number | null) => (v === null ? "—" : formatDateTime(new Date(v * 1000).toISOString())) },
+      ...labels.map((label, i) => ({
+        label,
+        stroke: isFinger(label) ? COLORS.fingers[FINGERS.indexOf(label)] : COLORS.fingers[i],
+        width: 2,
+        points: { show: true, size: 6 },
+        value: (_u: uPlot, v: number | null) => (v === null ? "—" : ordinal ? (MAS_GRADES[v] ?? "—") : String(v)),
+      })),
+    ],
+  };
+}
+
+/** One scale's trend: a line per value (the Fugl-Meyer parts, each hand, each finger). */
+function ScaleTrend({ entries, scale }: { entries: ScaleEntry[]; scale: ScaleName }) {
+  const d = useMemo(() => scaleTrend(entries, scale), [entries, scale]);
+  const labels = Object.keys(d.lines);
+  const opts = useMemo(() => scaleOptions(scale, labels), [scale, labels.join()]);
+  const own = entries.filter((e) => e.scale === scale);
+  const first = own[0];
+  const last = own[own.length - 1];
+  if (!first || !last) return null;
+  return (
+    <div data-testid={`scale-trend-${scale}`}>
+      <h4>{SCALE_TITLE[scale]}</h4>
+      <Chart
+        options={opts}
+        data={[d.t, ...labels.map((l) => d.lines[l] ?? [])] as uPlot.AlignedData}
+        label={`${SCALE_TITLE[scale]} across assessments`}
+        height={160}
+      />
+      <p class="small" data-testid={`scale-trend-text-${scale}`}>
+        {own.length === 1
+          ? `One assessment (${formatDateTime(first.assessed_at)}): ${headline(first)}.`
+          : `${own.length} assessments, ${formatDateTime(first.assessed_at)} to ${formatDateTime(last.assessed_at)}: ${headline(first)} → ${headline(last)}.`}
+      </p>
+    </div>
+  );
+}
+
+/** The clinical scales across assessments, scale by scale. */
+export function ScaleTrends({ entries }: { entries: ScaleEntry[] }) {
+  const present = SCALE_NAMES.filter((s) => entries.some((e) => e.scale === s));
+  if (present.length === 0) return <p class="muted">No clinical scales entered yet: their trends show here.</p>;
+  return (
+    <div class="progress" data-testid="scale-trends">
+      {present.map((s) => (
+        <ScaleTrend key={s} entries={entries} scale={s} />
+      ))}
     </div>
   );
 }

@@ -4,7 +4,8 @@ import type { Patient } from "../api/types";
 import { CalibrationForm } from "../components/CalibrationForm";
 import { PatientForm } from "../components/PatientForm";
 import { PlansCard } from "../components/Plans";
-import { ProgressCharts } from "../components/Progress";
+import { loadScales, ScalesCard } from "../components/ClinicalScales";
+import { ProgressCharts, ScaleTrends } from "../components/Progress";
 import { RangeForm } from "../components/RangeForm";
 import { TherapistAssignment } from "../components/TherapistAssignment";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
@@ -27,6 +28,7 @@ export function PatientPage({ id }: { id: number }) {
     () => unwrap(api.GET("/api/v1/sessions", { params: { query: { patient_id: id, limit: 500 } } })),
     [id],
   );
+  const scales = useAsync(() => loadScales(id), [id]);
   const [editing, setEditing] = useState(false);
   const [recording, setRecording] = useState<"" | "rom" | "calibration">("");
 
@@ -192,6 +194,8 @@ export function PatientPage({ id }: { id: number }) {
         )}
       </section>
 
+      <ScalesCard patientId={p.id} entries={scales.data} error={scales.error} onChanged={() => scales.reload()} />
+
       <section class="card" aria-labelledby="history-title">
         <h2 id="history-title">Session history</h2>
         {sessions.error ? <p class="error">{sessions.error}</p> : null}
@@ -234,6 +238,8 @@ export function PatientPage({ id }: { id: number }) {
       <section class="card" aria-labelledby="progress-title">
         <h2 id="progress-title">Progress</h2>
         {sessions.data ? <ProgressCharts sessions={sessions.data} /> : null}
+        <h3>Clinical scales</h3>
+        {scales.data ? <ScaleTrends entries={scales.data} /> : null}
       </section>
 
       <Exports patientId={p.id} />
