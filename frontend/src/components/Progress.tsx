@@ -100,16 +100,26 @@ export function ProgressCharts({ sessions }: { sessions: Session[] }) {
   );
 }
 
+const DAY_S = 86_400;
+
+/** The x range of a trend: a single assessment gets a week around it (uPlot would pad
+ * it with years). */
+function oneWeekAround(xs: ArrayLike<number>, lo: number, hi: number): uPlot.Range.MinMax {
+  const only = xs.length === 1 ? xs[0] : undefined;
+  return only === undefined ? [lo, hi] : [only - 3 * DAY_S, only + 4 * DAY_S];
+}
+
 function scaleOptions(scale: ScaleName, labels: string[]): Omit<uPlot.Options, "width" | "height"> {
   const ordinal = scale === "modified-ashworth";
   const max = scale === "fugl-meyer" ? FUGL_MEYER_MAX.total : scale === "arat" ? SCALE_LIMITS.aratMax : null;
   return {
     scales: {
-      x: { time: true },
+      // One assessment: a week around it, not the years uPlot would pad it with.
+      x: { time: true, range: (u, lo, hi) => oneWeekAround(u.data[0], lo, hi) },
       y: { range: (_u, _lo, hi) => [0, ordinal ? MAS_GRADES.length - 1 : (max ?? Math.max(10, hi))] },
     },
     axes: [
-      { values: (_u, ticks) => ticks.map((v) => formatDate(new Date(v * 1000))) },
+      { space: 90, values: (_u, ticks) => ticks.map((v) => formatDate(new Date(v * 1000))) },
       ordinal
         ? { label: "grade", splits: () => MAS_GRADES.map((_, i) => i), values: (_u, ticks) => ticks.map((v) => MAS_GRADES[v] ?? "") }
         : { label: scale === "box-and-block" ? "blocks in 60 s" : "points" },
