@@ -5,10 +5,18 @@ from __future__ import annotations
 
 from datetime import date
 
-from playwright.sync_api import Page, expect
+from playwright.sync_api import Browser, Page, expect
 
 from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
 from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.e2e.test_pages import _axe_violations
+
+SCALE_LABELS = (
+    "Fugl-Meyer, wrist and hand",
+    "Action Research Arm Test",
+    "Box and Block Test",
+    "Modified Ashworth, finger flexors",
+)
 
 
 def test_enter_a_fugl_meyer_and_an_ashworth_and_see_their_trends(
@@ -91,3 +99,31 @@ def test_enter_a_fugl_meyer_and_an_ashworth_and_see_their_trends(
     table.get_by_role("button", name="Retract", exact=True).first.click()
     expect(table.locator("tbody tr")).to_have_count(2)
     assert len(e2e_server.get(f"/api/v1/patients/{patient}/scales")) == 2
+
+
+def test_the_scales_card_and_its_forms_pass_axe_core(
+    browser: Browser, e2e_server: E2EServer
+) -> None:
+    """No serious or critical axe-core violation with entries listed, their trends drawn
+    and each form open (the CSP bypassed in this context only, to inject axe)."""
+    patient = e2e_server.patient_id
+    for scale, body in (
+        ("arat", {"total": 20}),
+        ("box-and-block", {"affected_blocks": 4, "unaffected_blocks": 58}),
+    ):
+        r = e2e_server.http.post(
+            f"/api/v1/patients/{patient}/scales/{scale}", headers=e2e_server.headers, json=body
+        )
+        assert r.status_code == 201, r.text
+    context = browser.new_context(base_url=e2e_server.base, locale="en-GB", bypass_csp=True)
+    try:
+        page = context.new_page()
+        log_in(page)
+        page.goto(f"/#/patients/{patient}")
+        page.get_by_test_id("scale-trend-box-and-block").wait_for()
+        for label in SCALE_LABELS:
+            page.get_by_test_id("scale-choice").select_option(label=label)
+            page.locator("[data-testid^=scale-form-]").get_by_role("button").click()  # errors shown
+            assert _axe_violations(page) == [], label
+    finally:
+        context.close()
