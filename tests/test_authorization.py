@@ -54,6 +54,7 @@ from starlette.websockets import WebSocketDisconnect
 from viser import __version__ as viser_version
 
 from backend.app import API_PREFIX, create_app
+from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
 from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
 from backend.storage.models import AuditEntry, Base
@@ -81,6 +82,17 @@ PASSIVE_LONG = {"mode": "passive", "peak_rad": 1.0, "period_s": 8.0, "repetition
 """The live session's: 800 s, so it does not end by itself during the test."""
 PASSIVE = {"mode": "passive", "peak_rad": 1.0, "period_s": 8.0, "repetitions": 3}
 ROM = {"flexion_rad": [1.5, 1.6, 1.7, 1.6, 1.5], "extension_rad": [0.3] * 5}
+FUGL_MEYER = {
+    "wrist": {i.key: 1 for i in FUGL_MEYER_WRIST},
+    "hand": {i.key: 2 for i in FUGL_MEYER_HAND},
+}
+SCALES: dict[str, dict[str, Any]] = {
+    "fugl-meyer": FUGL_MEYER,
+    "arat": {"total": 30},
+    "box-and-block": {"affected_blocks": 10, "unaffected_blocks": 60},
+    "modified-ashworth": {"fingers": {f: "1" for f in ("thumb", "index", "middle", "ring",
+                                                        "little")}},
+}  # fmt: skip
 PLAN = {
     "title": "Passive, 4 weeks",
     "sessions_per_week": 5,
@@ -92,6 +104,7 @@ STATE_TABLES = (
     "patient_assignment",
     "patient",
     "range_of_motion",
+    "clinical_scale",
     "calibration",
     "station",
     "therapy_plan",
@@ -416,6 +429,12 @@ def retract(kind: str, record: dict[str, Any]) -> Build:
     return build
 
 
+def retract_scale(w: World, role: Role) -> Call:
+    """Retract an ARAT of the patient's, entered by the admin for this call, with a reason."""
+    made = w.admin_post(f"{V}/patients/{w.patient}/scales/arat", SCALES["arat"])["id"]
+    return Call(f"{V}/patients/{w.patient}/scales/{made}", params={"reason": "entered in error"})
+
+
 def delete_fresh(w: World, role: Role) -> Call:
     patient = w.new_patient()
     return Call(f"{V}/patients/{patient}", patient=patient)
@@ -527,6 +546,9 @@ def matrix() -> list[Case]:
         patient_case(
             "DELETE", f"{p}/range-of-motion/{{record_id}}", retract("range-of-motion", ROM)
         ),
+        patient_case("GET", f"{p}/scales"),
+        *(patient_case("POST", f"{p}/scales/{name}", body(b)) for name, b in SCALES.items()),
+        patient_case("DELETE", f"{p}/scales/{{record_id}}", retract_scale),
         patient_case("GET", f"{p}/plans"),
         patient_case("POST", f"{p}/plans", body(PLAN)),
         patient_case("GET", f"{p}/calibrations"),
