@@ -16,13 +16,17 @@ we fill, are the same in R4 (4.0.1) and R4B, which is what makes the export an R
 * **Observations** per session and finger: the flexion reached and the tracking error
   (max, mean, RMS as components), degrees in UCUM (``deg``), the finger as a SNOMED CT
   body site; and per range-of-motion assessment and finger, flexion and extension;
+* **Observations** (category ``survey``) per clinical scale entered: the Fugl-Meyer wrist
+  and hand total with its part sums and items as components, the ARAT total, the Box and
+  Block blocks of each hand, and per graded finger the Modified Ashworth grade;
 * a **Device** per glove station used.
 
 Standard codes where one exists (SNOMED CT for the procedure, its category, body sites and
 range-of-motion assessments; HL7's observation categories, encounter class and security
 label; UCUM units); pamdash's local code system
 where none does (what the glove measures is not a goniometric range of motion, and no
-LOINC code describes a controller's tracking error).
+LOINC code describes a controller's tracking error) or none could be verified here (the
+clinical scales: ``docs/fhir.md`` says why no LOINC code is guessed).
 """
 
 from __future__ import annotations
