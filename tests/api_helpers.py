@@ -22,6 +22,7 @@ from backend.bootstrap import first_start
 from backend.settings import Settings
 from backend.storage.database import make_engine, upgrade
 from backend.storage.models import Station
+from tests.conftest import _create_pg, _drop_pg
 
 PASSWORD = "a long enough test password"
 
@@ -102,3 +103,16 @@ def api_rig(database_url: str, data_dir: Path, **overrides: Any) -> Iterator[Api
     settings, password, station_id = prepare(database_url, data_dir, **overrides)
     with TestClient(create_app(settings)) as client:
         yield ApiRig(client, settings, password, station_id)
+
+
+@contextmanager
+def rig_on(database: str, data_dir: Path, name: str, **overrides: Any) -> Iterator[ApiRig]:
+    """:func:`api_rig` on a new database: an SQLite file in ``data_dir``, or the PostgreSQL
+    database ``name``, dropped afterwards."""
+    url = f"sqlite:///{data_dir / 'pamdash.db'}" if database == "sqlite" else _create_pg(name)
+    try:
+        with api_rig(url, data_dir, **overrides) as rig:
+            yield rig
+    finally:
+        if database == "postgresql":
+            _drop_pg(name)

@@ -548,7 +548,7 @@ def matrix() -> list[Case]:
         ),
         patient_case("GET", f"{p}/scales"),
         *(patient_case("POST", f"{p}/scales/{name}", body(b)) for name, b in SCALES.items()),
-        patient_case("DELETE", f"{p}/scales/{{record_id}}", retract_scale),
+        patient_case("DELETE", f"{p}/scales/{{record_id:int}}", retract_scale),
         patient_case("GET", f"{p}/plans"),
         patient_case("POST", f"{p}/plans", body(PLAN)),
         patient_case("GET", f"{p}/calibrations"),

@@ -72,8 +72,7 @@ from backend.storage.models import (
 )
 from backend.storage.recorder import finish_run, load_samples, start_run
 from pamcore.parameters import FINGERS
-from tests.api_helpers import ApiRig, api_rig
-from tests.conftest import _create_pg, _drop_pg
+from tests.api_helpers import ApiRig, api_rig, rig_on
 from tests.report_helpers import SyntheticSession, store_session
 
 V = "/api/v1"
@@ -142,14 +141,9 @@ def clinic(
     """One seeded clinic per database for the module's read-only tests."""
     data_dir = tmp_path_factory.mktemp(f"reports-{request.param}")
     name = f"pamdash_reports_{request.param}_{id(request)}"
-    url = f"sqlite:///{data_dir / 'pamdash.db'}" if request.param == "sqlite" else _create_pg(name)
-    try:
-        with api_rig(url, data_dir) as rig:
-            own, foreign, patient, runs = _seed(rig)
-            yield Clinic(rig, request.param, own, foreign, patient, runs)
-    finally:
-        if request.param == "postgresql":
-            _drop_pg(name)
+    with rig_on(request.param, data_dir, name) as rig:
+        own, foreign, patient, runs = _seed(rig)
+        yield Clinic(rig, request.param, own, foreign, patient, runs)
 
 
 # -- reading the files back --------------------------------------------------------------------

@@ -17,7 +17,7 @@ from sqlalchemy.orm import Session
 from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
 from backend.storage.database import alembic_config, make_engine, upgrade
 from backend.storage.models import AuditEntry, ClinicalScaleRecord
-from tests.api_helpers import ApiRig, api_rig
+from tests.api_helpers import ApiRig, rig_on
 from tests.conftest import _create_pg, _drop_pg
 from tests.test_reports import check_bundle, pdf_text
 
@@ -42,14 +42,8 @@ def rig(
     request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
 ) -> Iterator[ApiRig]:
     data_dir = tmp_path_factory.mktemp(f"scales-{request.param}")
-    name = f"pamdash_scales_{id(request)}"
-    url = f"sqlite:///{data_dir / 'pamdash.db'}" if request.param == "sqlite" else _create_pg(name)
-    try:
-        with api_rig(url, data_dir) as made:
-            yield made
-    finally:
-        if request.param == "postgresql":
-            _drop_pg(name)
+    with rig_on(request.param, data_dir, f"pamdash_scales_{id(request)}") as made:
+        yield made
 
 
 def _rows(rig: ApiRig, stmt: Select[Row]) -> list[Row]:

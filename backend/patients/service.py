@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from datetime import UTC, timedelta
+from datetime import UTC, datetime, timedelta
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -119,6 +119,23 @@ ROM_CLOCK_SLACK = timedelta(minutes=5)
 """How far in the future a measurement's time may be: the clocks of a tablet and the server."""
 
 
+def record_time(at: datetime | None, field: str) -> datetime:
+    """When a measurement was taken, in UTC: ``at``, or now when it is ``None``.
+
+    Raises:
+        BadRequest: naming ``field``: a time in the future (beyond the clocks' slack), or
+            one that has no UTC equivalent the databases can store.
+    """
+    now = utcnow()
+    try:
+        when = now if at is None else at.astimezone(UTC)
+    except OverflowError:  # year 1 at UTC+14, year 9999 at UTC-12: no such time in UTC
+        raise BadRequest(field, "is outside the years a time can be stored for") from None
+    if when > now + ROM_CLOCK_SLACK:
+        raise BadRequest(field, "is in the future")
+    return when
+
+
 def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotionRecord:
     """Append a measurement; ``body.measured_at`` defaults to now.
 
@@ -126,13 +143,7 @@ def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotio
         BadRequest: a time in the future, or before the newest stored measurement (the
             newest is the one sessions are limited to, so it must be the latest taken).
     """
-    now = utcnow()
-    try:
-        measured_at = now if body.measured_at is None else body.measured_at.astimezone(UTC)
-    except OverflowError:  # year 1 at UTC+14, year 9999 at UTC-12: no such time in UTC
-        raise BadRequest("measured_at", "is outside the years a time can be stored for") from None
-    if measured_at > now + ROM_CLOCK_SLACK:
-        raise BadRequest("measured_at", "is in the future")
+    measured_at = record_time(body.measured_at, "measured_at")
     if patient.ranges and measured_at < patient.ranges[-1].measured_at:
         newest = patient.ranges[-1].measured_at.isoformat(timespec="minutes")
         raise BadRequest(

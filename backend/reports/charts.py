@@ -205,21 +205,18 @@ def per_finger_trend_chart(
     x = np.array([w.replace(tzinfo=None) for w in when], dtype="datetime64[s]")
     for finger, values in values_rad.items():
         y = np.array([np.nan if v is None else math.degrees(v) for v in values])
-        style = FINGER_STYLES[finger]
-        ax.plot(
-            x,
-            y,
-            color=style.colour,
-            linestyle=style.line,
-            marker=style.marker,
-            markersize=4,
-            linewidth=1.2,
-            label=finger,
-            markevery=max(1, len(x) // 25),
-        )
+        _trend_line(ax, x, y, FINGER_STYLES[finger], finger, markevery=max(1, len(x) // 25))
     _dated(ax, ylabel)
     ax.legend(fontsize=7, ncols=5, loc="best")
     return _png(fig)
+
+
+def _trend_line(
+    ax: Axes, x: np.ndarray, y: FloatArray, style: FingerStyle, label: str, markevery: int = 1
+) -> None:
+    """One line of a trend chart, in its own colour, line style and marker."""
+    ax.plot(x, y, color=style.colour, linestyle=style.line, marker=style.marker, markersize=4,
+            linewidth=1.2, label=label, markevery=markevery)  # fmt: skip
 
 
 def _dated(ax: Axes, ylabel: str) -> None:
@@ -250,16 +247,12 @@ def score_trend_chart(
     ax = fig.add_subplot()
     styles = list(FINGER_STYLES.values())
     for k, (label, (when, values)) in enumerate(lines.items()):
-        style = FINGER_STYLES.get(label, styles[k % len(styles)])
-        ax.plot(
+        _trend_line(
+            ax,
             np.array([w.replace(tzinfo=None) for w in when], dtype="datetime64[s]"),
             np.array([np.nan if v is None else v for v in values], dtype=np.float64),
-            color=style.colour,
-            linestyle=style.line,
-            marker=style.marker,
-            markersize=4,
-            linewidth=1.2,
-            label=label,
+            FINGER_STYLES.get(label, styles[k % len(styles)]),
+            label,
         )
     if y_labels is not None:
         ax.set_yticks(range(len(y_labels)), list(y_labels))

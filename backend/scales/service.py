@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-from datetime import UTC, datetime
-
 from pydantic import TypeAdapter
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.errors import BadRequest
-from backend.patients.service import ROM_CLOCK_SLACK
+from backend.patients.service import record_time
 from backend.scales.definitions import fugl_meyer_totals
 from backend.scales.schemas import (
     AratIn,
@@ -18,7 +15,7 @@ from backend.scales.schemas import (
     FuglMeyerIn,
     ScaleOut,
 )
-from backend.storage.models import ClinicalScaleRecord, Patient, User, utcnow
+from backend.storage.models import ClinicalScaleRecord, Patient, User
 
 ScaleIn = FuglMeyerIn | AratIn | BoxAndBlockIn | AshworthIn
 SCALE_OF: dict[type[ScaleIn], str] = {
@@ -30,24 +27,13 @@ SCALE_OF: dict[type[ScaleIn], str] = {
 _OUT: TypeAdapter[ScaleOut] = TypeAdapter(ScaleOut)
 
 
-def _assessed_at(body: ScaleIn) -> datetime:
-    now = utcnow()
-    try:
-        at = now if body.assessed_at is None else body.assessed_at.astimezone(UTC)
-    except OverflowError:  # year 1 at UTC+14, year 9999 at UTC-12: no such time in UTC
-        raise BadRequest("assessed_at", "is outside the years a time can be stored for") from None
-    if at > now + ROM_CLOCK_SLACK:
-        raise BadRequest("assessed_at", "is in the future")
-    return at
-
-
 def enter(db: Session, user: User, patient: Patient, body: ScaleIn) -> ClinicalScaleRecord:
     """Store one assessment, all of it or (on a refusal) nothing: the body is validated
     whole before anything is added."""
     record = ClinicalScaleRecord(
         patient_id=patient.id,
         scale=SCALE_OF[type(body)],
-        assessed_at=_assessed_at(body),
+        assessed_at=record_time(body.assessed_at, "assessed_at"),
         scores=body.model_dump(mode="json", exclude={"assessed_at", "notes"}),
         notes=body.notes,
         entered_by_id=user.id,

@@ -100,7 +100,7 @@ def enter_modified_ashworth(
 
 
 @router.delete(
-    "/{patient_id}/scales/{record_id}",
+    "/{patient_id}/scales/{record_id:int}",
     status_code=status.HTTP_204_NO_CONTENT,
     summary="Retract a scale entered in error, saying why (audited with its scores); "
     "to correct one, retract it and enter the right one",

@@ -13,7 +13,7 @@ import {
   type ScaleName,
   scaleTrend,
 } from "../lib/scales";
-import { formatDate, formatDateTime, parseIso } from "../lib/time";
+import { ascendingSeconds, formatDate, formatDateTime, parseIso } from "../lib/time";
 import { DEG_PER_RAD } from "../lib/units";
 import { Chart, COLORS } from "./Chart";
 
@@ -26,15 +26,7 @@ export function progressData(sessions: Session[]): {
   const ended = sessions
     .filter((s) => s.ended_at && s.statistics.length > 0 && s.mode === "passive")
     .sort((a, b) => (parseIso(a.started_at)?.getTime() ?? 0) - (parseIso(b.started_at)?.getTime() ?? 0));
-  const t: number[] = [];
-  let last = Number.NEGATIVE_INFINITY;
-  for (const s of ended) {
-    // uPlot wants strictly ascending x: two sessions in the same second get 1 s apart.
-    let x = (parseIso(s.started_at)?.getTime() ?? 0) / 1000;
-    if (x <= last) x = last + 1;
-    t.push(x);
-    last = x;
-  }
+  const t = ascendingSeconds(ended.map((s) => s.started_at));
   const col = (pick: (st: Session["statistics"][number]) => number | null | undefined) =>
     FINGERS.map((f) =>
       ended.map((s) => {

@@ -6,7 +6,7 @@
 import type { components } from "../api/schema";
 import { FINGERS, type Finger } from "./fingers";
 import { parseInteger } from "./numbers";
-import { parseIso } from "./time";
+import { ascendingSeconds, parseIso } from "./time";
 import { type Checked, type FieldErrors, localDateTime } from "./validation";
 
 type S = components["schemas"];
@@ -136,14 +136,7 @@ export function scaleTrend(entries: ScaleEntry[], scale: ScaleName): { t: number
   const own = entries
     .filter((e) => e.scale === scale)
     .sort((a, b) => (parseIso(a.assessed_at)?.getTime() ?? 0) - (parseIso(b.assessed_at)?.getTime() ?? 0));
-  const t: number[] = [];
-  let last = Number.NEGATIVE_INFINITY;
-  for (const e of own) {
-    let x = (parseIso(e.assessed_at)?.getTime() ?? 0) / 1000;
-    if (x <= last) x = last + 1;
-    t.push(x);
-    last = x;
-  }
+  const t = ascendingSeconds(own.map((e) => e.assessed_at));
   const lines: Record<string, (number | null)[]> = {};
   const push = (label: string, v: number | null) => (lines[label] ??= []).push(v);
   for (const e of own) {

@@ -69,3 +69,17 @@ export function tzQuery(sep: "?" | "&"): string {
   }
   return zone ? `${sep}tz=${encodeURIComponent(zone)}` : "";
 }
+
+/** Times as chart x values, s since 1970, strictly ascending as uPlot wants: two in the
+ * same second get 1 s apart. The times must be in order already. */
+export function ascendingSeconds(isos: readonly string[]): number[] {
+  const t: number[] = [];
+  let last = Number.NEGATIVE_INFINITY;
+  for (const iso of isos) {
+    let x = (parseIso(iso)?.getTime() ?? 0) / 1000;
+    if (x <= last) x = last + 1;
+    t.push(x);
+    last = x;
+  }
+  return t;
+}
