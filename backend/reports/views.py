@@ -147,8 +147,9 @@ def session_report(
     responses=PDF_RESPONSE,
     summary="A patient's progress report (PDF) over a window of days",
     description="Adherence, reached flexion and tracking error per finger over time, Table 3 "
-    "over the window, the latest session's plot, assessments, safety events and a "
-    "plain-language summary. A window without sessions gives a report that says so." + _WINDOW_DOC,
+    "over the window, the latest session's plot, assessments, the clinical scales entered "
+    "(a trend and a row per assessment), safety events and a plain-language summary. A "
+    "window without sessions gives a report that says so." + _WINDOW_DOC,
 )
 def progress_report(
     request: Request,
@@ -223,7 +224,8 @@ def statistics(
             "description": "a FHIR R4 Bundle (docs/fhir.md)",
         }
     },
-    summary="A patient's therapy as a FHIR R4 Bundle: Patient, Procedures, Observations",
+    summary="A patient's therapy as a FHIR R4 Bundle: Patient, Procedures, Observations "
+    "(sessions, assessments, clinical scales)",
     description="`type=collection` (default) to file, `type=transaction` to post to a FHIR "
     "server (conditional updates on the identifiers, so sending twice does not duplicate)."
     + _WINDOW_DOC,
