@@ -269,7 +269,7 @@ def test_the_migration_goes_down_and_up_again(database: str, tmp_path: Path) -> 
     url = f"sqlite:///{tmp_path / 'pamdash.db'}" if database == "sqlite" else _create_pg(name)
     try:
         upgrade(url)
-        command.downgrade(alembic_config(url), "0010")
+        command.downgrade(alembic_config(url), "-1")  # the one before 0011
         engine = make_engine(url)
         assert "clinical_scale" not in inspect(engine).get_table_names()
         engine.dispose()

@@ -2,7 +2,8 @@
 Arm Test, Box and Block Test, Modified Ashworth per finger.
 
 Revision ID: 0011
-Revises: 0010
+Revises: 0015 (0011 was assigned after 0010; 0015, the hand model, reached main first and
+revises 0010, so this follows it and the history keeps one head)
 Create Date: 2026-12-17
 """
 
@@ -12,7 +13,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0011"
-down_revision = "0010"
+down_revision = "0015"
 branch_labels = None
 depends_on = None
 
