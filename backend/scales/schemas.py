@@ -120,8 +120,8 @@ def _fm(item: FuglMeyerItem) -> Any:
     return Field(description=_item_doc(item))
 
 
-W = {i.key: i for i in FUGL_MEYER_WRIST}
-H = {i.key: i for i in FUGL_MEYER_HAND}
+_WRIST = {i.key: i for i in FUGL_MEYER_WRIST}
+_HAND = {i.key: i for i in FUGL_MEYER_HAND}
 
 
 class FuglMeyerWrist(_Part):
@@ -129,11 +129,11 @@ class FuglMeyerWrist(_Part):
 
     PART = "wrist"
     ITEMS = FUGL_MEYER_WRIST
-    stability_elbow_90: FuglMeyerScore = _fm(W["stability_elbow_90"])
-    flexion_extension_elbow_90: FuglMeyerScore = _fm(W["flexion_extension_elbow_90"])
-    stability_elbow_0: FuglMeyerScore = _fm(W["stability_elbow_0"])
-    flexion_extension_elbow_0: FuglMeyerScore = _fm(W["flexion_extension_elbow_0"])
-    circumduction: FuglMeyerScore = _fm(W["circumduction"])
+    stability_elbow_90: FuglMeyerScore = _fm(_WRIST["stability_elbow_90"])
+    flexion_extension_elbow_90: FuglMeyerScore = _fm(_WRIST["flexion_extension_elbow_90"])
+    stability_elbow_0: FuglMeyerScore = _fm(_WRIST["stability_elbow_0"])
+    flexion_extension_elbow_0: FuglMeyerScore = _fm(_WRIST["flexion_extension_elbow_0"])
+    circumduction: FuglMeyerScore = _fm(_WRIST["circumduction"])
 
 
 class FuglMeyerHand(_Part):
@@ -141,17 +141,17 @@ class FuglMeyerHand(_Part):
 
     PART = "hand"
     ITEMS = FUGL_MEYER_HAND
-    mass_flexion: FuglMeyerScore = _fm(H["mass_flexion"])
-    mass_extension: FuglMeyerScore = _fm(H["mass_extension"])
-    hook_grasp: FuglMeyerScore = _fm(H["hook_grasp"])
-    thumb_adduction: FuglMeyerScore = _fm(H["thumb_adduction"])
-    pincer_grasp: FuglMeyerScore = _fm(H["pincer_grasp"])
-    cylinder_grasp: FuglMeyerScore = _fm(H["cylinder_grasp"])
-    spherical_grasp: FuglMeyerScore = _fm(H["spherical_grasp"])
+    mass_flexion: FuglMeyerScore = _fm(_HAND["mass_flexion"])
+    mass_extension: FuglMeyerScore = _fm(_HAND["mass_extension"])
+    hook_grasp: FuglMeyerScore = _fm(_HAND["hook_grasp"])
+    thumb_adduction: FuglMeyerScore = _fm(_HAND["thumb_adduction"])
+    pincer_grasp: FuglMeyerScore = _fm(_HAND["pincer_grasp"])
+    cylinder_grasp: FuglMeyerScore = _fm(_HAND["cylinder_grasp"])
+    spherical_grasp: FuglMeyerScore = _fm(_HAND["spherical_grasp"])
 
 
-assert list(FuglMeyerWrist.model_fields) == list(W)
-assert list(FuglMeyerHand.model_fields) == list(H)
+assert list(FuglMeyerWrist.model_fields) == list(_WRIST)
+assert list(FuglMeyerHand.model_fields) == list(_HAND)
 
 
 MasFinger = Annotated[
