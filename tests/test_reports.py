@@ -72,8 +72,7 @@ from backend.storage.models import (
 )
 from backend.storage.recorder import finish_run, load_samples, start_run
 from pamcore.parameters import FINGERS
-from tests.api_helpers import ApiRig, api_rig
-from tests.conftest import _create_pg, _drop_pg
+from tests.api_helpers import ApiRig, api_rig, rig_on
 from tests.report_helpers import SyntheticSession, store_session
 
 V = "/api/v1"
@@ -142,14 +141,9 @@ def clinic(
     """One seeded clinic per database for the module's read-only tests."""
     data_dir = tmp_path_factory.mktemp(f"reports-{request.param}")
     name = f"pamdash_reports_{request.param}_{id(request)}"
-    url = f"sqlite:///{data_dir / 'pamdash.db'}" if request.param == "sqlite" else _create_pg(name)
-    try:
-        with api_rig(url, data_dir) as rig:
-            own, foreign, patient, runs = _seed(rig)
-            yield Clinic(rig, request.param, own, foreign, patient, runs)
-    finally:
-        if request.param == "postgresql":
-            _drop_pg(name)
+    with rig_on(request.param, data_dir, name) as rig:
+        own, foreign, patient, runs = _seed(rig)
+        yield Clinic(rig, request.param, own, foreign, patient, runs)
 
 
 # -- reading the files back --------------------------------------------------------------------
@@ -204,6 +198,10 @@ def references(value: Any) -> Iterator[str]:
             yield from references(item)
 
 
+UCUM_CODES = {"deg", "{score}", "{blocks}"}
+"""Angles in degrees; the clinical scales' points and blocks (UCUM annotations)."""
+
+
 def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
     """The Bundle validates (fhir.resources R4B) and is internally sound: every reference
     resolves inside it, the codes of required bindings are allowed ones, every quantity is
@@ -226,10 +224,10 @@ def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
         if kind == "Observation":
             assert resource["status"] == "final"
             quantities = [resource.get("valueQuantity")] + [
-                c["valueQuantity"] for c in resource.get("component", [])
+                c.get("valueQuantity") for c in resource.get("component", [])
             ]
             for q in filter(None, quantities):
-                assert q["system"] == UCUM and q["code"] == "deg", q
+                assert q["system"] == UCUM and q["code"] in UCUM_CODES, q
         if bundle_type == "transaction":
             ident = resource["identifier"][0]
             assert entry["request"]["method"] == "PUT"
