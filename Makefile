@@ -4,7 +4,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium
+.PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -68,6 +68,11 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
 	$(BIN)/pytest
+
+# The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
+# (README); `make test` runs them all, with the linters and the frontend's checks.
+test-fast: $(VENV)/.installed-dev
+	$(BIN)/pytest -m "not e2e and not slow"
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check .

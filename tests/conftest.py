@@ -71,3 +71,17 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
     name = f"pamdash_test_{os.getpid()}_{next(_databases)}"
     yield _create_pg(name)
     _drop_pg(name)
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """The tiers a test's fixtures and place decide: ``postgres`` for a test on the
+    PostgreSQL server, ``e2e`` for the browser suite (``realtime`` and ``slow`` are
+    marked by hand, where the test is)."""
+    for item in items:
+        callspec = getattr(item, "callspec", None)
+        params = callspec.params.values() if callspec is not None else ()
+        on_postgres = any(isinstance(p, str) and p == "postgresql" for p in params)
+        if "postgres_url" in item.fixturenames or on_postgres:
+            item.add_marker(pytest.mark.postgres)
+        if "e2e" in item.path.relative_to(Path(__file__).parent).parts:
+            item.add_marker(pytest.mark.e2e)

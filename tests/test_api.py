@@ -175,6 +175,7 @@ def test_cookie_logins_need_the_csrf_header_to_change_anything(rig: ApiRig) -> N
     assert c.get("/api/v1/patients").status_code == 401
 
 
+@pytest.mark.realtime
 def test_an_idle_login_is_logged_off(database_url: str, tmp_path: Path) -> None:
     with api_rig(database_url, tmp_path, idle_timeout_s=1.0) as rig:
         _, t = rig.therapist("t.idle")
@@ -198,6 +199,7 @@ def test_a_therapy_plan_is_stored_with_its_parameters(rig: ApiRig) -> None:
     assert bad.status_code == 422 and bad.json()["detail"][0]["loc"][-1] == "sessions_per_week"
 
 
+@pytest.mark.realtime
 def test_background_polling_does_not_keep_a_login_alive(database_url: str, tmp_path: Path) -> None:
     with api_rig(database_url, tmp_path, idle_timeout_s=1.0) as rig:
         _, t = rig.therapist("t.poll")

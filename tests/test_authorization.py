@@ -831,6 +831,7 @@ def test_the_matrix_has_every_endpoint_and_every_caller() -> None:
     assert [c.name for c in cases if set(c.expect) != set(ROLES)] == []
 
 
+@pytest.mark.slow
 def test_the_authorisation_matrix(world: World) -> None:
     # The one real start: the own therapist's session, which the matrix later stops.
     start = Case(

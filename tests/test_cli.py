@@ -91,6 +91,7 @@ def test_samples_file_that_cannot_be_written_is_one_line(tmp_path: Path) -> None
     assert not target.parent.exists()
 
 
+@pytest.mark.slow
 def test_tracking_one_finger_as_text() -> None:
     out = pamdash("bench", "tracking", "--controller", "pid", "--finger", "ring",
                   "--trajectory", "passive", "--duration", "5")  # fmt: skip

@@ -84,6 +84,7 @@ def test_serve_refuses_an_unmigrated_database_and_names_the_fix(tmp_path: Path) 
     assert "Traceback" not in out.stderr
 
 
+@pytest.mark.slow
 def test_users_create_prints_a_generated_password_that_logs_in(tmp_path: Path) -> None:
     env = {"PAMDASH_DATA_DIR": str(tmp_path)}
     assert pamdash("db", "upgrade", env=env).returncode == 0
@@ -101,6 +102,7 @@ def test_users_create_prints_a_generated_password_that_logs_in(tmp_path: Path) -
     assert again.returncode == 2 and "taken" in again.stderr and "Traceback" not in again.stderr
 
 
+@pytest.mark.slow
 def test_serve_in_a_folder_without_its_data_folder_says_what_to_run(tmp_path: Path) -> None:
     """A fresh folder (no ./data): one sentence naming the fix, never a traceback."""
     out = pamdash("serve", "--port", "1", env={"PAMDASH_DATA_DIR": str(tmp_path / "data")})

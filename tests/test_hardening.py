@@ -128,6 +128,7 @@ def test_a_reschedule_keeps_the_slot_rules_as_a_422(
     )
 
 
+@pytest.mark.realtime
 def test_live_websocket_refusals_arrive_as_their_close_codes(tmp_path: Path) -> None:
     """Defect 12: through a real server the refusals were an HTTP 403 at the handshake,
     so the dashboard never saw 4401/4403/4404 and retried."""
@@ -211,6 +212,7 @@ def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
     assert f"range-of-motion {wrong['id']} retracted" in detail and "'glove, passive'" in detail
 
 
+@pytest.mark.realtime
 def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
     rig: ApiRig,
 ) -> None:
@@ -245,6 +247,7 @@ def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
         c.post(f"/api/v1/sessions/{run_id}/stop", headers=a)
 
 
+@pytest.mark.slow
 def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
     database_url: str, tmp_path: Path
 ) -> None:
@@ -353,6 +356,7 @@ def test_bodies_are_refused_before_they_are_read(tmp_path: Path) -> None:
         assert r.status_code == 201, r.text
 
 
+@pytest.mark.realtime
 def test_a_client_beyond_its_rate_is_answered_429_but_never_an_emergency_stop(
     tmp_path: Path,
 ) -> None:
@@ -373,6 +377,7 @@ def test_a_client_beyond_its_rate_is_answered_429_but_never_an_emergency_stop(
         assert http.get("/api/v1/health").status_code == 200  # the bucket refills
 
 
+@pytest.mark.realtime
 def test_the_3d_hand_is_authorised_again_when_another_patients_session_starts(
     rig: ApiRig,
 ) -> None:

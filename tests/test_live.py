@@ -22,6 +22,8 @@ from backend.app import create_app
 from tests.api_helpers import PASSWORD, prepare
 from tests.live_server import running
 
+pytestmark = pytest.mark.realtime
+
 PASSIVE = {"mode": "passive", "peak_rad": 1.0, "period_s": 4.0, "repetitions": 2}
 
 
@@ -114,6 +116,7 @@ async def _watch(
     return got
 
 
+@pytest.mark.slow
 def test_a_passive_session_streams_and_ends_with_statistics(server: Server) -> None:
     run = server.start()
     assert run["status"] == "running"
@@ -230,6 +233,7 @@ def test_a_session_nobody_watches_pauses_and_says_why(database_url: str, tmp_pat
         s.http.close()
 
 
+@pytest.mark.slow
 def test_a_locked_database_delays_the_recording_but_loses_nothing(tmp_path: Path) -> None:
     database = tmp_path / "pamdash.db"
     settings, password, station_id = prepare(

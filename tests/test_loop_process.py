@@ -19,6 +19,8 @@ from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
 from pamcore.trajectories import PassiveTrajectory
 
+pytestmark = pytest.mark.realtime
+
 
 def _spec() -> LoopSpec:
     traj = PassiveTrajectory(period_s=10.0)

@@ -14,6 +14,8 @@ from hardware.sources import AngleSource, LslAngleSource, Sample, SourceError, T
 from pamcore.mirror import PAPER_MARKERS, bending_angles_from_points
 from tests.mirror_helpers import finger_points, rotation, to_lab
 
+pytestmark = pytest.mark.realtime
+
 Outlet = Callable[..., tuple[pylsl.StreamOutlet, str]]
 
 

@@ -45,6 +45,8 @@ def _start_mirror(s: Server, station_id: int, **parameters: object) -> httpx.Res
     )
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Path) -> None:
     settings, password, station_id = prepare(
         f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
@@ -86,6 +88,8 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
         s.http.close()
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_a_live_lsl_stream_drives_a_mirror_session(tmp_path: Path) -> None:
     settings, password, station_id = prepare(
         f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
@@ -112,6 +116,8 @@ def test_a_live_lsl_stream_drives_a_mirror_session(tmp_path: Path) -> None:
         s.http.close()
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: Path) -> None:
     """The healthy hand's stream goes quiet: the loop holds, ramps to rest and pauses;
     REST and telemetry say ``paused`` with the reason, ``resume`` works once the stream

@@ -9,6 +9,7 @@ import uuid
 
 import numpy as np
 import pylsl  # type: ignore[import-untyped]
+import pytest
 
 from hardware.clock import VirtualClock
 from hardware.config import SimulatedGloveConfig
@@ -99,6 +100,8 @@ def test_a_silent_source_is_held_ramped_to_rest_then_the_session_pauses() -> Non
     assert notices[-1] is Alarm.SOURCE_BACK
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_a_real_lsl_stream_drives_the_simulated_glove() -> None:
     name = f"pamdash-test-{uuid.uuid4().hex[:8]}"
     info = pylsl.StreamInfo(name, "FingerAngles", 5, 100.0, pylsl.cf_float32, name)

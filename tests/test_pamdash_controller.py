@@ -54,6 +54,7 @@ def test_pamdash_is_the_products_default() -> None:
     assert DEFAULT_CONTROLLER == "pamdash"
 
 
+@pytest.mark.slow
 def test_passive_protocol_tracks_within_0_05_rad_and_beats_rbfnno(
     passive: dict[str, TrackingRun],
 ) -> None:
@@ -65,6 +66,7 @@ def test_passive_protocol_tracks_within_0_05_rad_and_beats_rbfnno(
     assert np.all(mean_ours < mean_paper), dict(zip(FINGERS, mean_ours / mean_paper, strict=True))
 
 
+@pytest.mark.slow
 def test_passive_protocol_never_goes_beyond_the_prescription(
     passive: dict[str, TrackingRun],
 ) -> None:
@@ -76,6 +78,7 @@ def test_passive_protocol_never_goes_beyond_the_prescription(
     assert np.all(above <= 0.05) and np.all(below <= 0.05)
 
 
+@pytest.mark.slow
 def test_passive_protocol_has_no_limit_cycle(passive: dict[str, TrackingRun]) -> None:
     run = passive["pamdash"]
     stable = _stable(run, 250.0)
@@ -146,6 +149,7 @@ def test_bad_settings_name_the_setting(overrides: dict[str, float], field: str) 
         controller_settings("pamdash", overrides)
 
 
+@pytest.mark.slow
 def test_robust_on_a_family_of_hands_it_was_not_tuned_on() -> None:
     """A small seeded family (the full 200-plant figures are the benchmark's, docs/results.md):
     no finger rings on any plant."""

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from scipy.spatial import Delaunay
@@ -35,6 +36,7 @@ def _samples(kind: str) -> np.ndarray:
     return np.column_stack([pos[:, 1], vel[:, 1]])
 
 
+@pytest.mark.slow
 @settings(max_examples=20, deadline=None)
 @given(
     k=st.integers(2, 20), seed=st.integers(0, 2**32 - 1), kind=st.sampled_from(["sine", "passive"])

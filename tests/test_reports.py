@@ -541,6 +541,7 @@ def test_every_download_is_audited_with_what_was_read(clinic: Clinic) -> None:
 # -- rendering: threads, wording ------------------------------------------------------------------
 
 
+@pytest.mark.slow
 def test_reports_render_in_parallel_threads(clinic: Clinic) -> None:
     """No shared state: three session reports and a progress report at once, each right."""
     with Session(clinic.engine) as db:
@@ -581,6 +582,8 @@ def test_the_wording_of_the_summaries() -> None:
 # -- one real session, from the glove's loop to each file ---------------------------------------
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_path: Path) -> None:
     passive = {"mode": "passive", "peak_rad": 1.0, "period_s": 4.0, "repetitions": 1}
     with api_rig(database_url, tmp_path, unattended_pause_s=120.0) as rig:

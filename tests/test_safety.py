@@ -245,6 +245,7 @@ def realtime_loop(glove: RecordingGlove) -> tuple[SafetySupervisor, ControlLoop]
     return sup, loop
 
 
+@pytest.mark.realtime
 def test_emergency_stop_from_another_thread_vents_within_one_period() -> None:
     glove = RecordingGlove(SimulatedGloveConfig(), MonotonicClock())  # type: ignore[arg-type]
     sup, loop = realtime_loop(glove)
@@ -264,6 +265,7 @@ def test_emergency_stop_from_another_thread_vents_within_one_period() -> None:
         loop.stop()
 
 
+@pytest.mark.realtime
 def test_loop_stall_is_caught_by_the_watchdog_thread() -> None:
     clock = MonotonicClock()
     stall = threading.Event()

@@ -22,6 +22,8 @@ from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
 from pamcore.trajectories import PassiveTrajectory
 
+pytestmark = pytest.mark.realtime
+
 PERIOD = 0.01
 SLACK_S = 0.05
 """Allowance for the machine's own stalls: on these VMs single 10-40 ms stalls of any

@@ -23,6 +23,8 @@ import pytest
 from hardware.sources import Take, write_angle_csv
 from tests.api_helpers import PASSWORD, ApiRig, api_rig
 
+pytestmark = [pytest.mark.realtime, pytest.mark.slow]
+
 PASSIVE = {"mode": "passive", "peak_rad": 0.8, "period_s": 4.0, "repetitions": 100}
 
 

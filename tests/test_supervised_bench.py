@@ -55,6 +55,7 @@ def ringing_onset_s(experiment: TrackingExperiment, threshold_rad: float) -> flo
     return float(run.t_s[ringing[0]]) if ringing.size else None
 
 
+@pytest.mark.slow
 def test_the_paper_rbfnno_with_gamma_raised_4x_trips_oscillation_within_2_s_of_onset() -> None:
     """The paper's RBFNNO with γ = 4800 (4× Section 4.3's) on the passive protocol: the JSON's
     alarms name ``oscillation`` within 2 s of the ringing's onset, and the glove is latched.
@@ -131,6 +132,7 @@ def test_bad_set_is_one_line_and_exit_2(args: list[str], says: str) -> None:
     assert len(lines) == 1 and says in lines[0], out.stderr
 
 
+@pytest.mark.slow
 def test_every_controller_takes_each_of_its_settings() -> None:
     """Each documented setting of each controller reaches the controller it builds: a
     changed value gives different parameters, an unknown name or bad value is refused."""

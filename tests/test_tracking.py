@@ -18,6 +18,8 @@ from pamcore.plant_config import PlantConfig
 from pamcore.simulation import TrackingRun
 from pamcore.tracking import TrackingExperiment
 
+pytestmark = pytest.mark.slow
+
 LONG_PAMS = [FINGERS.index(f) for f in ("index", "middle", "ring")]
 SHORT_PAMS = [FINGERS.index(f) for f in ("thumb", "little")]
 STABLE_S = 250.0  # the passive protocol's last 10 cycles

@@ -172,6 +172,7 @@ def _check_recovery(fitted: PlantConfig, hidden: PlantConfig, undetermined: dict
         assert err <= FLEXION_STIFFNESS_TOLERANCE * total, (name, err, total)
 
 
+@pytest.mark.slow
 def test_fit_recovers_the_hidden_twins(cli_fit: tuple[PlantConfig, dict[str, Any]]) -> None:
     fitted, report = cli_fit
     undetermined = {n: report["fingers"][n]["undetermined"] for n in FINGERS}
@@ -207,6 +208,7 @@ def test_fitted_twin_predicts_a_held_out_passive_session(
     assert np.all(fitted < paper), (fitted, paper)
 
 
+@pytest.mark.slow
 def test_fitted_toml_says_what_was_fitted(cli_fit: tuple[PlantConfig, dict[str, Any]],
                                           workdir: Path) -> None:  # fmt: skip
     text = (workdir / "fitted.toml").read_text()
@@ -254,6 +256,7 @@ def _fails(argv_csv: Path, out: Path, capsys: pytest.CaptureFixture[str], *needl
     assert not list(out.parent.glob(f".{out.name}*"))
 
 
+@pytest.mark.slow
 def test_missing_column(identify_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
                         ) -> None:  # fmt: skip
     lines = identify_csv.read_text().splitlines()
@@ -264,11 +267,13 @@ def test_missing_column(identify_csv: Path, workdir: Path, capsys: pytest.Captur
     _fails(path, workdir / "m.toml", capsys, str(path), "missing column ring_pressure_b_kpa")
 
 
+@pytest.mark.slow
 def test_too_short(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = _variant(good, workdir / "short.csv", keep=slice(0, 3000))
     _fails(path, workdir / "s.toml", capsys, str(path), "at least 60 s")
 
 
+@pytest.mark.slow
 def test_no_excitation_on_a_finger(good: Recording, workdir: Path,
                                    capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
     def edit(ch: dict[str, np.ndarray]) -> None:
@@ -278,6 +283,7 @@ def test_no_excitation_on_a_finger(good: Recording, workdir: Path,
     _fails(path, workdir / "q.toml", capsys, "finger ring", "ring_command_b_kpa", "10 kPa")
 
 
+@pytest.mark.slow
 def test_nan_stretch(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     def edit(ch: dict[str, np.ndarray]) -> None:
         ch["measured_rad"][5000:5050, 1] = np.nan
@@ -286,6 +292,7 @@ def test_nan_stretch(good: Recording, workdir: Path, capsys: pytest.CaptureFixtu
     _fails(path, workdir / "g.toml", capsys, str(path), "index_measured_rad", "0.5 s", "0.1 s")
 
 
+@pytest.mark.slow
 def test_short_nan_gaps_are_bridged(good: Recording, workdir: Path) -> None:
     def edit(ch: dict[str, np.ndarray]) -> None:
         ch["measured_rad"][5000:5005, 1] = np.nan
@@ -295,6 +302,7 @@ def test_short_nan_gaps_are_bridged(good: Recording, workdir: Path) -> None:
     assert np.isnan(rec.channels["measured_rad"][5002, 1])
 
 
+@pytest.mark.slow
 def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
                          ) -> None:  # fmt: skip
     def edit(ch: dict[str, np.ndarray]) -> None:
@@ -304,6 +312,7 @@ def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureF
     _fails(path, workdir / "c.toml", capsys, "thumb_command_a_kpa", "every command")
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize(
     ("name", "keep", "needle"),
     [("slow.csv", slice(None, None, 5), "sampled at 20 Hz"), ("holes.csv", None, "a gap of")],
