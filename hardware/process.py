@@ -22,6 +22,7 @@ import threading
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
+from multiprocessing.context import ForkServerContext
 from typing import Any
 
 import numpy as np
@@ -203,11 +204,24 @@ def _flush_or_drop(queues: tuple[Any, ...], timeout_s: float) -> None:
             q.cancel_join_thread()
 
 
+def _context() -> ForkServerContext:
+    """Children forked from a server process that has imported this module once.
+
+    Not ``fork``: the parent runs threads (uvicorn, viser, the recorder), and a fork
+    copies their locks held. Not ``spawn``: a fresh interpreter imports numpy, numba and
+    the stack again for every session (seconds). The fork server starts clean (it is
+    spawned), imports this module once, and forks each loop process from there.
+    """
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
+    return ctx
+
+
 class LoopProcess:
     """A :class:`~hardware.loop.ControlLoop` running in a child process."""
 
     def __init__(self, spec: LoopSpec, queue_size: int = 8192) -> None:
-        ctx = mp.get_context("spawn")
+        ctx = _context()
         self._conn, child = ctx.Pipe()
         self._samples: Any = ctx.Queue(queue_size)
         self._events: Any = ctx.Queue(queue_size)

@@ -20,8 +20,9 @@ from sqlalchemy.orm import Session
 from backend.app import create_app
 from backend.bootstrap import first_start
 from backend.settings import Settings
-from backend.storage.database import make_engine, upgrade
+from backend.storage.database import make_engine
 from backend.storage.models import Station
+from tests.databases import migrate
 
 PASSWORD = "a long enough test password"
 
@@ -81,7 +82,7 @@ class ApiRig:
 
 def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settings, str, int]:
     """Migrate, first start; the settings, the admin's password and the station's id."""
-    upgrade(database_url)
+    migrate(database_url)
     overrides.setdefault("hand_view_port", 0)  # tests run side by side: system-chosen ports
     # A test client calls far faster than a person; tests/test_hardening.py tests the limit.
     overrides.setdefault("rate_limit_per_s", 0.0)

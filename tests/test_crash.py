@@ -18,10 +18,13 @@ from pathlib import Path
 from typing import IO
 
 import httpx
+import pytest
 
 from backend.storage.database import upgrade
 from tests.api_helpers import PASSWORD
 from tests.live_server import free_port
+
+pytestmark = [pytest.mark.realtime, pytest.mark.slow]
 
 PAMDASH = str(Path(sys.executable).with_name("pamdash"))
 
@@ -45,10 +48,12 @@ def _wait_up(base: str, proc: subprocess.Popen[str], timeout_s: float = 60.0) ->
     raise AssertionError("the server did not come up")
 
 
-def _children(pid: int) -> list[int]:
-    """The processes ``pid``'s threads started (Linux ``/proc``)."""
-    return [int(c) for f in Path(f"/proc/{pid}/task").glob("*/children")
-            for c in f.read_text().split()]  # fmt: skip
+def _descendants(pid: int) -> list[int]:
+    """The processes under ``pid``, its children's children too (Linux ``/proc``): the
+    control loop is forked by multiprocessing's fork server, a child of the server."""
+    tasks = Path(f"/proc/{pid}/task").glob("*/children")
+    children = [int(c) for f in tasks for c in f.read_text().split()]
+    return children + [d for c in children for d in _descendants(c)]
 
 
 def _running(pid: int) -> bool:
@@ -137,7 +142,7 @@ def test_sigkill_mid_session_loses_at_most_a_second(database_url: str, tmp_path:
             started = time.monotonic()
             time.sleep(4.0)
             ran_s = time.monotonic() - started
-            loops = _children(server.pid)
+            loops = _descendants(server.pid)
             assert loops, "no control-loop process under the server"
             # The server hangs first (nobody drains the loop's queues, their pipes fill up),
             # then it is killed: the loop must still vent and its process end.

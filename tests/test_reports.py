@@ -73,7 +73,7 @@ from backend.storage.models import (
 from backend.storage.recorder import finish_run, load_samples, start_run
 from pamcore.parameters import FINGERS
 from tests.api_helpers import ApiRig, api_rig
-from tests.conftest import _create_pg, _drop_pg
+from tests.databases import create_pg, drop_pg, pg_template
 from tests.report_helpers import SyntheticSession, store_session
 
 V = "/api/v1"
@@ -142,14 +142,15 @@ def clinic(
     """One seeded clinic per database for the module's read-only tests."""
     data_dir = tmp_path_factory.mktemp(f"reports-{request.param}")
     name = f"pamdash_reports_{request.param}_{id(request)}"
-    url = f"sqlite:///{data_dir / 'pamdash.db'}" if request.param == "sqlite" else _create_pg(name)
+    sqlite = f"sqlite:///{data_dir / 'pamdash.db'}"
+    url = sqlite if request.param == "sqlite" else create_pg(name, pg_template())
     try:
         with api_rig(url, data_dir) as rig:
             own, foreign, patient, runs = _seed(rig)
             yield Clinic(rig, request.param, own, foreign, patient, runs)
     finally:
         if request.param == "postgresql":
-            _drop_pg(name)
+            drop_pg(name)
 
 
 # -- reading the files back --------------------------------------------------------------------

@@ -95,6 +95,7 @@ def test_a_session_s_samples_round_trip_within_resolution(engine: Engine) -> Non
     assert chunks == 4  # flushed every second: at most a second is ever unsaved
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(
     n=st.integers(1, 300),
@@ -277,13 +278,13 @@ def _pds1(block: SampleBlock) -> bytes:
 
 
 def test_migration_0006_recomputes_stored_runs_over_their_tracking_time(
-    database_url: str,
+    empty_database_url: str,
 ) -> None:
     """A run stored before 0006 (PDS1 chunks, statistics over every sample): upgrading
     recomputes its statistics over the samples where the glove was commanded and sets
     its tracking time; a run without samples is left alone."""
-    upgrade(database_url, "0005")
-    engine = make_engine(database_url)
+    upgrade(empty_database_url, "0005")
+    engine = make_engine(empty_database_url)
     t = np.arange(400) / 100.0
     desired = np.tile(np.minimum(t, 2.0)[:, None] * 0.5, (1, 5))
     measured = desired - 0.01
@@ -311,8 +312,8 @@ def test_migration_0006_recomputes_stored_runs_over_their_tracking_time(
                               "repetitions) VALUES (1, :f, 400, 1.0, 0.5, 0.7, 1.0, 0)"),
                          {"f": finger})  # fmt: skip
     engine.dispose()
-    upgrade(database_url)
-    engine = make_engine(database_url)
+    upgrade(empty_database_url)
+    engine = make_engine(empty_database_url)
     with Session(engine) as session:
         run = session.get_one(SessionRun, 1)
         assert run.active_s == pytest.approx(2.0)
