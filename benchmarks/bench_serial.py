@@ -38,10 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from hardware.config import SerialGloveConfig
-from hardware.driver import SupervisedCommand
 from hardware.drivers.serial_glove import SerialGlove
 from hardware.emulator import GloveEmulator
 from hardware.protocol import SEQUENCE_MODULUS
+from hardware.safety import SafetySupervisor
 from pamcore.parameters import N_FINGERS
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -92,6 +92,7 @@ def round_trip(device_path: str, duration_s: float) -> dict[str, float]:
     batched = 0
     glove = SerialGlove(SerialGloveConfig(port=device_path))
     glove.connect()
+    supervisor = SafetySupervisor(glove)  # the only way to a valve, here as in a session
     try:
         start_s = time.perf_counter()
         received_at_start = glove.frames_received
@@ -105,10 +106,11 @@ def round_trip(device_path: str, duration_s: float) -> dict[str, float]:
                 latencies_s.append(frame.timestamp_s - pending.popleft()[1])
             phase = 2.0 * np.pi * (now_s - start_s) / SINE_PERIOD_S
             a_kpa = np.full(N_FINGERS, SINE_PEAK_KPA * 0.5 * (1.0 - np.cos(phase)))
-            # A benchmark stands in for the safety supervisor: 0-100 kPa is within its caps.
-            command = SupervisedCommand.issue(a_kpa, np.zeros(N_FINGERS))
             written_s = time.perf_counter()
-            glove.send(command)
+            # 0-100 kPa, at most 157 kPa/s: within the caps and the rise limit.
+            zeros = np.zeros(N_FINGERS)
+            if supervisor.command(a_kpa, zeros, frame.angles_rad, frame.pressures_kpa) is None:
+                raise RuntimeError(f"the supervisor vented: {supervisor.fault}")
             assert glove.sent_sequence is not None
             pending.append((glove.sent_sequence, written_s))
         elapsed_s = time.perf_counter() - start_s

@@ -13,8 +13,10 @@ permission: it is the safe state.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import InitVar, dataclass
 from types import TracebackType
+from typing import NoReturn
 
 import numpy as np
 
@@ -42,22 +44,24 @@ class SensorFrame:
     healthy: bool = True
 
 
-_SUPERVISOR_KEY = object()
-
-
 @dataclass(frozen=True)
 class SupervisedCommand:
     """Chamber pressures, ``(5,)`` each, kPa, that the safety supervisor has checked.
 
-    Built only by :meth:`SupervisedCommand.issue`, which the supervisor calls.
+    Only the supervisor can make one. Construction takes a token that exists only in
+    the closure of :func:`claim_issuer`, which hands out the one function that knows it
+    once: :mod:`hardware.safety` claims it when imported, so any other claim fails, and
+    a claim before the supervisor's makes the supervisor (and so every control loop)
+    refuse to load. The token is not kept on the command, and a command cannot be
+    copied, pickled or passed through :func:`dataclasses.replace` into a new one.
     """
 
     pressure_a_kpa: FloatArray
     pressure_b_kpa: FloatArray
-    key: object
+    token: InitVar[object]
 
-    def __post_init__(self) -> None:
-        if self.key is not _SUPERVISOR_KEY:
+    def __post_init__(self, token: object) -> None:
+        if not _genuine(token):
             raise PermissionError("pressure commands come only from the safety supervisor")
         for name in ("pressure_a_kpa", "pressure_b_kpa"):
             arr = np.array(getattr(self, name), dtype=np.float64)  # a copy, then frozen
@@ -67,10 +71,37 @@ class SupervisedCommand:
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
 
-    @classmethod
-    def issue(cls, pressure_a_kpa: FloatArray, pressure_b_kpa: FloatArray) -> SupervisedCommand:
-        """For :class:`~hardware.safety.SafetySupervisor` only."""
-        return cls(pressure_a_kpa, pressure_b_kpa, _SUPERVISOR_KEY)
+    def __reduce__(self) -> NoReturn:
+        raise TypeError("a supervised command is not copied or pickled: the supervisor makes it")
+
+
+Issuer = Callable[[FloatArray, FloatArray], SupervisedCommand]
+
+
+def _seal() -> tuple[Callable[[object], bool], Callable[[], Issuer]]:
+    token = object()
+    claimed = False
+
+    def genuine(key: object) -> bool:
+        return key is token
+
+    def claim() -> Issuer:
+        """The function that makes supervised commands, once per process (the safety
+        supervisor's module takes it); ``PermissionError`` on every later call."""
+        nonlocal claimed
+        if claimed:
+            raise PermissionError("the safety supervisor holds the only command issuer")
+        claimed = True
+
+        def issue(pressure_a_kpa: FloatArray, pressure_b_kpa: FloatArray) -> SupervisedCommand:
+            return SupervisedCommand(pressure_a_kpa, pressure_b_kpa, token)
+
+        return issue
+
+    return genuine, claim
+
+
+_genuine, claim_issuer = _seal()
 
 
 class GloveDriver(ABC):

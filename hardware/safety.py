@@ -24,7 +24,7 @@ from numba import njit
 
 from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
-from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
+from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand, claim_issuer
 from hardware.errors import HardwareError
 from hardware.oscillation import BLOCK_S, WINDOW_BLOCKS, OscillationDetector
 from pamcore.exceptions import ParameterError, require_finite_in_range
@@ -38,6 +38,10 @@ from pamcore.parameters import (
 )
 
 log = logging.getLogger(__name__)
+
+_issue = claim_issuer()
+"""The one maker of supervised commands (:class:`~hardware.driver.SupervisedCommand`);
+only :meth:`SafetySupervisor.command` calls it."""
 
 RANGE_BACKOFF_KPA_PER_RAD = 400.0
 """How much a chamber's pressure is cut per radian beyond the patient's range."""
@@ -682,7 +686,7 @@ class SafetySupervisor:
             self._hold_at_range(a, b, angles, measured_kpa, now)
             if self._hold_to_prescription(a, b, angles, measured_kpa, now):
                 return None
-            command = SupervisedCommand.issue(a, b)
+            command = _issue(a, b)
             try:
                 self.driver.send(command)
             except HardwareError as exc:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from hardware.clock import VirtualClock
 from hardware.config import FaultSpec, SimulatedGloveConfig
@@ -14,6 +15,7 @@ from hardware.loop import ControlLoop, LoopSample
 from hardware.safety import SafetyLimits, SafetySupervisor
 from hardware.supervised import virtual_rig
 from pamcore.controllers import ControllerSetup, make_controller
+from pamcore.parameters import N_FINGERS
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
@@ -63,6 +65,25 @@ def make_rig(
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, period_s))
     rig = virtual_rig(make_controller(controller, setup), traj, limits, period_s, glove)
     return Rig(rig.clock, glove, rig.supervisor, rig.loop)
+
+
+def supervised_command(a_kpa: ArrayLike, b_kpa: ArrayLike = 0.0) -> SupervisedCommand:
+    """The command a safety supervisor (default limits) sends a glove for chamber pressures
+    ``a_kpa`` and ``b_kpa`` (``(5,)`` or one for all), kPa: asked twice, a second apart on a
+    virtual clock, so that its rise limit lets the second through whole. Only the
+    supervisor makes commands (``hardware/driver.py``); driver tests take theirs from it."""
+    clock = VirtualClock()
+    supervisor = SafetySupervisor(RecordingGlove(SimulatedGloveConfig(), clock), clock=clock)
+    supervisor.driver.connect()
+    a = np.broadcast_to(np.asarray(a_kpa, dtype=np.float64), (N_FINGERS,))
+    b = np.broadcast_to(np.asarray(b_kpa, dtype=np.float64), (N_FINGERS,))
+    angles = np.zeros(N_FINGERS)
+    supervisor.command(a, b, angles)
+    clock.advance(1.0)
+    command = supervisor.command(a, b, angles)
+    supervisor.driver.disconnect()
+    assert command is not None, "the supervisor vented instead"
+    return command
 
 
 def vented(glove: SimulatedGlove) -> bool:

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import pickle
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -9,11 +14,12 @@ import pytest
 
 from hardware.clock import VirtualClock
 from hardware.config import SimulatedGloveConfig, load_driver_config, make_driver
-from hardware.driver import SupervisedCommand
+from hardware.driver import SupervisedCommand, claim_issuer
 from hardware.drivers.simulated import SimulatedGlove
 from hardware.errors import DeviceNotConnectedError, DriverConfigError
 from pamcore.exceptions import ParameterError
 from pamcore.parameters import N_FINGERS
+from tests.hardware_helpers import supervised_command
 
 
 @pytest.mark.parametrize(
@@ -44,7 +50,7 @@ def test_a_driver_refuses_work_before_connect_and_vents_on_exit() -> None:
     with pytest.raises(DeviceNotConnectedError, match="connect"):
         glove.read_frame()
     with glove:
-        glove.send(SupervisedCommand.issue(np.full(N_FINGERS, 50.0), np.zeros(N_FINGERS)))
+        glove.send(supervised_command(50.0))
         clock.advance(0.5)
         frame = glove.read_frame()
         assert frame.angles_rad.shape == (N_FINGERS,)
@@ -65,7 +71,53 @@ def test_missing_plant_file_fails_at_connect(tmp_path: Path) -> None:
 
 
 def test_supervised_command_refuses_bad_pressures() -> None:
-    with pytest.raises(ValueError, match="finite"):
-        SupervisedCommand.issue(np.full(N_FINGERS, np.nan), np.zeros(N_FINGERS))
-    with pytest.raises(ValueError, match="finite"):
-        SupervisedCommand.issue(np.zeros(3), np.zeros(N_FINGERS))
+    # With the supervisor's own issuer, in a process of its own (it is claimed once).
+    script = """
+import numpy as np
+from hardware.driver import claim_issuer
+issue = claim_issuer()
+for a in (np.full(5, np.nan), np.zeros(3), np.full(5, -1.0), np.full(5, np.inf)):
+    try:
+        issue(a, np.zeros(5))
+    except ValueError as exc:
+        assert "finite pressures" in str(exc), exc
+    else:
+        raise AssertionError(a)
+print("refused")
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=False
+    )
+    assert out.stdout == "refused\n", out.stderr
+
+
+def test_only_the_supervisor_makes_commands() -> None:
+    # hardware.safety is imported (tests.hardware_helpers): it has claimed the issuer.
+    with pytest.raises(PermissionError, match="only from the safety supervisor"):
+        SupervisedCommand(np.zeros(N_FINGERS), np.zeros(N_FINGERS), object())
+    with pytest.raises(PermissionError, match="holds the only command issuer"):
+        claim_issuer()
+    assert not hasattr(SupervisedCommand, "issue")
+    genuine = supervised_command(50.0)
+    with pytest.raises(ValueError, match="InitVar"):
+        dataclasses.replace(genuine, pressure_a_kpa=np.full(N_FINGERS, 500.0))  # type: ignore[call-arg]
+    with pytest.raises(TypeError, match="not copied or pickled"):
+        copy.copy(genuine)
+    with pytest.raises(TypeError, match="not copied or pickled"):
+        pickle.dumps(genuine)
+    assert set(vars(genuine)) == {"pressure_a_kpa", "pressure_b_kpa"}  # the token is not kept
+
+
+def test_an_issuer_claimed_before_the_supervisor_stops_it_loading() -> None:
+    script = """
+from hardware.driver import claim_issuer
+claim_issuer()
+try:
+    import hardware.safety
+except PermissionError as exc:
+    print(exc)
+"""
+    out = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=False
+    )
+    assert out.stdout == "the safety supervisor holds the only command issuer\n", out.stderr

@@ -36,6 +36,7 @@ from hardware.driver import SupervisedCommand
 from hardware.drivers.nidaq import NiDaqGlove, load_nidaq_config
 from hardware.errors import DeviceLinkError, DeviceNotConnectedError, DriverConfigError
 from pamcore.parameters import FINGERS, N_FINGERS
+from tests.hardware_helpers import supervised_command
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "nidaq-usb62xx.toml"
 
@@ -235,8 +236,9 @@ def distinct_config() -> NiDaqGloveConfig:
 
 
 def command(a_kpa: list[float], b_kpa: list[float]) -> SupervisedCommand:
-    # Issued directly: these tests check the driver's scaling, not the supervisor's limits.
-    return SupervisedCommand.issue(np.array(a_kpa), np.array(b_kpa))
+    # From a supervisor, the only maker of commands: above its caps (180 and 60 kPa) the
+    # driver gets them capped, as it would in a session.
+    return supervised_command(np.array(a_kpa), np.array(b_kpa))
 
 
 def one_line(message: str) -> bool:
@@ -358,17 +360,19 @@ def test_read_frame_scales_volts_to_rad_and_kpa(ni: FakeNi) -> None:
 
 def test_send_scales_kpa_to_volts_and_clips(ni: FakeNi) -> None:
     config = distinct_config()
-    a = [0.0, 40.0, 100.0, 180.0, 500.0]  # 500 kPa would be 25 V: clipped to max_output_v
+    a = [0.0, 40.0, 100.0, 170.0, 500.0]  # 500 kPa: capped at 180 kPa, still above 9 V
     b = [0.0, 10.0, 20.0, 30.0, 60.0]
+    sent = command(a, b)
     with NiDaqGlove(config) as glove:
-        glove.send(command(a, b))
+        glove.send(sent)
         written = ni.task("ao").writes[-1]
 
-    kpa = [p for pair in zip(a, b, strict=True) for p in pair]  # A then B per finger
+    assert sent.pressure_a_kpa[4] == 180.0
+    kpa = [p for pair in zip(sent.pressure_a_kpa, b, strict=True) for p in pair]  # A, B
     raw = [c.offset + c.gain * p for c, p in zip(config.valves, kpa, strict=True)]
     np.testing.assert_allclose(written, np.clip(raw, 0.0, MAX_V))
     assert written[1] == 0.0  # thumb B: 0 kPa with a -0.5 V offset clips at 0 V, not below
-    assert written[8] == MAX_V  # little A: 500 kPa clips at the ceiling
+    assert written[8] == MAX_V  # little A: 180 kPa, 9.08 V, clips at the ceiling
     assert written[2] == pytest.approx(0.02 + 0.05 * 40.0)  # index A
 
 

@@ -49,6 +49,7 @@ from hardware.protocol import (
     encode,
 )
 from pamcore.parameters import N_FINGERS
+from tests.hardware_helpers import supervised_command
 
 ROOT = Path(__file__).resolve().parents[1]
 READ_TIMEOUT_S = 0.1
@@ -218,7 +219,7 @@ def glove(emulator: GloveEmulator) -> Iterator[SerialGlove]:
 
 
 def pressures(a_kpa: float, b_kpa: float = 0.0) -> SupervisedCommand:
-    return SupervisedCommand.issue(np.full(N_FINGERS, a_kpa), np.full(N_FINGERS, b_kpa))
+    return supervised_command(a_kpa, b_kpa)
 
 
 def run(
@@ -245,6 +246,7 @@ def run(
     return frames
 
 
+@pytest.mark.realtime
 def test_frames_stream_and_read_straight_fingers_at_rest(glove: SerialGlove) -> None:
     frames = run(glove, 0.3)
     assert glove.frames_received >= 200  # 1 kHz for 0.3 s, with slack for a busy machine
@@ -258,6 +260,7 @@ def test_frames_stream_and_read_straight_fingers_at_rest(glove: SerialGlove) -> 
     assert glove.last_status == Status.VENTED
 
 
+@pytest.mark.realtime
 def test_chamber_a_pressure_bends_the_fingers_and_vent_releases_them(glove: SerialGlove) -> None:
     inflate = pressures(100.0)
     frames = run(glove, 2.0, inflate, until=lambda f: bool(
@@ -278,6 +281,7 @@ def test_chamber_a_pressure_bends_the_fingers_and_vent_releases_them(glove: Seri
     assert np.all(frames[-1].angles_rad < last.angles_rad)
 
 
+@pytest.mark.realtime
 def test_a_command_within_the_software_caps_is_not_capped(glove: SerialGlove) -> None:
     statuses: list[Status] = []
     frames = run(glove, 1.0, pressures(179.0, 59.0), statuses=statuses)
@@ -322,6 +326,7 @@ def raw_host(emulator: GloveEmulator) -> Iterator[RawHost]:
     host.close()
 
 
+@pytest.mark.realtime
 def test_the_firmware_caps_a_command_above_its_limits(
     emulator: GloveEmulator, raw_host: RawHost
 ) -> None:
@@ -337,6 +342,7 @@ def test_the_firmware_caps_a_command_above_its_limits(
                                [[FIRMWARE_CAP_A_KPA, FIRMWARE_CAP_B_KPA]] * N_FINGERS)  # fmt: skip
 
 
+@pytest.mark.realtime
 def test_a_bad_host_packet_is_flagged_and_the_firmware_carries_on(
     emulator: GloveEmulator, raw_host: RawHost
 ) -> None:
@@ -349,6 +355,7 @@ def test_a_bad_host_packet_is_flagged_and_the_firmware_carries_on(
     assert not frames[-1].status & Status.BAD_PACKET_SEEN
 
 
+@pytest.mark.realtime
 def test_silence_while_pressurised_vents_within_150_ms(glove: SerialGlove) -> None:
     run(glove, 0.3, pressures(100.0))
     last_sent_s = time.perf_counter()
@@ -363,6 +370,7 @@ def test_silence_while_pressurised_vents_within_150_ms(glove: SerialGlove) -> No
     assert glove.last_status == Status(0)
 
 
+@pytest.mark.realtime
 @pytest.mark.parametrize(("kind", "says"), [("crc", "CRC mismatch"), ("framing", "COBS")])
 def test_a_corrupt_frame_faults_the_link_until_reconnect(
     emulator: GloveEmulator, glove: SerialGlove, kind: str, says: str
@@ -381,6 +389,7 @@ def test_a_corrupt_frame_faults_the_link_until_reconnect(
     assert glove.read_frame().healthy
 
 
+@pytest.mark.realtime
 def test_a_dead_line_fails_the_read_within_the_timeout(
     emulator: GloveEmulator, glove: SerialGlove
 ) -> None:
@@ -394,6 +403,7 @@ def test_a_dead_line_fails_the_read_within_the_timeout(
     glove.disconnect()
 
 
+@pytest.mark.realtime
 def test_a_silent_glove_fails_the_read_after_the_timeout(
     emulator: GloveEmulator, glove: SerialGlove
 ) -> None:
@@ -424,6 +434,7 @@ def test_a_port_without_firmware_fails_connect() -> None:
         os.close(slave)
 
 
+@pytest.mark.realtime
 def test_disconnect_vents_and_is_safe_twice(emulator: GloveEmulator, glove: SerialGlove) -> None:
     run(glove, 0.1, pressures(80.0))
     glove.disconnect()
@@ -436,6 +447,7 @@ def test_disconnect_vents_and_is_safe_twice(emulator: GloveEmulator, glove: Seri
         glove.read_frame()
 
 
+@pytest.mark.realtime
 def test_counts_off_the_calibrated_range_read_nan(emulator: GloveEmulator) -> None:
     # The emulator's sensors read ~1000 counts straight; this calibration starts at 2000.
     config = SerialGloveConfig(port=emulator.device_path,
@@ -444,6 +456,7 @@ def test_counts_off_the_calibrated_range_read_nan(emulator: GloveEmulator) -> No
         assert np.all(np.isnan(glove.read_frame().angles_rad))
 
 
+@pytest.mark.realtime
 def test_the_cli_emulator_serves_a_glove_and_stops_on_sigint() -> None:
     process = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "glove", "emulate", "--rate", "500"],
