@@ -85,10 +85,14 @@ format: $(VENV)/.installed-dev
 bench: $(VENV)/.installed-dev
 	$(BIN)/python benchmarks/bench_closed_loop.py
 
-# Regenerate the lock file after changing dependencies in pyproject.toml.
+# Regenerate the lock files after changing dependencies in pyproject.toml: the development
+# one (make's venv) and the runtime one (the Docker image: no test or lint tools), pinned to
+# the versions the tests ran with.
 lock:
 	$(BIN)/pip install --quiet uv
 	$(BIN)/uv pip compile --quiet --python-version 3.11 --extra dev pyproject.toml -o requirements-dev.lock
+	$(BIN)/uv pip compile --quiet --python-version 3.11 pyproject.toml -c requirements-dev.lock \
+		-o requirements.lock
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache

@@ -15,6 +15,9 @@ services:
       retries: 30
   app:
     build: .
+    # The control loop asks for real-time scheduling (SCHED_FIFO); without this capability
+    # the kernel refuses and the loop runs at normal priority (docs/deploy.md).
+    cap_add: [SYS_NICE]
     depends_on:
       db:
         condition: service_healthy

@@ -48,7 +48,14 @@ from backend.storage.models import Station
 from backend.storage.recorder import abort_interrupted_runs
 
 API_PREFIX = "/api/v1"
-FRONTEND_DIST = Path(__file__).resolve().parents[1] / "frontend" / "dist"
+_PACKAGED_DASHBOARD = Path(__file__).resolve().parent / "dashboard"
+FRONTEND_DIST = (
+    _PACKAGED_DASHBOARD
+    if _PACKAGED_DASHBOARD.is_dir()
+    else Path(__file__).resolve().parents[1] / "frontend" / "dist"
+)
+"""The built dashboard: package data in an installed wheel (``backend/dashboard``, see
+``pyproject.toml``), ``frontend/dist`` in a source checkout (``make frontend``)."""
 VERSION = "0.1.0"
 
 _HEADERS = {

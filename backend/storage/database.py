@@ -12,8 +12,10 @@ from alembic.script import ScriptDirectory
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.exc import OperationalError
 
-ROOT = Path(__file__).resolve().parents[2]
-ALEMBIC_INI = ROOT / "alembic.ini"
+_PACKAGED = Path(__file__).resolve().parents[1] / "migrations"
+MIGRATIONS = _PACKAGED if _PACKAGED.is_dir() else Path(__file__).resolve().parents[2] / "migrations"
+"""The Alembic scripts: package data in an installed wheel (``backend/migrations``, see
+``pyproject.toml``), ``migrations/`` beside the packages in a source checkout."""
 
 
 def make_engine(url: str, pool_size: int = 10, max_overflow: int = 40) -> Engine:
@@ -43,8 +45,8 @@ def make_engine(url: str, pool_size: int = 10, max_overflow: int = 40) -> Engine
 
 
 def alembic_config(url: str) -> Config:
-    config = Config(str(ALEMBIC_INI))
-    config.set_main_option("script_location", str(ROOT / "migrations"))
+    config = Config()  # alembic.ini is for the alembic command in a checkout; not needed here
+    config.set_main_option("script_location", str(MIGRATIONS))
     config.set_main_option("sqlalchemy.url", url)
     return config
 
