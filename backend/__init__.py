@@ -1,1 +1,2 @@
-"""pamdash's application layer: the command line now, the FastAPI server later."""
+"""pamdash's application layer: the ``pamdash`` command line, the FastAPI server, storage,
+telemetry, reports and the 3D view."""

@@ -80,8 +80,8 @@ def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
 def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
     # Every thread of this process real-time, not only the loop's: the loop needs the GIL,
     # and a helper thread (forwarder, pipe listener, watchdog, the queues' feeders) that
-    # held it while preempted by the busy server would stall the loop (priority inversion;
-    # 80-100 ms stalls measured under API load before this).
+    # held it while preempted by the busy server would stall the loop (priority inversion:
+    # 80-100 ms stalls under API load with only the loop's thread real-time).
     with realtime_priority():
         _child_body(spec, conn, samples, events)
 

@@ -17,9 +17,9 @@ import { COLORS } from "./Chart";
 const ANGLE_H = 130;
 const PRESSURE_H = 100;
 /** Every live line 1 CSS px wide: at one device pixel, a browser drawing canvases without
- * a GPU strokes it as a hairline, its fast path. With the measured angle at 2 px and the
- * others at 1.5, rasterising a real session's noisy lines filled the page's main thread
- * and it drew 34–40 frames/s; at 1 px, 60 (docs/performance.md). Desired stays dashed. */
+ * a GPU strokes it as a hairline, its fast path. Wider lines (2 px, 1.5 px) on a real
+ * session's noisy data fill the page's main thread: 34–40 frames/s against 60 at 1 px
+ * (docs/performance.md). Desired stays dashed. */
 const LINE_W = 1;
 
 /** The benchmark turns this on (benchmarks/bench_frontend.py) to time each frame. */
