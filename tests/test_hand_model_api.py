@@ -8,6 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
+
 from tests.api_helpers import ApiRig, api_rig
 
 V = "/api/v1"
@@ -34,6 +36,8 @@ def _until_ended(rig: ApiRig, t: dict[str, str], run: int) -> tuple[dict[str, An
     return got, seen
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
 def test_a_session_identifies_the_hand_stores_it_and_the_next_reuses_it(
     database_url: str, tmp_path: Path
 ) -> None:
