@@ -4,7 +4,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium
+.PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -69,6 +69,11 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(MAKE) --no-print-directory frontend-check
 	$(BIN)/pytest
 
+# The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
+# (README); `make test` runs them all, with the linters and the frontend's checks.
+test-fast: $(VENV)/.installed-dev
+	$(BIN)/pytest -m "not e2e and not slow"
+
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check .
 	$(BIN)/mypy
@@ -80,10 +85,14 @@ format: $(VENV)/.installed-dev
 bench: $(VENV)/.installed-dev
 	$(BIN)/python benchmarks/bench_closed_loop.py
 
-# Regenerate the lock file after changing dependencies in pyproject.toml.
+# Regenerate the lock files after changing dependencies in pyproject.toml: the development
+# one (make's venv) and the runtime one (the Docker image: no test or lint tools), pinned to
+# the versions the tests ran with.
 lock:
 	$(BIN)/pip install --quiet uv
 	$(BIN)/uv pip compile --quiet --python-version 3.11 --extra dev pyproject.toml -o requirements-dev.lock
+	$(BIN)/uv pip compile --quiet --python-version 3.11 pyproject.toml -c requirements-dev.lock \
+		-o requirements.lock
 
 clean:
 	rm -rf $(VENV) results .pytest_cache .mypy_cache .ruff_cache

@@ -22,6 +22,7 @@ import threading
 import time
 from dataclasses import dataclass
 from multiprocessing.connection import Connection
+from multiprocessing.context import ForkServerContext
 from typing import Any
 
 import numpy as np
@@ -79,8 +80,8 @@ def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
 def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
     # Every thread of this process real-time, not only the loop's: the loop needs the GIL,
     # and a helper thread (forwarder, pipe listener, watchdog, the queues' feeders) that
-    # held it while preempted by the busy server would stall the loop (priority inversion;
-    # 80-100 ms stalls measured under API load before this).
+    # held it while preempted by the busy server would stall the loop (priority inversion:
+    # 80-100 ms stalls under API load with only the loop's thread real-time).
     with realtime_priority():
         _child_body(spec, conn, samples, events)
 
@@ -203,11 +204,24 @@ def _flush_or_drop(queues: tuple[Any, ...], timeout_s: float) -> None:
             q.cancel_join_thread()
 
 
+def _context() -> ForkServerContext:
+    """Children forked from a server process that has imported this module once.
+
+    Not ``fork``: the parent runs threads (uvicorn, viser, the recorder), and a fork
+    copies their locks held. Not ``spawn``: a fresh interpreter imports numpy, numba and
+    the stack again for every session (seconds). The fork server starts clean (it is
+    spawned), imports this module once, and forks each loop process from there.
+    """
+    ctx = mp.get_context("forkserver")
+    ctx.set_forkserver_preload([__name__])
+    return ctx
+
+
 class LoopProcess:
     """A :class:`~hardware.loop.ControlLoop` running in a child process."""
 
     def __init__(self, spec: LoopSpec, queue_size: int = 8192) -> None:
-        ctx = mp.get_context("spawn")
+        ctx = _context()
         self._conn, child = ctx.Pipe()
         self._samples: Any = ctx.Queue(queue_size)
         self._events: Any = ctx.Queue(queue_size)

@@ -20,9 +20,9 @@ from sqlalchemy.orm import Session
 from backend.app import create_app
 from backend.bootstrap import first_start
 from backend.settings import Settings
-from backend.storage.database import make_engine, upgrade
+from backend.storage.database import make_engine
 from backend.storage.models import Station
-from tests.conftest import _create_pg, _drop_pg
+from tests.databases import create_pg, drop_pg, migrate, pg_template
 
 PASSWORD = "a long enough test password"
 
@@ -82,7 +82,7 @@ class ApiRig:
 
 def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settings, str, int]:
     """Migrate, first start; the settings, the admin's password and the station's id."""
-    upgrade(database_url)
+    migrate(database_url)
     overrides.setdefault("hand_view_port", 0)  # tests run side by side: system-chosen ports
     # A test client calls far faster than a person; tests/test_hardening.py tests the limit.
     overrides.setdefault("rate_limit_per_s", 0.0)
@@ -109,10 +109,11 @@ def api_rig(database_url: str, data_dir: Path, **overrides: Any) -> Iterator[Api
 def rig_on(database: str, data_dir: Path, name: str, **overrides: Any) -> Iterator[ApiRig]:
     """:func:`api_rig` on a new database: an SQLite file in ``data_dir``, or the PostgreSQL
     database ``name``, dropped afterwards."""
-    url = f"sqlite:///{data_dir / 'pamdash.db'}" if database == "sqlite" else _create_pg(name)
+    sqlite = f"sqlite:///{data_dir / 'pamdash.db'}"
+    url = sqlite if database == "sqlite" else create_pg(name, pg_template())
     try:
         with api_rig(url, data_dir, **overrides) as rig:
             yield rig
     finally:
         if database == "postgresql":
-            _drop_pg(name)
+            drop_pg(name)

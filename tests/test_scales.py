@@ -18,7 +18,7 @@ from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
 from backend.storage.database import alembic_config, make_engine, upgrade
 from backend.storage.models import AuditEntry, ClinicalScaleRecord
 from tests.api_helpers import ApiRig, rig_on
-from tests.conftest import _create_pg, _drop_pg
+from tests.databases import create_pg, drop_pg
 from tests.test_reports import check_bundle, pdf_text
 
 Row = TypeVar("Row")
@@ -266,7 +266,7 @@ def test_only_the_patient_s_therapists_see_or_change_their_scales(rig: ApiRig) -
 @pytest.mark.parametrize("database", ["sqlite", "postgresql"])
 def test_the_migration_goes_down_and_up_again(database: str, tmp_path: Path) -> None:
     name = f"pamdash_scales_migration_{id(tmp_path)}"
-    url = f"sqlite:///{tmp_path / 'pamdash.db'}" if database == "sqlite" else _create_pg(name)
+    url = f"sqlite:///{tmp_path / 'pamdash.db'}" if database == "sqlite" else create_pg(name)
     try:
         upgrade(url)
         command.downgrade(alembic_config(url), "-1")  # the one before 0011
@@ -279,7 +279,7 @@ def test_the_migration_goes_down_and_up_again(database: str, tmp_path: Path) -> 
         engine.dispose()
     finally:
         if database == "postgresql":
-            _drop_pg(name)
+            drop_pg(name)
 
 
 def test_the_progress_pdf_and_the_fhir_bundle_carry_the_scales(rig: ApiRig) -> None:
