@@ -29,6 +29,7 @@ from backend.api.guards import (
     RateLimit,
     TokenBuckets,
 )
+from backend.audit.views import router as audit_router
 from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
 from backend.hand.proxy import hand_view_router
@@ -180,6 +181,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         station_commands_router,
         reports_router,
         mirror_router,
+        audit_router,
     ):
         api.include_router(router)
     app.include_router(api)

@@ -416,6 +416,12 @@ def retract(kind: str, record: dict[str, Any]) -> Build:
     return build
 
 
+def edit_plan(w: World, role: Role) -> Call:
+    """Rename a plan of the own patient's, made by the admin for this call."""
+    made = w.admin_post(f"{V}/patients/{w.patient}/plans", PLAN)["id"]
+    return Call(f"{V}/patients/{w.patient}/plans/{made}", {"title": f"Plan {w.fresh()}"})
+
+
 def delete_fresh(w: World, role: Role) -> Call:
     patient = w.new_patient()
     return Call(f"{V}/patients/{patient}", patient=patient)
@@ -484,6 +490,8 @@ def matrix() -> list[Case]:
         ),
         # -- accounts
         Case("GET", f"{V}/users", admin_only()),
+        Case("GET", f"{V}/audit", admin_only()),
+        Case("GET", f"{V}/audit", admin_only(), body(format="csv"), variant="csv"),
         Case(
             "POST",
             f"{V}/users",
@@ -529,6 +537,7 @@ def matrix() -> list[Case]:
         ),
         patient_case("GET", f"{p}/plans"),
         patient_case("POST", f"{p}/plans", body(PLAN)),
+        patient_case("PATCH", f"{p}/plans/{{plan_id}}", edit_plan),
         patient_case("GET", f"{p}/calibrations"),
         # -- mirror mode: takes and sources
         patient_case("POST", f"{p}/takes", upload),

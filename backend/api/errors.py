@@ -42,12 +42,13 @@ class Conflict(HTTPException):
 
 class BadRequest(HTTPException):
     """422 for what pydantic cannot check alone (a peak beyond the patient's range);
-    ``field`` dotted (``parameters.peak_rad``), its ``loc`` as pydantic gives one."""
+    ``field`` dotted (``parameters.peak_rad``), its ``loc`` as pydantic gives one, in the
+    body or, with ``location="query"``, the query."""
 
-    def __init__(self, field: str, message: str) -> None:
+    def __init__(self, field: str, message: str, location: str = "body") -> None:
         super().__init__(
             status.HTTP_422_UNPROCESSABLE_CONTENT,
-            [{"loc": ["body", *field.split(".")], "msg": message, "type": "value_error"}],
+            [{"loc": [location, *field.split(".")], "msg": message, "type": "value_error"}],
         )
 
 

@@ -109,6 +109,17 @@ class PlanCreate(BaseModel):
     sessions_per_week: Annotated[int, Field(ge=1, le=21, examples=[5])]
 
 
+class PlanUpdate(BaseModel):
+    """A plan's changes; what is left out stays as it was. Bookings already made from the
+    plan keep their own parameters."""
+
+    model_config = _IN
+
+    title: Annotated[str, Field(min_length=1, max_length=128)] | None = None
+    parameters: ModeParameters | None = None
+    sessions_per_week: Annotated[int, Field(ge=1, le=21)] | None = None
+
+
 class PlanOut(BaseModel):
     id: int
     patient_id: int

@@ -21,10 +21,12 @@ from backend.patients.schemas import (
     PatientUpdate,
     PlanCreate,
     PlanOut,
+    PlanUpdate,
     RangeOfMotionIn,
     RangeOfMotionOut,
     TherapistAssignment,
 )
+from backend.sessions.service import refuse_beyond_range
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
@@ -144,7 +146,8 @@ def list_plans(db: SessionDep, user: CurrentUser, patient_id: int) -> list[PlanO
     summary="Prescribe a therapy plan (bookings may refer to it)",
 )
 def add_plan(db: SessionDep, user: CurrentUser, patient_id: int, body: PlanCreate) -> PlanOut:
-    patient_for(db, user, patient_id, "create", "plan")
+    patient = patient_for(db, user, patient_id, "create", "plan", body.title)
+    refuse_beyond_range(patient, body.parameters)
     plan = TherapyPlan(
         patient_id=patient_id,
         title=body.title,
@@ -153,6 +156,34 @@ def add_plan(db: SessionDep, user: CurrentUser, patient_id: int, body: PlanCreat
         sessions_per_week=body.sessions_per_week,
     )
     db.add(plan)
+    db.commit()
+    return _plan_out(plan)
+
+
+@router.patch(
+    "/{patient_id}/plans/{plan_id}",
+    summary="Change a therapy plan: its name, parameters or sessions per week",
+    description="Audited with what changed. The parameters are checked against the "
+    "patient's newest range of motion, as a booking's are; bookings made from the plan "
+    "before keep theirs.",
+)
+def update_plan(
+    db: SessionDep, user: CurrentUser, patient_id: int, plan_id: int, body: PlanUpdate
+) -> PlanOut:
+    plan = db.get(TherapyPlan, plan_id)
+    changed = sorted(body.model_dump(exclude_unset=True, exclude_none=True))
+    detail = f"plan {plan_id}: {', '.join(changed) or 'nothing'}"
+    patient = patient_for(db, user, patient_id, "update", "plan", detail)
+    if plan is None or plan.patient_id != patient_id:
+        raise NotFound("plan", plan_id)
+    if body.title is not None:
+        plan.title = body.title
+    if body.sessions_per_week is not None:
+        plan.sessions_per_week = body.sessions_per_week
+    if body.parameters is not None:
+        refuse_beyond_range(patient, body.parameters)
+        plan.mode = body.parameters.mode
+        plan.parameters = body.parameters.model_dump(mode="json")
     db.commit()
     return _plan_out(plan)
 

@@ -15,7 +15,9 @@ we fill, are the same in R4 (4.0.1) and R4B, which is what makes the export an R
   a start that failed is no session and has none;
 * **Observations** per session and finger: the flexion reached and the tracking error
   (max, mean, RMS as components), degrees in UCUM (``deg``), the finger as a SNOMED CT
-  body site; and per range-of-motion assessment and finger, flexion and extension;
+  body site; per session, the patient's pain before and after (LOINC 72514-3, 0-10)
+  when the therapist recorded it; and per range-of-motion assessment and finger, flexion
+  and extension; the therapist's notes are a second ``Procedure.note``;
 * a **Device** per glove station used.
 
 Standard codes where one exists (SNOMED CT for the procedure, its category, body sites and
@@ -43,12 +45,15 @@ FHIR_VERSION = "4.0"
 MEDIA_TYPE = "application/fhir+json"
 
 SNOMED = "http://snomed.info/sct"
+LOINC = "http://loinc.org"
 UCUM = "http://unitsofmeasure.org"
 OBSERVATION_CATEGORY = "http://terminology.hl7.org/CodeSystem/observation-category"
 V3_OBSERVATION_VALUE = "http://terminology.hl7.org/CodeSystem/v3-ObservationValue"
 V3_ACT_CODE = "http://terminology.hl7.org/CodeSystem/v3-ActCode"
 AMBULATORY = ("AMB", "ambulatory")
+SURVEY = {"system": OBSERVATION_CATEGORY, "code": "survey", "display": "Survey"}
 RANGE_OF_JOINT_MOVEMENT = ("364564000", "Range of joint movement (observable entity)")
+PAIN_NRS = ("72514-3", "Pain severity - 0-10 verbal numeric rating [Score] - Reported")
 
 EXERCISE_THERAPY = ("229065009", "Exercise therapy (regime/therapy)")
 THERAPEUTIC_PROCEDURE = ("277132007", "Therapeutic procedure (procedure)")
@@ -258,6 +263,15 @@ class _Builder:
             "performedPeriod": _period(s),
             "note": [{"text": _settings_text(s)}],
         }
+        note = s.clinical
+        if note is not None and note.notes:
+            resource["note"].append(
+                {
+                    "authorString": note.recorded_by,
+                    "time": _instant(note.recorded_at),
+                    "text": note.notes,
+                }
+            )
         if s.status in ("aborted", "faulted"):
             resource["statusReason"] = {"text": s.end_reason or f"session {s.status}"}
         if practitioner is not None:
@@ -274,6 +288,39 @@ class _Builder:
             done = f"{s.repetitions} of {cycles} planned" if planned else cycles
             resource["outcome"] = {"text": f"{done}; {_count(len(s.events), 'safety event')}"}
         return self.add(f"session/{s.id}", resource)
+
+    def pain_observations(
+        self, s: SessionRecord, patient: str, procedure: str, encounter: str
+    ) -> None:
+        """The patient's pain before and after the session (0-10, LOINC 72514-3)."""
+        note = s.clinical
+        if note is None:
+            return
+        for when, score, at in (
+            ("before", note.pain_before_nrs, s.started_at),
+            ("after", note.pain_after_nrs, s.ended_at or note.recorded_at),
+        ):
+            if score is None:
+                continue
+            key = f"session-{s.id}-pain-{when}"
+            self.add(
+                f"observation/{key}",
+                {
+                    "resourceType": "Observation",
+                    "identifier": self.identifier("observation", key),
+                    "status": "final",
+                    "category": [{"coding": [SURVEY]}],
+                    "code": {
+                        "coding": [_coding(LOINC, PAIN_NRS)],
+                        "text": f"Pain, 0-10 numeric rating, {when} the session",
+                    },
+                    "subject": {"reference": patient},
+                    "encounter": {"reference": encounter},
+                    "partOf": [{"reference": procedure}],
+                    "effectiveDateTime": _instant(at),
+                    "valueInteger": score,
+                },
+            )
 
     def finger_site(self, finger: str) -> dict[str, Any]:
         side = self.history.patient.affected_side
@@ -402,6 +449,7 @@ class _Builder:
             encounter = self.encounter(s, patient, practitioner)
             procedure = self.procedure(s, patient, device, encounter, practitioner)
             self.session_observations(s, patient, procedure, device, encounter)
+            self.pain_observations(s, patient, procedure, encounter)
         self.assessments(patient)
         return Bundle.model_validate(
             {
@@ -421,7 +469,13 @@ def _count(n: int, word: str) -> str:
 def _settings_text(s: SessionRecord) -> str:
     p = s.parameters
     parts = [f"mode {s.mode}"]
-    if s.peak_rad is not None:
+    peaks = s.finger_peaks_rad
+    if peaks and len(set(peaks.values())) > 1:
+        parts.append(
+            "peak flexion "
+            + ", ".join(f"{f} {math.degrees(v):.1f}° ({v:.3f} rad)" for f, v in peaks.items())
+        )
+    elif s.peak_rad is not None:
         parts.append(f"peak flexion {math.degrees(s.peak_rad):.1f}° ({s.peak_rad:.3f} rad)")
     if s.period_s is not None:
         parts.append(f"cycle {s.period_s:g} s")

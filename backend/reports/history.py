@@ -33,6 +33,7 @@ from backend.storage.models import (
     Station,
     User,
 )
+from backend.storage.models import SessionRecord as ClinicalRecordRow
 from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
@@ -121,8 +122,36 @@ def report_window(
 
 
 @dataclass(frozen=True)
+class ClinicalNote:
+    """What the therapist recorded about a session (``PUT /sessions/{id}/record``)."""
+
+    notes: str
+    pain_before_nrs: int | None
+    """The patient's pain before the session, 0 (none) to 10 (worst), numeric rating scale."""
+    pain_after_nrs: int | None
+    recorded_at: datetime
+    recorded_by: str
+    """The full name of who recorded it last ("–" once the account is deleted)."""
+
+    @property
+    def empty(self) -> bool:
+        return not self.notes and self.pain_before_nrs is None and self.pain_after_nrs is None
+
+    @property
+    def pain_text(self) -> str:
+        """ "3 → 1 (0–10)", with "–" for a score not given; "" when neither was."""
+        if self.pain_before_nrs is None and self.pain_after_nrs is None:
+            return ""
+        before, after = (
+            "–" if v is None else str(v) for v in (self.pain_before_nrs, self.pain_after_nrs)
+        )
+        return f"{before} → {after} (0–10)"
+
+
+@dataclass(frozen=True)
 class SessionRecord:
-    """One session with its statistics (empty until it ends) and safety events."""
+    """One session with its statistics (empty until it ends), safety events, and the
+    therapist's record of it."""
 
     id: int
     status: str
@@ -143,6 +172,8 @@ class SessionRecord:
     statistics: tuple[FingerStatisticOut, ...]
     """In :data:`~pamcore.parameters.FINGERS` order; empty while the session runs."""
     events: tuple[SafetyEventOut, ...]
+    clinical: ClinicalNote | None = None
+    """``None`` when nothing was recorded."""
 
     @property
     def parameters(self) -> dict[str, Any]:
@@ -173,6 +204,20 @@ class SessionRecord:
     def peak_rad(self) -> float | None:
         value = self.parameters.get("peak_rad")
         return float(value) if isinstance(value, int | float) else None
+
+    @property
+    def finger_peaks_rad(self) -> dict[str, float]:
+        """The peak of each finger moved (its own, else ``peak_rad``), rad; empty when the
+        session had no peak (mirror mode)."""
+        common = self.peak_rad
+        given = self.parameters.get("finger_peaks_rad")
+        own = given if isinstance(given, dict) else {}
+        if common is None:
+            return {}
+        return {
+            f: float(own[f]) if isinstance(own.get(f), int | float) else common
+            for f in self.fingers
+        }
 
     @property
     def period_s(self) -> float | None:
@@ -334,12 +379,11 @@ def patient_record(patient: Patient) -> PatientRecord:
 
 
 def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
-    """Records of ``runs`` (statistics loaded), with three queries for all of them."""
+    """Records of ``runs`` (statistics loaded), with four queries for all of them."""
     if not runs:
         return []
     user_ids = {r.started_by_id for r in runs if r.started_by_id is not None}
     station_ids = {r.station_id for r in runs if r.station_id is not None}
-    names = dict(db.execute(select(User.id, User.full_name).where(User.id.in_(user_ids))).all())
     stations = dict(
         db.execute(select(Station.id, Station.name).where(Station.id.in_(station_ids))).all()
     )
@@ -351,6 +395,14 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
     )
     for e in rows:
         events[e.run_id].append(SafetyEventOut.model_validate(e))
+    clinical = {
+        c.run_id: c
+        for c in db.scalars(
+            select(ClinicalRecordRow).where(ClinicalRecordRow.run_id.in_(list(events)))
+        )
+    }
+    user_ids |= {c.updated_by_id for c in clinical.values() if c.updated_by_id is not None}
+    names = dict(db.execute(select(User.id, User.full_name).where(User.id.in_(user_ids))).all())
     order = {f: i for i, f in enumerate(FINGERS)}
     return [
         SessionRecord(
@@ -373,9 +425,23 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
                 for s in sorted(r.statistics, key=lambda s: order.get(s.finger, len(order)))
             ),
             events=tuple(events[r.id]),
+            clinical=_clinical_note(clinical.get(r.id), names),
         )
         for r in runs
     ]
+
+
+def _clinical_note(row: ClinicalRecordRow | None, names: dict[int, str]) -> ClinicalNote | None:
+    if row is None:
+        return None
+    note = ClinicalNote(
+        notes=row.notes,
+        pain_before_nrs=row.pain_before_nrs,
+        pain_after_nrs=row.pain_after_nrs,
+        recorded_at=row.updated_at,
+        recorded_by=names.get(row.updated_by_id or -1, "–"),
+    )
+    return None if note.empty else note
 
 
 def session_record(db: Session, run: SessionRun) -> SessionRecord:

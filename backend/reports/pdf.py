@@ -40,6 +40,7 @@ from reportlab.platypus import (  # type: ignore[import-untyped]
 
 from backend.reports import charts
 from backend.reports.history import (
+    STOPPED_EARLY,
     AngleSeries,
     PatientRecord,
     SessionRecord,
@@ -364,7 +365,10 @@ def _settings_pairs(s: SessionRecord) -> list[tuple[str, str]]:
     p = s.parameters
     c = s.controller_settings
     pairs = [("Mode", s.mode)]
-    if s.peak_rad is not None:
+    peaks = s.finger_peaks_rad
+    if peaks and len(set(peaks.values())) > 1:
+        pairs.append(("Peak flexion", ", ".join(f"{f} {deg(v)}" for f, v in peaks.items())))
+    elif s.peak_rad is not None:
         pairs.append(("Peak flexion", f"{deg(s.peak_rad)} ({s.peak_rad:.3f} rad)"))
     if s.period_s is not None:
         pairs.append(("Cycle", f"{s.period_s:g} s"))
@@ -500,6 +504,8 @@ def session_report(
         _facts(facts),
         _p("Mode and settings", "h2"),
         _facts(_settings_pairs(session)),
+        _p("Clinical record", "h2"),
+        *_clinical_story(session),
         _p("Summary", "h2"),
         _p(_text(session_summary(session))),
         _p("Tracking statistics per finger (degrees)", "h2"),
@@ -524,6 +530,35 @@ def session_report(
         *_events_table([(None, e) for e in session.events], tz),
     ]
     return _build(story, "Session report", patient.code, tz)
+
+
+def _clinical_words(s: SessionRecord) -> str:
+    """Why the session was stopped early and the therapist's notes, as paragraph markup
+    ("" when neither)."""
+    parts = []
+    if s.status in STOPPED_EARLY and s.end_reason:
+        parts.append(f"Stopped because: {_text(s.end_reason)}.")
+    if s.clinical is not None and s.clinical.notes:
+        parts.append(_text(s.clinical.notes).replace("\n", "<br/>"))
+    return " ".join(parts)
+
+
+def _clinical_story(s: SessionRecord) -> list[Any]:
+    """The therapist's record: pain before and after, why it was stopped, the notes."""
+    note = s.clinical
+    pairs: list[tuple[str, str]] = []
+    if note is not None and note.pain_text:
+        pairs.append(("Pain, before → after", note.pain_text + ", numeric rating scale"))
+    if s.status in STOPPED_EARLY and s.end_reason:
+        pairs.append(("Stopped because", s.end_reason))
+    if note is not None:
+        pairs.append(("Recorded", f"by {note.recorded_by}"))
+    story: list[Any] = [_facts(pairs)] if pairs else []
+    if note is not None and note.notes:
+        story.append(_p("<b>Notes.</b> " + _text(note.notes).replace("\n", "<br/>")))
+    if not story:
+        story.append(_p("Nothing was recorded: no notes, no pain score.", "note"))
+    return story
 
 
 # -- the progress report ---------------------------------------------------------------------
@@ -635,6 +670,7 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
             "Repetitions",
             "Reached (°)",
             "RMSE (°)",
+            "Pain (0–10)",
             "Events",
         ]
     ]
@@ -651,6 +687,7 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
                 f"{s.repetitions}{planned}",
                 _num(s.mean_reached_rad, 1),
                 _num(s.mean_rmse_rad),
+                "" if s.clinical is None else s.clinical.pain_text.removesuffix(" (0–10)"),
                 str(len(s.events)),
             ]
         )
@@ -791,8 +828,20 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             _p(
                 "Duration: from start to end; tracking: the time the glove was moving the "
                 "fingers, which the statistics are over. Reached and RMSE: the mean over the "
-                "fingers the session moved.",
+                "fingers the session moved. Pain: before → after, as the patient rated it "
+                "(0 none, 10 worst).",
                 "note",
+            ),
+        ]
+    recorded = [s for s in history.sessions if _clinical_words(s)]
+    if recorded:
+        # Paragraphs, not a table: a table's row cannot break across pages, a long note can.
+        story += [
+            CondPageBreak(40 * mm),
+            _p("The therapists' notes, and why sessions were stopped", "h2"),
+            *(
+                _p(f"<b>Session {s.id}, {_when(s.started_at, tz)}.</b> {_clinical_words(s)}")
+                for s in recorded
             ),
         ]
     latest = ended[-1] if ended else None

@@ -106,7 +106,12 @@ def session_summary(s: SessionRecord) -> str:
     if reached:
         low, high = min(reached), max(reached)
         span = deg(low) if deg(low) == deg(high) else f"{deg(low)} to {deg(high)}"
-        planned_peak = f" (planned peak {deg(s.peak_rad)})" if s.peak_rad else ""
+        peaks = sorted(s.finger_peaks_rad.values())
+        planned_peak = ""
+        if peaks and deg(peaks[0]) != deg(peaks[-1]):
+            planned_peak = f" (planned peaks {deg(peaks[0])} to {deg(peaks[-1])})"
+        elif peaks:
+            planned_peak = f" (planned peak {deg(peaks[0])})"
         parts.append(f"The glove moved the fingers to {span} of flexion{planned_peak}.")
     rmse = [(r.rmse_rad, r.finger) for r in s.exercised if r.rmse_rad is not None]
     if rmse:

@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal, cast
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from pamcore.parameters import FINGERS
@@ -63,6 +63,12 @@ class ControllerSettings(BaseModel):
     )
 
 
+PeakRad = Annotated[
+    float,
+    Field(gt=0.0, le=2.5, examples=[1.2], description="peak flexion; at most the patient's range"),
+]
+
+
 class PassiveParameters(BaseModel):
     """Repetitive flexion and extension along a minimum-jerk trajectory."""
 
@@ -70,11 +76,14 @@ class PassiveParameters(BaseModel):
 
     mode: Literal["passive"] = "passive"
     peak_rad: Annotated[
-        float,
-        Field(
-            gt=0.0, le=2.5, examples=[1.2], description="peak flexion; at most the patient's range"
-        ),
+        PeakRad, Field(description="peak flexion of every finger moved without its own peak")
     ]
+    finger_peaks_rad: dict[Finger, PeakRad] | None = Field(
+        default=None,
+        examples=[{"thumb": 0.8, "ring": 1.0}],
+        description="a peak of its own per finger, rad, each within that finger's range; "
+        "each finger named must be one of `fingers`",
+    )
     period_s: Annotated[
         float,
         Field(ge=4.0, le=120.0, examples=[25.0], description="one flexion-extension cycle, s"),
@@ -85,6 +94,22 @@ class PassiveParameters(BaseModel):
     )
     hold_peak_s: Annotated[float, Field(ge=0.0, le=30.0)] = 0.0
     hold_rest_s: Annotated[float, Field(ge=0.0, le=30.0)] = 0.0
+
+    @model_validator(mode="after")
+    def _peaks_of_moved_fingers(self) -> PassiveParameters:
+        for name in self.finger_peaks_rad or {}:
+            if name not in self.fingers:
+                raise ValueError(
+                    f"finger_peaks_rad gives the {name} a peak, but the {name} is not "
+                    "among the fingers moved"
+                )
+        return self
+
+    def peak_of(self, finger: Finger) -> float:
+        """The finger's peak flexion, rad: its own, else ``peak_rad`` (0 if not moved)."""
+        if finger not in self.fingers:
+            return 0.0
+        return (self.finger_peaks_rad or {}).get(finger, self.peak_rad)
 
 
 class TakeSource(BaseModel):

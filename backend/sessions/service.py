@@ -13,7 +13,7 @@ import math
 import threading
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any, Literal
+from typing import Any, Literal, cast
 
 import numpy as np
 from pydantic import TypeAdapter
@@ -25,6 +25,7 @@ from backend.mirror.service import playback
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
     ControllerSettings,
+    Finger,
     LslSource,
     MirrorParameters,
     ModeParameters,
@@ -68,17 +69,21 @@ def patient_range(patient: Patient) -> tuple[np.ndarray, np.ndarray]:
 
 def refuse_beyond_range(patient: Patient, params: PassiveParameters | MirrorParameters) -> None:
     """A 422 naming the first finger whose planned peak is beyond the patient's newest
-    range, in radians and degrees (the dashboard shows degrees). Checked when a session
-    is booked and again when it starts (the range may have been measured since)."""
+    range, in radians and degrees (the dashboard shows degrees), and the field it came
+    from (the finger's own peak, or the common one). Checked when a session is booked or
+    planned and again when it starts (the range may have been measured since)."""
     if not isinstance(params, PassiveParameters):
         return  # a mirror session's setpoint is mapped into the range by construction
     flexion, _ = patient_range(patient)
+    own = params.finger_peaks_rad or {}
     for name in params.fingers:
         limit = float(flexion[FINGERS.index(name)])
-        if params.peak_rad > limit:
+        peak = params.peak_of(name)
+        if peak > limit:
+            field = f"finger_peaks_rad.{name}" if name in own else "peak_rad"
             raise BadRequest(
-                "parameters.peak_rad",
-                f"{params.peak_rad:.3f} rad ({math.degrees(params.peak_rad):.1f}°) is beyond "
+                f"parameters.{field}",
+                f"{name}: {peak:.3f} rad ({math.degrees(peak):.1f}°) is beyond "
                 f"the {name}'s measured flexion range of {limit:.3f} rad "
                 f"({math.degrees(limit):.1f}°)",
             )
@@ -93,9 +98,7 @@ def passive_spec(
     """The loop of a passive session, or a 422 naming what is out of range."""
     refuse_beyond_range(patient, params)
     flexion, extension = patient_range(patient)
-    peak = np.zeros(N_FINGERS)
-    for name in params.fingers:
-        peak[FINGERS.index(name)] = params.peak_rad
+    peak = np.array([params.peak_of(cast(Finger, name)) for name in FINGERS])
     if params.hold_peak_s + params.hold_rest_s >= params.period_s:
         raise BadRequest("parameters.period_s", "must be longer than hold_peak_s + hold_rest_s")
     trajectory = PassiveTrajectory(

@@ -4,6 +4,7 @@ import { EStop } from "./components/EStop";
 import { useStore } from "./lib/store";
 import { href, useRoute } from "./lib/router";
 import { AccountsPage } from "./pages/Accounts";
+import { AuditLogPage } from "./pages/AuditLog";
 import { ConsolePage } from "./pages/Console";
 import { LoginPage } from "./pages/Login";
 import { PatientPage } from "./pages/Patient";
@@ -53,7 +54,10 @@ const NAV: [string, string][] = [
   ["patients", "Patients"],
   ["schedule", "Schedule"],
 ];
-const ADMIN_NAV: [string, string][] = [["accounts", "Accounts"]];
+const ADMIN_NAV: [string, string][] = [
+  ["accounts", "Accounts"],
+  ["audit", "Audit log"],
+];
 
 export function App() {
   const a = useStore(auth);
@@ -82,6 +86,7 @@ export function App() {
   else if (page === "schedule") body = <SchedulePage query={route.query} />;
   else if (page === "sessions" && rest[0]) body = <SessionSummaryPage id={Number(rest[0])} />;
   else if (page === "accounts" && a.user.role === "admin") body = <AccountsPage />;
+  else if (page === "audit" && a.user.role === "admin") body = <AuditLogPage />;
   else body = <ConsolePage stationId={rest[0] ? Number(rest[0]) : null} query={route.query} />;
 
   return (

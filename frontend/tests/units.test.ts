@@ -41,6 +41,10 @@ describe("the server's sentences in degrees", () => {
     expect(degreesInText("1.200 rad is beyond the thumb's measured flexion range of 0.800 rad")).toBe(
       "68.8° is beyond the thumb's measured flexion range of 45.8°",
     );
+    // The server's own degrees beside its radians are not shown twice.
+    expect(degreesInText("ring: 1.200 rad (68.8°) is beyond the ring's range of 0.800 rad (45.8°)")).toBe(
+      "ring: 68.8° is beyond the ring's range of 45.8°",
+    );
     expect(degreesInText("extension -0.2rad; radial 3 kPa")).toBe("extension -11.5°; radial 3 kPa");
     expect(degreesInText("no reading for 2 s")).toBe("no reading for 2 s");
   });

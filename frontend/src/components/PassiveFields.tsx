@@ -1,6 +1,6 @@
-import { FINGERS, FINGER_LABEL, type Finger } from "../lib/fingers";
+import { FINGERS, FINGER_LABEL, type Finger, isFinger } from "../lib/fingers";
 import { floorDeg } from "../lib/units";
-import { type FieldErrors, LIMITS, type PassiveForm } from "../lib/validation";
+import { type FieldErrors, fingerPeakField, LIMITS, ownPeakFingers, type PassiveForm } from "../lib/validation";
 import { Field, TextField } from "./Field";
 
 /** The passive mode's parameters: peak per finger within the range, period, repetitions. */
@@ -17,10 +17,14 @@ export function PassiveFields({
   errors: FieldErrors;
   flexionRad: number[] | null;
 }) {
+  const own = ownPeakFingers(form);
+  const limitDeg = (f: Finger) => Math.min(floorDeg(LIMITS.peakRad.max), flexionRad ? floorDeg(flexionRad[FINGERS.indexOf(f)] ?? 0) : Infinity);
   const maxDeg = Math.min(
     floorDeg(LIMITS.peakRad.max),
-    ...(flexionRad ? form.fingers.map((f) => floorDeg(flexionRad[FINGERS.indexOf(f)] ?? 0)) : []),
+    ...form.fingers.filter((f) => !own.includes(f)).map(limitDeg),
   );
+  const setOwn = (f: Finger, v: string) => set({ ...form, finger_peaks_deg: { ...form.finger_peaks_deg, [f]: v } });
+  const ownErrors = form.fingers.some((f) => errors[fingerPeakField(f)]);
   const whole = form.fingers.length === FINGERS.length;
   const toggle = (f: Finger, on: boolean) =>
     set({ ...form, fingers: FINGERS.filter((x) => (x === f ? on : form.fingers.includes(x))) });
@@ -36,9 +40,9 @@ export function PassiveFields({
           onInput={(v) => set({ ...form, peak_deg: v })}
           error={errors.peak_deg}
           hint={
-            flexionRad
+            (flexionRad
               ? `At most ${maxDeg.toFixed(1)}°: the patient's measured range for the chosen fingers`
-              : `At most ${maxDeg.toFixed(1)}°`
+              : `At most ${maxDeg.toFixed(1)}°`) + (own.length ? " without a peak of their own" : "")
           }
         />
         <TextField
@@ -93,6 +97,25 @@ export function PassiveFields({
           </div>
         )}
       </Field>
+      <details class="fold" open={own.length > 0 || ownErrors} data-testid={`${prefix}-finger-peaks`}>
+        <summary>A peak per finger{own.length ? ` (${own.length} set)` : ""}</summary>
+        <p class="muted small">Empty: the finger goes to the peak above. A stiff finger need not hold back the others.</p>
+        <div class="row">
+          {form.fingers.map((f) => (
+            <TextField
+              key={f}
+              id={`${prefix}-peak-${f}`}
+              label={`${FINGER_LABEL[f]} peak (°)`}
+              value={form.finger_peaks_deg?.[f] ?? ""}
+              inputMode="decimal"
+              size={6}
+              onInput={(v) => setOwn(f, v)}
+              error={errors[fingerPeakField(f)]}
+              hint={`≤ ${limitDeg(f).toFixed(1)}°`}
+            />
+          ))}
+        </div>
+      </details>
       <details class="fold">
         <summary>Holds at peak and rest</summary>
         <div class="row">
@@ -124,6 +147,7 @@ export function PassiveFields({
 
 export const DEFAULT_PASSIVE: PassiveForm = {
   peak_deg: "45",
+  finger_peaks_deg: {},
   period_s: "10",
   repetitions: "5",
   fingers: [...FINGERS],
@@ -143,5 +167,8 @@ export function passiveField(path: string): string | null {
   };
   if (map[path]) return map[path] as string;
   if (path.startsWith("parameters.fingers.")) return "fingers";
+  const own = /^parameters\.finger_peaks_rad\.(\w+)$/.exec(path)?.[1];
+  if (own !== undefined && isFinger(own)) return fingerPeakField(own);
+  if (path === "parameters.finger_peaks_rad" || path === "parameters.passive") return "peak_deg";
   return null;
 }

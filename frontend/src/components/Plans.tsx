@@ -1,8 +1,9 @@
+import { Fragment } from "preact";
 import { useState } from "preact/hooks";
 import { api, errorInfo, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
 import { splitFieldErrors } from "../lib/errors";
-import { FINGERS, isFinger } from "../lib/fingers";
+import { FINGERS, type Finger, isFinger } from "../lib/fingers";
 import { href } from "../lib/router";
 import { formatDateTime } from "../lib/time";
 import { DEG_PER_RAD, formatDeg } from "../lib/units";
@@ -23,10 +24,17 @@ export function passiveFormOf(parameters: Record<string, unknown>): PassiveForm 
     const v = parameters[k];
     return typeof v === "number" ? String(v) : fallback;
   };
+  // Rounded down to 0.1°, so the form never asks for more than the plan prescribed.
+  const deg = (rad: number) => String(Math.floor(rad * DEG_PER_RAD * 10 + 1e-9) / 10);
   const peak = parameters.peak_rad;
+  const own = parameters.finger_peaks_rad;
+  const finger_peaks_deg: Partial<Record<Finger, string>> = {};
+  if (own && typeof own === "object") {
+    for (const [f, v] of Object.entries(own)) if (isFinger(f) && typeof v === "number") finger_peaks_deg[f] = deg(v);
+  }
   return {
-    // Rounded down to 0.1°, so the form never asks for more than the plan prescribed.
-    peak_deg: typeof peak === "number" ? String(Math.floor(peak * DEG_PER_RAD * 10 + 1e-9) / 10) : DEFAULT_PASSIVE.peak_deg,
+    peak_deg: typeof peak === "number" ? deg(peak) : DEFAULT_PASSIVE.peak_deg,
+    finger_peaks_deg,
     period_s: num("period_s", DEFAULT_PASSIVE.period_s),
     repetitions: num("repetitions", DEFAULT_PASSIVE.repetitions),
     fingers: Array.isArray(parameters.fingers) ? parameters.fingers.filter(isFinger) : [...FINGERS],
@@ -40,29 +48,47 @@ function describePlan(p: Plan): string {
   if (p.mode !== "passive") return p.mode;
   const fingers = Array.isArray(x.fingers) && x.fingers.length < FINGERS.length ? ` · ${x.fingers.join(", ")}` : "";
   const peak = typeof x.peak_rad === "number" ? formatDeg(x.peak_rad) : "?";
-  return `passive · peak ${peak} · ${String(x.period_s)} s × ${String(x.repetitions)}${fingers}`;
+  const own = x.finger_peaks_rad && typeof x.finger_peaks_rad === "object" ? Object.entries(x.finger_peaks_rad) : [];
+  const ownText = own.length ? ` (${own.map(([f, v]) => `${f} ${typeof v === "number" ? formatDeg(v) : "?"}`).join(", ")})` : "";
+  return `passive · peak ${peak}${ownText} · ${String(x.period_s)} s × ${String(x.repetitions)}${fingers}`;
 }
 
-/** The patient's therapy plans: what is prescribed and how often; new ones; book from one. */
+/** The patient's therapy plans: what is prescribed and how often; new ones, edit one,
+ * book from one. */
 export function PlansCard({ patient }: { patient: Patient }) {
   const plans = useAsync(() => loadPlans(patient.id), [patient.id]);
   const [adding, setAdding] = useState(false);
+  const [editing, setEditing] = useState<number | null>(null);
+  const [saved, setSaved] = useState("");
   return (
     <section class="card" aria-labelledby="plans-title">
       <div class="section-head">
         <h2 id="plans-title">Therapy plans</h2>
-        <button type="button" onClick={() => setAdding(!adding)} aria-expanded={adding}>
+        <button
+          type="button"
+          onClick={() => {
+            setAdding(!adding);
+            setEditing(null);
+          }}
+          aria-expanded={adding}
+        >
           {adding ? "Cancel" : "New plan"}
         </button>
       </div>
       {adding ? (
         <PlanForm
           patient={patient}
-          onDone={() => {
+          onDone={(p) => {
             setAdding(false);
+            setSaved(`Plan “${p.title}” prescribed.`);
             plans.reload();
           }}
         />
+      ) : null}
+      {saved ? (
+        <p class="notice" role="status" data-testid="plan-saved">
+          {saved}
+        </p>
       ) : null}
       {plans.error ? <p class="error" role="alert">{plans.error}</p> : null}
       {plans.data && plans.data.length === 0 ? (
@@ -83,19 +109,50 @@ export function PlansCard({ patient }: { patient: Patient }) {
           </thead>
           <tbody>
             {plans.data.map((p) => (
-              <tr key={p.id}>
-                <th scope="row">{p.title}</th>
-                <td>{describePlan(p)}</td>
-                <td>{p.sessions_per_week}</td>
-                <td>{formatDateTime(p.created_at)}</td>
-                <td>
-                  {p.mode === "passive" ? (
-                    <a class="button small" href={href(["schedule"], { patient: patient.id, by: "patient", plan: p.id })}>
-                      Book from this plan
-                    </a>
-                  ) : null}
-                </td>
-              </tr>
+              <Fragment key={p.id}>
+                <tr data-testid={`plan-${p.id}`}>
+                  <th scope="row">{p.title}</th>
+                  <td>{describePlan(p)}</td>
+                  <td>{p.sessions_per_week}</td>
+                  <td>{formatDateTime(p.created_at)}</td>
+                  <td class="actions">
+                    {p.mode === "passive" ? (
+                      <a class="button small" href={href(["schedule"], { patient: patient.id, by: "patient", plan: p.id })}>
+                        Book from this plan
+                      </a>
+                    ) : null}{" "}
+                    {p.mode === "passive" ? (
+                      <button
+                        type="button"
+                        class="small"
+                        aria-expanded={editing === p.id}
+                        onClick={() => {
+                          setEditing(editing === p.id ? null : p.id);
+                          setAdding(false);
+                        }}
+                      >
+                        {editing === p.id ? "Cancel" : "Edit"}
+                        <span class="sr-only"> the plan “{p.title}”</span>
+                      </button>
+                    ) : null}
+                  </td>
+                </tr>
+                {editing === p.id ? (
+                  <tr>
+                    <td colSpan={5}>
+                      <PlanForm
+                        patient={patient}
+                        plan={p}
+                        onDone={(changed) => {
+                          setEditing(null);
+                          setSaved(`Plan “${changed.title}” changed; bookings made from it before keep theirs.`);
+                          plans.reload();
+                        }}
+                      />
+                    </td>
+                  </tr>
+                ) : null}
+              </Fragment>
             ))}
           </tbody>
         </table>
@@ -104,10 +161,11 @@ export function PlansCard({ patient }: { patient: Patient }) {
   );
 }
 
-function PlanForm({ patient, onDone }: { patient: Patient; onDone: () => void }) {
-  const [title, setTitle] = useState("");
-  const [perWeek, setPerWeek] = useState("3");
-  const [passive, setPassive] = useState<PassiveForm>(DEFAULT_PASSIVE);
+/** A new plan, or changes to `plan` (sent as a PATCH of what the form holds). */
+function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; onDone: (p: Plan) => void }) {
+  const [title, setTitle] = useState(plan?.title ?? "");
+  const [perWeek, setPerWeek] = useState(plan ? String(plan.sessions_per_week) : "3");
+  const [passive, setPassive] = useState<PassiveForm>(plan ? passiveFormOf(plan.parameters) : DEFAULT_PASSIVE);
   const [errors, setErrors] = useState<FieldErrors>({});
   const [message, setMessage] = useState("");
   const [rest, setRest] = useState<string[]>([]);
@@ -128,14 +186,18 @@ function PlanForm({ patient, onDone }: { patient: Patient; onDone: () => void })
       setMessage("Please correct the marked fields.");
       return;
     }
+    const body = { title: title.trim(), sessions_per_week: n, parameters: params.value };
     try {
-      await unwrap(
-        api.POST("/api/v1/patients/{patient_id}/plans", {
-          params: { path: { patient_id: patient.id } },
-          body: { title: title.trim(), sessions_per_week: n, parameters: params.value },
-        }),
+      onDone(
+        await unwrap(
+          plan
+            ? api.PATCH("/api/v1/patients/{patient_id}/plans/{plan_id}", {
+                params: { path: { patient_id: patient.id, plan_id: plan.id } },
+                body,
+              })
+            : api.POST("/api/v1/patients/{patient_id}/plans", { params: { path: { patient_id: patient.id } }, body }),
+        ),
       );
-      onDone();
     } catch (err) {
       const info = errorInfo(err);
       const split = splitFieldErrors(info.fields, (p) =>
@@ -148,11 +210,11 @@ function PlanForm({ patient, onDone }: { patient: Patient; onDone: () => void })
   };
 
   return (
-    <form class="form" onSubmit={submit} noValidate data-testid="plan-form">
+    <form class="form" onSubmit={submit} noValidate data-testid={plan ? "plan-edit-form" : "plan-form"}>
       <div class="row">
-        <TextField id="plan-title" label="Plan" value={title} onInput={setTitle} error={errors.title} maxLength={128} hint="e.g. Passive, 4 weeks" />
+        <TextField id={plan ? `plan-${plan.id}-title` : "plan-title"} label="Plan" value={title} onInput={setTitle} error={errors.title} maxLength={128} hint="e.g. Passive, 4 weeks" />
         <TextField
-          id="plan-per-week"
+          id={plan ? `plan-${plan.id}-per-week` : "plan-per-week"}
           label="Sessions per week"
           value={perWeek}
           onInput={setPerWeek}
@@ -164,11 +226,11 @@ function PlanForm({ patient, onDone }: { patient: Patient; onDone: () => void })
       </div>
       <fieldset>
         <legend>Passive flexion and extension</legend>
-        <PassiveFields prefix="plan" form={passive} set={setPassive} errors={errors} flexionRad={patient.range_of_motion?.flexion_rad ?? null} />
+        <PassiveFields prefix={plan ? `plan-${plan.id}` : "plan"} form={passive} set={setPassive} errors={errors} flexionRad={patient.range_of_motion?.flexion_rad ?? null} />
       </fieldset>
       <FormMessage message={message} rest={rest} />
       <button type="submit" class="primary" data-testid="plan-save">
-        Save the plan
+        {plan ? "Save the changes" : "Save the plan"}
       </button>
     </form>
   );

@@ -20,11 +20,14 @@ export function StatsTable({
   rows,
   caption,
   driven,
+  plannedPeakRad,
   testId,
 }: {
   rows: StatRow[];
   caption: string;
   driven?: Finger[];
+  /** A passive session's peak per finger moved, rad: shown beside the reached flexion. */
+  plannedPeakRad?: Partial<Record<Finger, number>>;
   testId?: string;
 }) {
   const byFinger = new Map(rows.map((r) => [r.finger, r]));
@@ -38,6 +41,7 @@ export function StatsTable({
           <th scope="col">Max error</th>
           <th scope="col">Mean error</th>
           <th scope="col">RMSE</th>
+          {plannedPeakRad ? <th scope="col">Planned peak</th> : null}
           <th scope="col">Reached flexion</th>
           {withReps ? <th scope="col">Repetitions</th> : null}
         </tr>
@@ -55,6 +59,7 @@ export function StatsTable({
               <td data-col="max">{formatDeg(r?.maxErrorRad, 2)}</td>
               <td data-col="mean">{formatDeg(r?.meanErrorRad, 2)}</td>
               <td data-col="rmse">{formatDeg(r?.rmseRad, 2)}</td>
+              {plannedPeakRad ? <td data-col="planned">{formatDeg(plannedPeakRad[f], 1)}</td> : null}
               <td data-col="reached">{formatDeg(r?.reachedFlexionRad, 1)}</td>
               {withReps ? <td data-col="reps">{r?.repetitions ?? "—"}</td> : null}
             </tr>

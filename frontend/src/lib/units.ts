@@ -43,8 +43,9 @@ export function floorDeg(rad: number, digits = 1): number {
 }
 
 // A number (optionally signed, with decimals) followed by "rad", as the server writes
-// angles in its sentences ("ring: 1.554 rad is beyond the range plus margin").
-const RAD_IN_TEXT = /(-?\d+(?:\.\d+)?) ?rad\b/g;
+// angles in its sentences ("ring: 1.554 rad is beyond the range plus margin"), and the
+// degrees it may add itself ("1.200 rad (68.8°)"), which would otherwise show twice.
+const RAD_IN_TEXT = /(-?\d+(?:\.\d+)?) ?rad\b(?: \(-?\d+(?:\.\d+)?°\))?/g;
 
 /**
  * The server's sentences in degrees: every "1.554 rad" becomes "89.0°" (one decimal).

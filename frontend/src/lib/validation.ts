@@ -230,7 +230,10 @@ export function checkCalibration(f: CalibrationForm): Checked<CalibrationBody> {
 // -- session parameters ----------------------------------------------------------------
 
 export interface PassiveForm {
+  /** The peak of every chosen finger without its own, degrees. */
   peak_deg: string;
+  /** A chosen finger's own peak, degrees; missing or empty: `peak_deg`. */
+  finger_peaks_deg?: Partial<Record<Finger, string>>;
   period_s: string;
   repetitions: string;
   fingers: Finger[];
@@ -241,6 +244,8 @@ export interface PassiveForm {
 export interface PassiveBody {
   mode: "passive";
   peak_rad: number;
+  /** Only the chosen fingers that have their own peak; left out when none has. */
+  finger_peaks_rad?: Partial<Record<Finger, number>>;
   period_s: number;
   repetitions: number;
   fingers: Finger[];
@@ -248,29 +253,54 @@ export interface PassiveBody {
   hold_rest_s: number;
 }
 
+/** The error field of a finger's own peak. */
+export const fingerPeakField = (f: Finger): string => `peak_${f}`;
+
+/** The chosen fingers that have a peak of their own in the form, in the API's order. */
+export function ownPeakFingers(f: PassiveForm): Finger[] {
+  return FINGERS.filter((x) => f.fingers.includes(x) && (f.finger_peaks_deg?.[x] ?? "").trim() !== "");
+}
+
+/** The largest peak a finger may have, degrees shown (rounded down), and why. */
+function peakLimit(fingers: readonly Finger[], flexionRad: number[] | null): { maxDeg: number; limitedBy: string } {
+  let maxDeg = floorDeg(LIMITS.peakRad.max);
+  let limitedBy = "";
+  for (const name of fingers) {
+    const lim = flexionRad?.[FINGERS.indexOf(name)];
+    if (lim !== undefined && floorDeg(lim) < maxDeg) {
+      maxDeg = floorDeg(lim);
+      limitedBy = `the ${FINGER_LABEL[name].toLowerCase()}'s measured flexion`;
+    }
+  }
+  return { maxDeg, limitedBy };
+}
+
+function checkPeak(errors: FieldErrors, field: string, text: string, limit: { maxDeg: number; limitedBy: string }): number | null {
+  const peak = parseDecimal(text);
+  if (peak === null) errors[field] = "enter a number";
+  else if (peak <= 0) errors[field] = "must be above 0°";
+  else if (peak > limit.maxDeg) {
+    errors[field] = `at most ${limit.maxDeg.toFixed(1)}°${limit.limitedBy ? ` (${limit.limitedBy})` : ""}`;
+  }
+  return peak;
+}
+
 /**
  * `flexionRad`: the patient's newest measured flexion per finger (the server refuses a
- * peak beyond it for any chosen finger), or null when none was measured.
+ * peak beyond it for any chosen finger), or null when none was measured. The common peak
+ * is limited by the chosen fingers without a peak of their own; each own peak by its
+ * finger alone.
  */
 export function checkPassive(f: PassiveForm, flexionRad: number[] | null): Checked<PassiveBody> {
   const errors: FieldErrors = {};
-  let maxDeg = floorDeg(LIMITS.peakRad.max);
-  let limitedBy = "";
   if (f.fingers.length === 0) errors.fingers = "choose at least one finger";
-  if (flexionRad) {
-    for (const name of f.fingers) {
-      const lim = flexionRad[FINGERS.indexOf(name)];
-      if (lim !== undefined && floorDeg(lim) < maxDeg) {
-        maxDeg = floorDeg(lim);
-        limitedBy = `the ${FINGER_LABEL[name].toLowerCase()}'s measured flexion`;
-      }
-    }
-  }
-  const peak = parseDecimal(f.peak_deg);
-  if (peak === null) errors.peak_deg = "enter a number";
-  else if (peak <= 0) errors.peak_deg = "must be above 0°";
-  else if (peak > maxDeg) {
-    errors.peak_deg = `at most ${maxDeg.toFixed(1)}°${limitedBy ? ` (${limitedBy})` : ""}`;
+  const own = ownPeakFingers(f);
+  const common = f.fingers.filter((x) => !own.includes(x));
+  const peak = checkPeak(errors, "peak_deg", f.peak_deg, peakLimit(common, flexionRad));
+  const ownPeaks: Partial<Record<Finger, number>> = {};
+  for (const x of own) {
+    const v = checkPeak(errors, fingerPeakField(x), f.finger_peaks_deg?.[x] ?? "", peakLimit([x], flexionRad));
+    if (v !== null) ownPeaks[x] = v / DEG_PER_RAD;
   }
   const { periodS, repetitions, holdS } = LIMITS;
   const period = numberIn(errors, "period_s", f.period_s, periodS.min, periodS.max, "s");
@@ -293,6 +323,7 @@ export function checkPassive(f: PassiveForm, flexionRad: number[] | null): Check
   return result(errors, () => ({
     mode: "passive" as const,
     peak_rad: (peak as number) / DEG_PER_RAD,
+    ...(own.length ? { finger_peaks_rad: ownPeaks } : {}),
     period_s: period,
     repetitions: reps,
     fingers: FINGERS.filter((x) => f.fingers.includes(x)),

@@ -92,6 +92,7 @@ export function SessionSummaryPage({ id }: { id: number }) {
   if (!r) return <p class="page muted">Loading…</p>;
   const params = (r.settings?.parameters ?? {}) as Record<string, unknown>;
   const driven: Finger[] = Array.isArray(params.fingers) ? params.fingers.filter(isFinger) : [...FINGERS];
+  const planned = plannedPeaks(params, driven);
   const started = parseIso(r.started_at);
   const ended = parseIso(r.ended_at);
   const rows = r.statistics.map((s) => ({
@@ -138,6 +139,7 @@ export function SessionSummaryPage({ id }: { id: number }) {
             <dd>
               {r.mode}
               {typeof params.peak_rad === "number" ? ` · peak ${formatDeg(params.peak_rad)}` : ""}
+              {planned && new Set(Object.values(planned)).size > 1 ? " (a peak per finger: see the statistics)" : ""}
               {typeof params.period_s === "number" ? ` · ${params.period_s} s × ${String(params.repetitions)}` : ""}
               {` · ${driven.length === 5 ? "whole hand" : driven.join(", ")}`}
             </dd>
@@ -161,7 +163,7 @@ export function SessionSummaryPage({ id }: { id: number }) {
       <section class="card" aria-labelledby="sum-stats">
         <h2 id="sum-stats">Tracking statistics</h2>
         {rows.length ? (
-          <StatsTable rows={rows} driven={driven} caption="Every stored sample (100 Hz), Table 3's format" testId="summary-stats" />
+          <StatsTable rows={rows} driven={driven} plannedPeakRad={planned} caption="Every stored sample (100 Hz), Table 3's format" testId="summary-stats" />
         ) : (
           <p class="muted">Statistics come when the session ends.</p>
         )}
@@ -229,4 +231,17 @@ export function SessionSummaryPage({ id }: { id: number }) {
       </section>
     </div>
   );
+}
+
+/** A passive session's peak per finger moved (its own, else the common one), rad. */
+function plannedPeaks(params: Record<string, unknown>, driven: Finger[]): Partial<Record<Finger, number>> | undefined {
+  const common = params.peak_rad;
+  if (typeof common !== "number") return undefined;
+  const own = (params.finger_peaks_rad ?? {}) as Record<string, unknown>;
+  const out: Partial<Record<Finger, number>> = {};
+  for (const f of driven) {
+    const v = own[f];
+    out[f] = typeof v === "number" ? v : common;
+  }
+  return out;
 }

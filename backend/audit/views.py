@@ -1,0 +1,135 @@
+"""``/audit``: the audit log for admins, newest first, filtered by who, which patient,
+what and when; paged as JSON, or every match as CSV. Reading it is itself audited."""
+
+from __future__ import annotations
+
+import csv
+import io
+from typing import Annotated, Any, Literal, TypeVar, cast
+
+from fastapi import APIRouter, Query, Response
+from pydantic import AwareDatetime
+from sqlalchemy import Select, func, select
+
+from backend.api.deps import AdminUser, SessionDep
+from backend.api.errors import BadRequest
+from backend.api.json_body import StrictJsonRoute
+from backend.audit import audit
+from backend.audit.schemas import AuditAction, AuditEntryOut, AuditPage
+from backend.storage.models import AuditEntry, Patient
+
+router = APIRouter(prefix="/audit", tags=["audit"], route_class=StrictJsonRoute)
+
+CSV_MAX_ROWS = 100_000
+"""A CSV export holds at most this many entries (the newest): narrow the filter for more."""
+CSV_COLUMNS = tuple(AuditEntryOut.model_fields)
+
+
+Query_ = TypeVar("Query_", bound=Select[*tuple[Any, ...]])
+
+
+def _filtered(
+    stmt: Query_,
+    username: str | None,
+    patient_id: int | None,
+    action: AuditAction | None,
+    since: AwareDatetime | None,
+    until: AwareDatetime | None,
+) -> Query_:
+    if username is not None:
+        stmt = stmt.where(AuditEntry.username == username)
+    if patient_id is not None:
+        stmt = stmt.where(AuditEntry.patient_id == patient_id)
+    if action is not None:
+        stmt = stmt.where(AuditEntry.action == action)
+    if since is not None:
+        stmt = stmt.where(AuditEntry.at >= since)
+    if until is not None:
+        stmt = stmt.where(AuditEntry.at < until)
+    return stmt
+
+
+def _out(entry: AuditEntry, code: str | None) -> AuditEntryOut:
+    return AuditEntryOut(
+        id=entry.id,
+        at=entry.at,
+        user_id=entry.user_id,
+        username=entry.username,
+        action=cast(AuditAction, entry.action),  # written only by audit()'s callers
+        resource=entry.resource,
+        patient_id=entry.patient_id,
+        patient_code=code,
+        detail=entry.detail,
+    )
+
+
+def _csv(entries: list[AuditEntryOut]) -> str:
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(CSV_COLUMNS)
+    for e in entries:
+        row = e.model_dump(mode="json")
+        writer.writerow(["" if row[c] is None else row[c] for c in CSV_COLUMNS])
+    return out.getvalue()
+
+
+@router.get(
+    "",
+    response_model=AuditPage,
+    responses={200: {"content": {"text/csv": {"schema": {"type": "string"}}}}},
+    summary="The audit log (admin): who read or changed what, newest first",
+    description="Filters combine; `since` is inclusive and `until` exclusive. `format=csv` "
+    f"gives every matching entry (at most {CSV_MAX_ROWS:,}, the newest) as a download, "
+    "ignoring `before_id` and `limit`.",
+)
+def list_audit(
+    db: SessionDep,
+    admin: AdminUser,
+    username: Annotated[
+        str | None, Query(max_length=64, description="who (the account's name, exact)")
+    ] = None,
+    patient_id: Annotated[int | None, Query(description="whose data")] = None,
+    action: AuditAction | None = None,
+    since: Annotated[AwareDatetime | None, Query(description="from (inclusive)")] = None,
+    until: Annotated[AwareDatetime | None, Query(description="until (exclusive)")] = None,
+    before_id: Annotated[
+        int | None,
+        Query(
+            ge=1,
+            description="only entries older than this one: the previous page's "
+            "`next_before_id` (pages stay put while new entries come in)",
+        ),
+    ] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 100,
+    format_: Annotated[Literal["json", "csv"], Query(alias="format")] = "json",
+) -> AuditPage | Response:
+    if since is not None and until is not None and until <= since:
+        raise BadRequest("until", "must be after since", location="query")
+    filters = (username, patient_id, action, since, until)
+    total = db.scalar(_filtered(select(func.count(AuditEntry.id)), *filters)) or 0
+    stmt = _filtered(
+        select(AuditEntry, Patient.code).outerjoin(Patient, Patient.id == AuditEntry.patient_id),
+        *filters,
+    ).order_by(AuditEntry.id.desc())
+    if format_ == "csv":
+        rows = db.execute(stmt.limit(CSV_MAX_ROWS)).all()
+    else:
+        if before_id is not None:
+            stmt = stmt.where(AuditEntry.id < before_id)
+        rows = db.execute(stmt.limit(limit + 1)).all()  # one more: is there a next page?
+    more = format_ == "json" and len(rows) > limit
+    entries = [_out(entry, code) for entry, code in rows[: limit if format_ == "json" else None]]
+    shown = ", ".join(f"{k}={v}" for k, v in zip(
+        ("username", "patient_id", "action", "since", "until"), filters, strict=True
+    ) if v is not None)  # fmt: skip
+    audit(db, admin, "read", "audit_log", patient_id, f"{format_}: {shown or 'everything'}")
+    db.commit()
+    if format_ == "csv":
+        return Response(
+            _csv(entries),
+            media_type="text/csv",
+            headers={"Content-Disposition": 'attachment; filename="pamdash-audit-log.csv"'},
+        )
+    return AuditPage(
+        total=total, limit=limit, entries=entries, next_before_id=entries[-1].id if more else None
+    )
