@@ -144,6 +144,25 @@ describe("passive parameters", () => {
     const holds = checkPassive({ ...form, period_s: "10", hold_peak_s: "5", hold_rest_s: "5" }, null);
     expect(!holds.ok && holds.errors.period_s).toMatch(/longer than the two holds/);
   });
+  it("gives each finger its own peak, limited by that finger alone", () => {
+    // The thumb's and little finger's own lower peaks let the others go past their ranges.
+    const own = checkPassive({ ...form, peak_deg: "100", finger_peaks_deg: { little: "90", thumb: "60", ring: "" } }, flexion);
+    expect(own.ok).toBe(true);
+    if (own.ok) {
+      expect(own.value.peak_rad).toBeCloseTo(100 / (180 / Math.PI), 12);
+      expect(Object.keys(own.value.finger_peaks_rad ?? {})).toEqual(["thumb", "little"]); // empty: the common peak
+      expect(own.value.finger_peaks_rad?.thumb).toBeCloseTo(60 / (180 / Math.PI), 12);
+    }
+    const common = checkPassive({ ...form, peak_deg: "100", finger_peaks_deg: { thumb: "60" } }, flexion);
+    expect(!common.ok && common.errors.peak_deg).toMatch(/at most 91\.6° \(the little's measured flexion\)/);
+    const little = checkPassive({ ...form, peak_deg: "80", finger_peaks_deg: { ring: "120" } }, flexion);
+    expect(!little.ok && little.errors.peak_ring).toMatch(/at most 119\.1° \(the ring's measured flexion\)/);
+    const bad = checkPassive({ ...form, finger_peaks_deg: { index: "0", middle: "x" } }, flexion);
+    expect(!bad.ok && [bad.errors.peak_index, bad.errors.peak_middle]).toEqual(["must be above 0°", "enter a number"]);
+    // A finger not moved keeps no peak of its own: nothing is sent for it.
+    const unmoved = checkPassive({ ...form, fingers: ["index"], finger_peaks_deg: { thumb: "30" } }, flexion);
+    expect(unmoved.ok && unmoved.value.finger_peaks_rad).toBe(undefined);
+  });
   it("keeps the fingers in the API's order", () => {
     const r = checkPassive({ ...form, fingers: ["ring", "thumb"] }, null);
     expect(r.ok && r.value.fingers).toEqual(["thumb", "ring"]);

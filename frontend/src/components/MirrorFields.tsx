@@ -10,6 +10,7 @@ import { errorInfo } from "../api/client";
 import { getJson, sendRaw } from "../api/raw";
 import { DEG_PER_RAD, degreesInText } from "../lib/units";
 import { Field, TextField } from "./Field";
+import { TakePreview } from "./TakePreview";
 
 export type SourceKind = "text" | "take" | "lsl" | "glove";
 
@@ -421,6 +422,19 @@ function LiveChoice({
   );
 }
 
+/** The upload's `format` field: the server's three formats, or "" to let the file say. */
+export const TAKE_FORMATS: { value: "" | "c3d" | "marker-csv" | "angle-csv"; label: string }[] = [
+  { value: "", label: "From the file (its extension and header)" },
+  { value: "c3d", label: "C3D (markers)" },
+  { value: "marker-csv", label: "Marker CSV (x, y, z per marker, mm)" },
+  { value: "angle-csv", label: "Angle CSV (five finger angles, rad)" },
+];
+
+interface MarkerSet {
+  name: string;
+  shipped: boolean;
+}
+
 /** Upload a take (C3D, marker CSV, angle CSV) for the patient, or delete the chosen one. */
 function TakeManager({
   patientId,
@@ -435,12 +449,23 @@ function TakeManager({
 }) {
   const [file, setFile] = useState<File | null>(null);
   const [name, setName] = useState("");
+  const [format, setFormat] = useState<(typeof TAKE_FORMATS)[number]["value"]>("");
+  const [markerSet, setMarkerSet] = useState("paper");
+  const [markerSets, setMarkerSets] = useState<MarkerSet[] | null>(null);
   const [busy, setBusy] = useState(false);
   const [confirmDelete, setConfirmDelete] = useState(false);
   const [message, setMessage] = useState("");
   const [uploaded, setUploaded] = useState<Take | null>(null);
   const [refusal, setRefusal] = useState("");
   const fileInput = useRef<HTMLInputElement>(null);
+  useEffect(() => {
+    getJson("/api/v1/marker-sets")
+      .then((list) =>
+        setMarkerSets(Array.isArray(list) ? list.filter((m): m is MarkerSet => typeof m?.name === "string") : []),
+      )
+      .catch(() => setMarkerSets([]));
+  }, []);
+  const markers = format !== "angle-csv";
 
   const upload = async () => {
     if (!file) {
@@ -450,12 +475,18 @@ function TakeManager({
     const body = new FormData();
     body.append("file", file);
     if (name.trim()) body.append("name", name.trim());
+    if (format) body.append("format", format);
+    if (markers) body.append("marker_set", markerSet);
     setBusy(true);
     setRefusal("");
     setMessage("");
     try {
       const t = (await sendRaw("POST", `/api/v1/patients/${patientId}/takes`, body)) as Take;
-      setMessage(`Uploaded “${t.name}”: ${t.duration_s.toFixed(1)} s.`);
+      const checks = (t.bad ?? []).length;
+      setMessage(
+        `Uploaded “${t.name}”: ${t.duration_s.toFixed(1)} s` +
+          (checks ? `, with ${checks === 1 ? "one thing" : `${checks} things`} to check before using it (below).` : "."),
+      );
       setUploaded(t);
       setFile(null);
       setName("");
@@ -504,6 +535,31 @@ function TakeManager({
           )}
         </Field>
         <TextField id="take-name" label="Name (optional)" value={name} onInput={setName} maxLength={128} />
+        <Field id="take-format" label="Format">
+          {(aria) => (
+            <select {...aria} value={format} onChange={(e) => setFormat((e.currentTarget as HTMLSelectElement).value as typeof format)}>
+              {TAKE_FORMATS.map((f) => (
+                <option key={f.value} value={f.value}>
+                  {f.label}
+                </option>
+              ))}
+            </select>
+          )}
+        </Field>
+        {markers ? (
+          <Field id="take-marker-set" label="Marker set" hint="the names of the markers in C3D and marker CSV files">
+            {(aria) => (
+              <select {...aria} value={markerSet} onChange={(e) => setMarkerSet((e.currentTarget as HTMLSelectElement).value)}>
+                {(markerSets ?? [{ name: "paper", shipped: true }]).map((m) => (
+                  <option key={m.name} value={m.name}>
+                    {m.name}
+                    {m.shipped ? "" : " (this clinic's)"}
+                  </option>
+                ))}
+              </select>
+            )}
+          </Field>
+        ) : null}
         <button type="button" onClick={() => void upload()} disabled={busy} data-testid="take-upload">
           Upload
         </button>
@@ -555,6 +611,7 @@ function TakeManager({
           ) : null}
         </div>
       ) : null}
+      {uploaded ? <TakePreview takeId={uploaded.id} /> : null}
     </fieldset>
   );
 }

@@ -67,14 +67,18 @@ export function AuditLogPage() {
   // The before_id of each page shown so far: [] is the newest page.
   const [pages, setPages] = useState<number[]>([]);
   const before = pages[pages.length - 1];
-  const log = useAsync(
+  const asked = JSON.stringify({ query, before });
+  const loaded = useAsync(
     () =>
       unwrap(api.GET("/api/v1/audit", { params: { query: { ...query, limit: PAGE, before_id: before } } })).then((page) => {
         if (typeof page === "string") throw new Error("the server sent CSV where a page was asked for");
-        return page;
+        return { asked, page };
       }),
-    [JSON.stringify(query), before],
+    [asked],
   );
+  // Until the page asked for has come, the one before is not shown: its count would lie.
+  const current = loaded.data?.asked === asked ? loaded.data.page : undefined;
+  const log = { data: current, loading: current === undefined && !loaded.error, error: loaded.error };
 
   const apply = (e: Event) => {
     e.preventDefault();
@@ -172,14 +176,15 @@ export function AuditLogPage() {
       <section class="card" aria-labelledby="audit-entries-title">
         <h2 id="audit-entries-title">Entries</h2>
         {log.error ? <p class="error" role="alert">{log.error}</p> : null}
-        {log.data && log.data.entries.length === 0 ? (
+        {log.loading ? <p class="muted">Loading…</p> : null}
+        {log.data && !log.loading && log.data.entries.length === 0 ? (
           <p class="muted" data-testid="audit-empty">
             {filtered
               ? "No entry matches these filters: widen the days, or choose everyone."
               : "The log is empty: nothing has been read or changed yet."}
           </p>
         ) : null}
-        {log.data && log.data.entries.length > 0 ? (
+        {log.data && !log.loading && log.data.entries.length > 0 ? (
           <>
             <p class="muted small" role="status" data-testid="audit-count">
               Entries {first}–{first + log.data.entries.length - 1} of {log.data.total}
@@ -198,7 +203,7 @@ export function AuditLogPage() {
               </thead>
               <tbody>
                 {log.data.entries.map((e) => (
-                  <tr key={e.id}>
+                  <tr key={e.id} data-entry={e.id}>
                     <td>{formatDateTime(e.at)}</td>
                     <td>{e.username}</td>
                     <td>
@@ -214,12 +219,12 @@ export function AuditLogPage() {
           </>
         ) : null}
         <div class="row">
-          <button type="button" disabled={pages.length === 0} onClick={() => setPages(pages.slice(0, -1))} data-testid="audit-newer">
+          <button type="button" disabled={log.loading || pages.length === 0} onClick={() => setPages(pages.slice(0, -1))} data-testid="audit-newer">
             Newer
           </button>
           <button
             type="button"
-            disabled={!log.data?.next_before_id}
+            disabled={log.loading || !log.data?.next_before_id}
             onClick={() => log.data?.next_before_id && setPages([...pages, log.data.next_before_id])}
             data-testid="audit-older"
           >
