@@ -4,7 +4,7 @@ PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
 
-.PHONY: run test lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium
+.PHONY: run test lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium screenshots
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -55,6 +55,10 @@ chromium:
 
 # The server on the simulated glove and an SQLite file in ./data; prints its URL and,
 # on the first start, the generated passwords of the admin and the demo therapist.
+# The pictures of every page in docs/frontend.md and the README's, from the browser suite.
+screenshots: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
+	PAMDASH_UPDATE_FIGURES=1 $(BIN)/pytest tests/e2e/test_screenshots.py tests/e2e/test_records.py -q
+
 run: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html
 	$(BIN)/pamdash db upgrade
 	$(BIN)/pamdash serve --demo

@@ -3,7 +3,8 @@ glove) serving the built dashboard, driven by Debian's Chromium through playwrig
 
 The dashboard must be built first (``make frontend``; ``make test`` does it) and
 Chromium installed (``make chromium``). Screenshots go to ``test-artifacts/``; with
-``PAMDASH_UPDATE_FIGURES=1`` the console's also replaces ``docs/figures/dashboard.png``.
+``PAMDASH_UPDATE_FIGURES=1`` (``make screenshots``) the pages' pictures in docs/frontend.md
+and the README's ``docs/figures/dashboard.png`` are replaced too.
 """
 
 from __future__ import annotations

@@ -84,7 +84,7 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
         "src", f"/api/v1/stations/{e2e_server.station_id}/view/"
     )
     page.wait_for_timeout(1500)  # a little more of the trajectory on the screenshot
-    screenshot(page, "console-running", figure="dashboard.png", full_page=False)
+    screenshot(page, "console-running", full_page=False)
 
     expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
         "data-level", re.compile("^(pressurised|vented)$")

@@ -346,6 +346,7 @@ def _check_every_page(page: Page, e2e_server: E2EServer) -> None:
         ("patient", f"/#/patients/{e2e_server.patient_id}", "rom-table"),
         ("schedule", "/#/schedule", "booking-form"),
         ("accounts", "/#/accounts", "accounts-table"),
+        ("audit log", "/#/audit", "audit-table"),
     ):
         page.goto(route)
         page.get_by_test_id(ready).wait_for()

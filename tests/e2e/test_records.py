@@ -132,7 +132,7 @@ def test_a_plan_is_edited_with_a_peak_per_finger(page: Page, e2e_server: E2EServ
     expect(form.get_by_label("Plan", exact=True)).to_have_value("Passive, 6 weeks")
     assert e2e_server.get(f"/api/v1/patients/{patient_id}/plans")[0]["title"] == "Passive, 4 weeks"
     form.get_by_label("Thumb peak (°)").fill("30")
-    screenshot(page, "plan-edit")
+    screenshot(page, "plan-edit", figure="page-plan-edit.png", full_page=False)
     form.get_by_test_id("plan-save").click()
     expect(page.get_by_test_id("plan-saved")).to_contain_text("changed")
     expect(plans).to_contain_text("Passive, 6 weeks")
@@ -219,6 +219,6 @@ def test_a_take_s_format_is_chosen_on_upload_and_its_angles_previewed(
     expect(preview).to_contain_text("300 frames")
     for finger in ("thumb", "index", "middle", "ring", "little"):
         expect(preview.get_by_test_id(f"take-preview-{finger}").locator("canvas")).to_have_count(1)
-    screenshot(page, "take-preview")
+    screenshot(page, "take-preview", figure="page-take-preview.png")
     (stored,) = e2e_server.get(f"/api/v1/patients/{patient_id}/takes")
     assert stored["frames"] == 300 and stored["source"]

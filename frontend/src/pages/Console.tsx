@@ -420,13 +420,18 @@ function gloveState(live: LiveSession, now: number, stream: string, status: stri
 /** A chamber below this measured pressure counts as vented, kPa gauge (sensor noise and
  * the residue of a chamber that has just been opened stay below it). */
 export const VENTED_KPA = 10;
+/** How often the glove indicator is redrawn, ms: as often as the numeric readouts. */
+const INDICATOR_MS = 100;
 
 /**
  * The glove's state as seen from the door: vented, pressurised or faulted, from the
  * measured chamber pressures (not from the session's status), with a word and a symbol
  * beside the colour.
  */
-function GloveIndicator({ live, now, stream, status }: { live: LiveSession; now: number; stream: string; status: string }) {
+function GloveIndicator({ live, stream, status }: { live: LiveSession; stream: string; status: string }) {
+  // Its own clock, at the readouts' rate: on the console's 0.5 s one it said VENTED while
+  // the readout beside it already showed a chamber at 32 kPa in a 4 s cycle.
+  const now = useNow(INDICATOR_MS);
   const m = live.newest;
   const measured = m ? [...m.pressure_a_kpa, ...m.pressure_b_kpa].filter((x): x is number => x !== null) : [];
   const peak = measured.length ? Math.max(...measured) : Number.NaN;
@@ -586,7 +591,7 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             {session ? ` · ${session.controller}` : ""}
           </p>
         </div>
-        <GloveIndicator live={live} now={now} stream={info.stream} status={status} />
+        <GloveIndicator live={live} stream={info.stream} status={status} />
         <IdentifyingState live={live} />
         <div class="connections" aria-label="Connections">
           <p class={`conn conn--${glove.level}`} data-testid="glove-state">
