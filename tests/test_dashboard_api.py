@@ -198,7 +198,11 @@ def test_each_finger_s_peak_is_checked_against_its_own_range(rig: ApiRig) -> Non
     c = rig.client
     _, t = rig.therapist("t.peaks")
     pid = rig.patient(t, "P-PEAKS")
+    # The limits the forms check against: Table 2's until a range is measured, then it.
+    table2 = c.get(f"{V}/patients/{pid}", headers=t).json()["flexion_limit_rad"]
+    np.testing.assert_allclose(np.degrees(table2), [89.0, 118.0, 120.0, 119.0, 91.0])
     assert c.post(f"{V}/patients/{pid}/range-of-motion", headers=t, json=ROM).status_code == 201
+    assert c.get(f"{V}/patients/{pid}", headers=t).json()["flexion_limit_rad"] == ROM["flexion_rad"]
     booking = {"patient_id": pid, "station_id": rig.station_id, **SLOT}
     # The thumb's range (0.96 rad) no longer caps the others: its own peak is lower.
     ok = {**PASSIVE, "peak_rad": 1.4, "finger_peaks_rad": {"thumb": 0.9, "middle": 1.65}}

@@ -139,5 +139,9 @@ class PatientOut(BaseModel):
     therapist_ids: list[int]
     range_of_motion: RangeOfMotionOut | None
     """The newest measurement; the session limits come from it."""
+    flexion_limit_rad: list[float] = Field(
+        description="what each finger's peak is limited to now, rad (thumb to little): the "
+        "newest measured flexion, else the paper's Table 2 until one is measured"
+    )
     calibration: CalibrationOut | None
     created_at: datetime

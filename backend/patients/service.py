@@ -25,6 +25,7 @@ from backend.storage.models import (
     User,
     utcnow,
 )
+from backend.sessions.service import patient_range
 from hardware.calibration import FlexCalibration
 
 
@@ -39,6 +40,7 @@ def out(patient: Patient) -> PatientOut:
         notes=patient.notes,
         therapist_ids=sorted(t.id for t in patient.therapists),
         range_of_motion=None if rom is None else rom_out(rom),
+        flexion_limit_rad=[float(x) for x in patient_range(patient)[0]],
         calibration=None if cal is None else calibration_out(cal),
         created_at=patient.created_at,
     )

@@ -123,11 +123,10 @@ def test_a_plan_is_edited_with_a_peak_per_finger(page: Page, e2e_server: E2EServ
     form.get_by_label("Thumb peak (°)").fill("95")
     form.get_by_label("Little peak (°)").fill("60")
     form.get_by_test_id("plan-save").click()
-    # Each finger's own range: the thumb's is 89.0° (Table 2's, which the page does not
-    # know: the server's refusal, in degrees, beside the thumb's field), and what was
-    # typed is kept.
+    # Each finger's own range, before anything is sent: the thumb's is 89.0° (Table 2's,
+    # as the patient's range is not measured yet), and what was typed is kept.
     expect(form.get_by_test_id(f"error-plan-{plan_id}-peak-thumb")).to_have_text(
-        "thumb: 95.0° is beyond the thumb's measured flexion range of 89.0°"
+        "at most 89.0° (the thumb's measured flexion)"
     )
     expect(form.get_by_label("Plan", exact=True)).to_have_value("Passive, 6 weeks")
     assert e2e_server.get(f"/api/v1/patients/{patient_id}/plans")[0]["title"] == "Passive, 4 weeks"

@@ -179,7 +179,7 @@ function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; on
     else if (title.trim().length > 128) errs.title = "at most 128 characters";
     const n = Number(perWeek);
     if (!/^\d+$/.test(perWeek.trim()) || n < 1 || n > 21) errs.sessions_per_week = "a whole number from 1 to 21";
-    const params = checkPassive(passive, patient.range_of_motion?.flexion_rad ?? null);
+    const params = checkPassive(passive, patient.flexion_limit_rad);
     if (!params.ok) Object.assign(errs, params.errors);
     setErrors(errs);
     if (Object.keys(errs).length > 0 || !params.ok) {
@@ -226,7 +226,7 @@ function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; on
       </div>
       <fieldset>
         <legend>Passive flexion and extension</legend>
-        <PassiveFields prefix={plan ? `plan-${plan.id}` : "plan"} form={passive} set={setPassive} errors={errors} flexionRad={patient.range_of_motion?.flexion_rad ?? null} />
+        <PassiveFields prefix={plan ? `plan-${plan.id}` : "plan"} form={passive} set={setPassive} errors={errors} flexionRad={patient.flexion_limit_rad} />
       </fieldset>
       <FormMessage message={message} rest={rest} />
       <button type="submit" class="primary" data-testid="plan-save">

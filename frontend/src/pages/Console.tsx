@@ -151,7 +151,7 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
   }, [patients.data]);
 
   const patient: Patient | undefined = patients.data?.find((p) => String(p.id) === patientId);
-  const flexion = patient?.range_of_motion?.flexion_rad ?? null;
+  const flexion = patient?.flexion_limit_rad ?? null;
 
   const started = (run: Session) => {
     follow(run);

@@ -350,7 +350,7 @@ function BookingForm({
   const [busy, setBusy] = useState(false);
   const station = stationId || (stations[0] ? String(stations[0].id) : "");
   const patient = patients.find((p) => String(p.id) === patientId);
-  const flexion = useMemo(() => patient?.range_of_motion?.flexion_rad ?? null, [patient]);
+  const flexion = useMemo(() => patient?.flexion_limit_rad ?? null, [patient]);
   const [fromPlan, setFromPlan] = useState("");
   useEffect(() => {
     if (planId === null || defaultPatient === null) return;
