@@ -18,6 +18,7 @@ from backend.patients.schemas import (
     RangeOfMotionIn,
     RangeOfMotionOut,
 )
+from backend.sessions.service import patient_range
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
@@ -25,7 +26,6 @@ from backend.storage.models import (
     User,
     utcnow,
 )
-from backend.sessions.service import patient_range
 from hardware.calibration import FlexCalibration
 
 
