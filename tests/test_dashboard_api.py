@@ -21,7 +21,6 @@ from sqlalchemy.orm import Session
 from backend.sessions.schemas import ControllerSettings, PassiveParameters
 from backend.sessions.service import passive_spec
 from backend.storage.models import AuditEntry, Patient
-from pamcore.parameters import FINGERS
 from tests.api_helpers import ApiRig, api_rig
 from tests.report_helpers import SyntheticSession, store_session
 
@@ -235,8 +234,13 @@ def test_the_session_s_trajectory_and_prescription_take_each_finger_s_peak() -> 
     patient = Patient(code="P-SPEC", affected_side="right", finger_lengths_mm=[60.0] * 5)
     patient.ranges = []  # Table 2's range
     spec = passive_spec({"type": "simulated", "seed": 0}, patient, params, ControllerSettings())
-    np.testing.assert_allclose(spec.trajectory.peak_rad, [0.7, 1.0, 0.0, 1.0, 0.0])
-    assert [params.peak_of(f) for f in FINGERS] == [0.7, 1.0, 0.0, 1.0, 0.0]
+    expected = np.array([0.7, 1.0, 0.0, 1.0, 0.0])
+    # The supervisor is prescribed the trajectory's bounds: each finger's own peak.
+    bounds = spec.trajectory.bounds()
+    assert bounds is not None
+    np.testing.assert_allclose(bounds[0], expected)
+    np.testing.assert_allclose(spec.setup.desired_samples[:, :, 0].max(axis=0), expected, atol=1e-9)
+    assert [params.peak_of(f) for f in params.fingers] == [0.7, 1.0, 1.0]
 
 
 # -- the therapist's record in the exports ---------------------------------------------------
