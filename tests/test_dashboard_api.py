@@ -103,6 +103,14 @@ def test_the_audit_log_is_paged_filtered_and_exported_for_admins_only(rig: ApiRi
     assert (last.username, last.action, last.resource) == ("admin", "read", "audit_log")
     assert last.patient_id == mine and "csv" in last.detail and f"patient_id={mine}" in last.detail
 
+    # A name someone typed is never a spreadsheet formula in the export.
+    formula = '=HYPERLINK("http://x")'
+    plan = {"title": formula, "sessions_per_week": 1, "parameters": {**PASSIVE, "peak_rad": 0.5}}
+    assert c.post(f"{V}/patients/{mine}/plans", headers=t, json=plan).status_code == 201
+    exported = c.get(f"{V}/audit", headers=admin, params={"format": "csv", "action": "create"})
+    details = [r["detail"] for r in csv.DictReader(io.StringIO(exported.text))]
+    assert "'" + formula in details and not any(d.startswith("=") for d in details)
+
 
 def test_the_audit_log_is_refused_to_therapists_and_bad_filters_are_named(rig: ApiRig) -> None:
     c = rig.client
