@@ -19,8 +19,11 @@ from tests.mirror_helpers import grasp_take_points
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
 
-def _start_passive(page: Page, code: str, *, reps: int = 2, peak_deg: str = "40") -> None:
-    page.goto("/#/console")
+def _start_passive(
+    page: Page, code: str, *, reps: int = 2, peak_deg: str = "40", station: int | None = None
+) -> None:
+    """Start a passive session from the console (of ``station``, else the first listed)."""
+    page.goto("/#/console" if station is None else f"/#/console/{station}")
     form = page.get_by_test_id("start-form")
     form.get_by_label("Patient", exact=True).select_option(label=code)
     form.get_by_label("Peak flexion (°)").fill(peak_deg)

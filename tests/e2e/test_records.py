@@ -150,7 +150,7 @@ def test_a_finger_s_own_peak_is_driven_and_shown_on_the_summary(
     page: Page, e2e_server: E2EServer
 ) -> None:
     log_in(page)
-    page.goto("/#/console")
+    page.goto(f"/#/console/{e2e_server.station_id}")  # another test may add a station
     form = page.get_by_test_id("start-form")
     form.get_by_label("Patient", exact=True).select_option(label=e2e_server.patient_code)
     form.get_by_label("Peak flexion (°)").fill("40")
@@ -190,7 +190,7 @@ def test_a_take_s_format_is_chosen_on_upload_and_its_angles_previewed(
     patient_id = _own_patient(e2e_server, "E2E-TAKE")
     code = "E2E-TAKE"
     log_in(page)
-    page.goto("/#/console")
+    page.goto(f"/#/console/{e2e_server.station_id}")  # another test may add a station
     form = page.get_by_test_id("start-form")
     form.get_by_label("Patient", exact=True).select_option(label=code)
     form.get_by_label("Mirror").check()

@@ -26,7 +26,8 @@ def test_every_page_as_the_docs_show_it(page: Page, e2e_server: E2EServer) -> No
     _shot(page, "login")
 
     log_in(page)
-    _start_passive(page, e2e_server.patient_code, reps=2)
+    # The patient's station by its number: another test may have added one listed first.
+    _start_passive(page, e2e_server.patient_code, reps=2, station=e2e_server.station_id)
     assert_plots_move(page)
     expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
         "data-level", re.compile("^(pressurised|vented)$")
