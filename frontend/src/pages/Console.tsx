@@ -374,9 +374,11 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
 
 // -- live ----------------------------------------------------------------------------------
 
-function useNow(ms: number): number {
+/** The time, `performance.now()`, renewed every `ms`; `null` stops the clock. */
+function useNow(ms: number | null): number {
   const [now, setNow] = useState(performance.now());
   useEffect(() => {
+    if (ms === null) return;
     const t = window.setInterval(() => setNow(performance.now()), ms);
     return () => window.clearInterval(t);
   }, [ms]);
@@ -431,7 +433,7 @@ const INDICATOR_MS = 100;
 function GloveIndicator({ live, stream, status }: { live: LiveSession; stream: string; status: string }) {
   // Its own clock, at the readouts' rate: on the console's 0.5 s one it said VENTED while
   // the readout beside it already showed a chamber at 32 kPa in a 4 s cycle.
-  const now = useNow(INDICATOR_MS);
+  const now = useNow(stream === "ended" ? null : INDICATOR_MS); // nothing changes once ended
   const m = live.newest;
   const measured = m ? [...m.pressure_a_kpa, ...m.pressure_b_kpa].filter((x): x is number => x !== null) : [];
   const peak = measured.length ? Math.max(...measured) : Number.NaN;
