@@ -19,8 +19,11 @@ from tests.mirror_helpers import grasp_take_points
 FINGERS = ("thumb", "index", "middle", "ring", "little")
 
 
-def _start_passive(page: Page, code: str, *, reps: int = 2, peak_deg: str = "40") -> None:
-    page.goto("/#/console")
+def _start_passive(
+    page: Page, code: str, *, reps: int = 2, peak_deg: str = "40", station: int | None = None
+) -> None:
+    """Start a passive session from the console (of ``station``, else the first listed)."""
+    page.goto("/#/console" if station is None else f"/#/console/{station}")
     form = page.get_by_test_id("start-form")
     form.get_by_label("Patient", exact=True).select_option(label=code)
     form.get_by_label("Peak flexion (°)").fill(peak_deg)
@@ -84,7 +87,7 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
         "src", f"/api/v1/stations/{e2e_server.station_id}/view/"
     )
     page.wait_for_timeout(1500)  # a little more of the trajectory on the screenshot
-    screenshot(page, "console-running", figure="dashboard.png", full_page=False)
+    screenshot(page, "console-running", full_page=False)
 
     expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
         "data-level", re.compile("^(pressurised|vented)$")
