@@ -25,8 +25,9 @@ from sqlalchemy.exc import SQLAlchemyError
 from backend.storage.database import DatabaseNotMigratedError
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER, controller_settings
 from pamcore.exceptions import PamcoreError, ParameterError
+from pamcore.identification import IDENTIFICATION_MAX_A_KPA, IDENTIFICATION_MAX_B_KPA
 from pamcore.metrics import OSCILLATION_CUTOFF_HZ, WINDOW_S
-from pamcore.parameters import FINGERS
+from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS
 from pamcore.plant_config import PlantConfig
 from pamcore.robustness import robustness
 from pamcore.tracking import (
@@ -183,6 +184,26 @@ def build_parser() -> argparse.ArgumentParser:
     emulate.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     emulate.add_argument("--rate", type=_number(float, 0.0, 10_000.0, open_low=True),
                          default=1000.0, help="frames per second, Hz (default 1000)")  # fmt: skip
+    glove_id = glove_cmds.add_parser(
+        "identify",
+        help="record the identification protocol on the serial glove worn by "
+        "a patient, through the safety supervisor (Ctrl-C vents, keeps what was recorded)",
+    )
+    glove_id.add_argument("--port", required=True, help="the glove's serial device")
+    glove_id.add_argument("--baudrate", type=_number(int, 9600, 12_000_000), default=1_000_000)
+    glove_id.add_argument("--samples", type=Path, required=True, metavar="FILE.csv",
+                          help="CSV file to write, in the session samples' columns")  # fmt: skip
+    for chamber, cap, top in (("a", CHAMBER_A_MAX_KPA, IDENTIFICATION_MAX_A_KPA),
+                              ("b", CHAMBER_B_MAX_KPA, IDENTIFICATION_MAX_B_KPA)):  # fmt: skip
+        glove_id.add_argument(f"--max-{chamber}-kpa", type=_number(float, 10.0, cap),
+                              default=top, help=f"chamber {chamber.upper()}'s top, kPa "
+                              f"(default {top:g})")  # fmt: skip
+    for edge in ("flexion", "extension"):
+        glove_id.add_argument(f"--{edge}-rad", type=_number(float, 0.0, 2.5), nargs=5,
+                              default=None, metavar="RAD", help=f"the patient's {edge} range, "
+                              "thumb to little, rad (default: Table 2's)")  # fmt: skip
+    glove_id.add_argument("--seed", type=_number(int, 0, 2**31 - 1), default=0,
+                          help="seed of the validation part's levels")  # fmt: skip
 
     db = commands.add_parser("db", help="the database")
     db_cmds = db.add_subparsers(dest="db_command", required=True, parser_class=_Parser)
@@ -438,6 +459,53 @@ def _reproduce(args: argparse.Namespace) -> int:
     return 0
 
 
+def _glove_identify(args: argparse.Namespace) -> int:
+    import numpy as np  # noqa: PLC0415
+
+    from backend.reports.exports import write_sample_csv  # noqa: PLC0415
+    from backend.storage.codec import SampleBlock  # noqa: PLC0415
+    from hardware.clock import MonotonicClock  # noqa: PLC0415
+    from hardware.config import SerialGloveConfig, make_driver  # noqa: PLC0415
+    from hardware.errors import HardwareError  # noqa: PLC0415
+    from hardware.identification import ProtocolStoppedError, record_protocol  # noqa: PLC0415
+    from hardware.safety import SafetyLimits, SafetySupervisor  # noqa: PLC0415
+    from pamcore.identification import identification_commands  # noqa: PLC0415
+    from pamcore.parameters import table2_arrays  # noqa: PLC0415
+
+    flexion, extension = table2_arrays()
+    limits = SafetyLimits(
+        flexion_limit_rad=flexion if args.flexion_rad is None else np.array(args.flexion_rad),
+        extension_limit_rad=extension if args.extension_rad is None
+        else np.array(args.extension_rad),
+    )  # fmt: skip
+    schedule = identification_commands(args.max_a_kpa, args.max_b_kpa, seed=int(args.seed))
+    glove = make_driver(SerialGloveConfig(port=args.port, baudrate=args.baudrate))
+    try:
+        glove.connect()
+    except HardwareError as exc:
+        raise ValueError(f"the glove on {args.port} did not start: {exc}") from None
+    supervisor = SafetySupervisor(glove, limits)
+    signal.signal(signal.SIGINT, lambda *_: supervisor.emergency_stop("Ctrl-C"))
+    print(f"identification protocol on {args.port}: {schedule.duration_s:g} s; Ctrl-C vents",
+          flush=True)  # fmt: skip
+    try:
+        rec = record_protocol(glove, supervisor, schedule, MonotonicClock(), str(args.samples))
+        stopped = None
+    except ProtocolStoppedError as exc:
+        rec, stopped = exc.recording, str(exc)
+    finally:
+        glove.disconnect()
+    if rec is not None:
+        write_sample_csv(args.samples, SampleBlock(rec.t_s, rec.channels))
+    n = 0 if rec is None else rec.t_s.shape[0]
+    if stopped is not None:
+        print(f"pamdash: stopped: {stopped}; wrote the {n} samples recorded until then to "
+              f"{args.samples}", file=sys.stderr)  # fmt: skip
+        return 1
+    print(f"wrote {n} samples ({schedule.duration_s:g} s) to {args.samples}")
+    return 0
+
+
 def _glove_emulate(args: argparse.Namespace) -> int:
     from hardware.emulator import GloveEmulator  # noqa: PLC0415 - only this command needs it
 
@@ -553,6 +621,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _identify(args)
         if args.command == "twin":
             return _twin_fit(args)
+        if args.command == "glove" and args.glove_command == "identify":
+            return _glove_identify(args)
         if args.command == "glove":
             return _glove_emulate(args)
         if args.command == "db":

@@ -14,6 +14,7 @@ import logging
 import math
 import os
 import threading
+from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -83,6 +84,9 @@ class LoopSample:
     clock_s: float = 0.0
     """When the sample was made, on the loop's clock (``time.perf_counter`` in real time,
     which is CLOCK_MONOTONIC: comparable across processes, for latency measurements)."""
+    progress: float | None = None
+    """How much of the planned run is done, 0-1 (pauses not counted); ``None`` for a run
+    without a planned end."""
 
 
 @dataclass(frozen=True)
@@ -96,29 +100,22 @@ class LoopTiming:
     max_s: float
 
 
-class ControlLoop:
-    """One glove, one controller, one trajectory, one supervisor, at a fixed period."""
+class PeriodicLoop(ABC):
+    """A glove and its supervisor, one :meth:`tick` per period against absolute deadlines:
+    the timing, pausing, stopping and publishing every loop shares. :class:`ControlLoop`
+    tracks a trajectory with a controller; ``hardware.protocol_run.ProtocolRun`` runs a
+    measurement protocol."""
 
     def __init__(
         self,
         driver: GloveDriver,
-        controller: Controller,
-        trajectory: Trajectory,
         supervisor: SafetySupervisor,
         period_s: float = 0.01,
         clock: Clock | None = None,
-        startup: StartupIdentification | None = None,
     ) -> None:
         require_finite_in_range("period_s", period_s, MIN_PERIOD_S, MAX_PERIOD_S)
         self.driver = driver
-        self.controller = controller
-        self.startup = startup
-        """Identifies the hand before tracking starts (:mod:`hardware.hand_identification`):
-        its periods hold the trajectory's clock, as a pause does, and do not count."""
-        self.trajectory = trajectory
         self.supervisor = supervisor
-        bounds = trajectory.bounds()
-        supervisor.prescribe(*(bounds or (None, None)))
         self.period_s = period_s
         self.clock = clock or MonotonicClock()
         self.samples: Broadcast[LoopSample] = Broadcast()
@@ -126,18 +123,10 @@ class ControlLoop:
         self._thread: threading.Thread | None = None
         self._late: list[float] = []
         self._missed = 0
-        self._previous = np.zeros(N_FINGERS)
-        self._velocity = np.zeros(N_FINGERS)
-        self._have_previous = False
-        self._resets_seen = supervisor.reset_count
         self._sequence = 0
         self._t0 = 0.0
         self._pause = threading.Event()
-        # Periods spent paused: the trajectory's clock stands still during them.
-        self._held_periods = 0
-        self._trajectory_k = 0
-        self._block_start = -TRAJECTORY_BLOCK
-        self._block: tuple[FloatArray, FloatArray, FloatArray] = (np.zeros(0),) * 3
+        self._end_s = math.inf
 
     # -- running ----------------------------------------------------------------
 
@@ -182,14 +171,13 @@ class ControlLoop:
     def paused(self) -> bool:
         return self._pause.is_set()
 
+    @abstractmethod
     def warm_up(self) -> None:
         """Compile and cache what the first period would, without commanding anything."""
-        zeros = np.zeros(N_FINGERS)
-        self._desired(0)
-        self.controller.step(zeros, zeros, zeros, zeros, zeros, self.period_s)
-        self.controller.reset()
-        estimate_velocity(zeros, zeros.copy(), zeros.copy(), self.period_s, VELOCITY_FILTER_S)
-        self.supervisor.warm_up()
+
+    @abstractmethod
+    def tick(self, k: int, late_s: float = 0.0) -> LoopSample:
+        """Period ``k``: read, check, command, publish."""
 
     def run(self, duration_s: float | None = None, watchdog: bool = False) -> None:
         """Run in this thread, for ``duration_s`` of trajectory time or until :meth:`stop`.
@@ -206,13 +194,17 @@ class ControlLoop:
         else:
             self._run(duration_s, watchdog)
 
+    def _done_periods(self, k: int) -> int:
+        """Periods of the run done by period ``k`` (pauses not counted)."""
+        return k
+
     def _run(self, duration_s: float | None, watchdog: bool) -> None:
         self._t0 = self.clock.now()
         k = 0
-        end = math.inf if duration_s is None else duration_s
+        end = self._end_s = math.inf if duration_s is None else duration_s
         while not self._stop.is_set():
             deadline = self._t0 + k * self.period_s
-            if (k - self._held_periods) * self.period_s >= end - 1e-12:
+            if self._done_periods(k) * self.period_s >= end - 1e-12:
                 break
             self.clock.sleep_until(deadline)
             late = self.clock.now() - deadline
@@ -227,6 +219,85 @@ class ControlLoop:
             if watchdog and k == 0:
                 self.supervisor.start_watchdog()
             k += 1
+
+    def _publish(self, t_s: float, desired: FloatArray, angles: FloatArray, pressures: FloatArray,
+                 cmd: SupervisedCommand | None, late_s: float, tracking: bool = True,
+                 progress: float | None = None) -> LoopSample:  # fmt: skip
+        zeros = np.zeros(N_FINGERS)
+        self._sequence += 1
+        sample = LoopSample(
+            sequence=self._sequence,
+            t_s=t_s,
+            desired_rad=desired,
+            measured_rad=angles,
+            error_rad=desired - angles,
+            command_a_kpa=zeros if cmd is None else cmd.pressure_a_kpa,
+            command_b_kpa=zeros if cmd is None else cmd.pressure_b_kpa,
+            pressure_kpa=np.asarray(pressures),
+            safety_state=self.supervisor.state,
+            late_s=late_s,
+            tracking=cmd is not None and tracking,
+            clock_s=self.clock.now(),
+            progress=progress,
+        )
+        self.samples.publish(sample)
+        return sample
+
+    # -- timing -----------------------------------------------------------------
+
+    def timing(self) -> LoopTiming:
+        """Lateness statistics of the periods run so far."""
+        late = np.asarray(self._late) if self._late else np.zeros(1)
+        return LoopTiming(
+            periods=len(self._late),
+            missed=self._missed,
+            p50_s=float(np.percentile(late, 50)),
+            p99_s=float(np.percentile(late, 99)),
+            max_s=float(late.max()),
+        )
+
+
+class ControlLoop(PeriodicLoop):
+    """One glove, one controller, one trajectory, one supervisor, at a fixed period."""
+
+    def __init__(
+        self,
+        driver: GloveDriver,
+        controller: Controller,
+        trajectory: Trajectory,
+        supervisor: SafetySupervisor,
+        period_s: float = 0.01,
+        clock: Clock | None = None,
+        startup: StartupIdentification | None = None,
+    ) -> None:
+        super().__init__(driver, supervisor, period_s, clock)
+        self.controller = controller
+        self.startup = startup
+        """Identifies the hand before tracking starts (:mod:`hardware.hand_identification`):
+        its periods hold the trajectory's clock, as a pause does, and do not count."""
+        self.trajectory = trajectory
+        bounds = trajectory.bounds()
+        supervisor.prescribe(*(bounds or (None, None)))
+        self._previous = np.zeros(N_FINGERS)
+        self._velocity = np.zeros(N_FINGERS)
+        self._have_previous = False
+        self._resets_seen = supervisor.reset_count
+        # Periods spent paused: the trajectory's clock stands still during them.
+        self._held_periods = 0
+        self._trajectory_k = 0
+        self._block_start = -TRAJECTORY_BLOCK
+        self._block: tuple[FloatArray, FloatArray, FloatArray] = (np.zeros(0),) * 3
+
+    def warm_up(self) -> None:
+        zeros = np.zeros(N_FINGERS)
+        self._desired(0)
+        self.controller.step(zeros, zeros, zeros, zeros, zeros, self.period_s)
+        self.controller.reset()
+        estimate_velocity(zeros, zeros.copy(), zeros.copy(), self.period_s, VELOCITY_FILTER_S)
+        self.supervisor.warm_up()
+
+    def _done_periods(self, k: int) -> int:
+        return k - self._held_periods
 
     def _desired(self, k: int) -> tuple[FloatArray, FloatArray, FloatArray]:
         if self.trajectory.live:
@@ -271,7 +342,8 @@ class ControlLoop:
         pa, pb = self.controller.step(angles, self._velocity, desired, desired_vel, desired_acc,
                                       self.period_s)  # fmt: skip
         sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
-        return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s)
+        return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
+                             progress=self._progress())  # fmt: skip
 
     def _read(self, t_s: float, desired: FloatArray, late_s: float) -> SensorFrame | LoopSample:
         """This period's frame; if the glove does not answer, the link is lost (the
@@ -298,7 +370,7 @@ class ControlLoop:
         if self.startup is not None:
             self.startup.restart()
         return self._publish(t_s, desired, np.asarray(frame.angles_rad), frame.pressures_kpa, None,
-                             late_s)  # fmt: skip
+                             late_s, progress=self._progress())  # fmt: skip
 
     def _tick_identifying(self, k: int, t_s: float, late_s: float) -> LoopSample:
         """A period of the start-up identification: its protocol's pressures through the
@@ -323,37 +395,7 @@ class ControlLoop:
         return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
                              tracking=False)  # fmt: skip
 
-    def _publish(self, t_s: float, desired: FloatArray, angles: FloatArray, pressures: FloatArray,
-                 cmd: SupervisedCommand | None, late_s: float, tracking: bool = True,
-                 ) -> LoopSample:  # fmt: skip
-        zeros = np.zeros(N_FINGERS)
-        self._sequence += 1
-        sample = LoopSample(
-            sequence=self._sequence,
-            t_s=t_s,
-            desired_rad=desired,
-            measured_rad=angles,
-            error_rad=desired - angles,
-            command_a_kpa=zeros if cmd is None else cmd.pressure_a_kpa,
-            command_b_kpa=zeros if cmd is None else cmd.pressure_b_kpa,
-            pressure_kpa=np.asarray(pressures),
-            safety_state=self.supervisor.state,
-            late_s=late_s,
-            tracking=cmd is not None and tracking,
-            clock_s=self.clock.now(),
-        )
-        self.samples.publish(sample)
-        return sample
-
-    # -- timing -----------------------------------------------------------------
-
-    def timing(self) -> LoopTiming:
-        """Lateness statistics of the periods run so far."""
-        late = np.asarray(self._late) if self._late else np.zeros(1)
-        return LoopTiming(
-            periods=len(self._late),
-            missed=self._missed,
-            p50_s=float(np.percentile(late, 50)),
-            p99_s=float(np.percentile(late, 99)),
-            max_s=float(late.max()),
-        )
+    def _progress(self) -> float | None:
+        if not math.isfinite(self._end_s):
+            return None
+        return min(self._trajectory_k * self.period_s / self._end_s, 1.0)

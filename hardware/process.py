@@ -28,10 +28,12 @@ import numpy as np
 
 from hardware.clock import MonotonicClock
 from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
+from hardware.driver import GloveDriver
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
-from hardware.loop import ControlLoop, LoopSample, LoopTiming, realtime_priority
+from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop, realtime_priority
 from hardware.mirror import MirrorSpec, MirrorTrajectory, open_source
+from hardware.protocol_run import Protocol, ProtocolRun
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
 from hardware.sources import AngleSource
 from pamcore.controllers import Controller, ControllerSetup, make_controller
@@ -53,8 +55,9 @@ class LoopSpec:
 
     driver: SimulatedGloveConfig | SerialGloveConfig | NiDaqGloveConfig
     controller: str
-    setup: ControllerSetup
-    trajectory: Trajectory
+    setup: ControllerSetup | None
+    trajectory: Trajectory | None
+    """Both ``None`` for a protocol session."""
     limits: SafetyLimits
     period_s: float = 0.01
     duration_s: float | None = None
@@ -66,6 +69,10 @@ class LoopSpec:
     """Identify the hand before tracking (:mod:`hardware.hand_identification`), bending
     each finger at most to this angle, rad (0: that finger is left at rest); the
     identified :class:`~pamcore.hand_model.HandModel` goes to the parent with the events."""
+    protocol: Protocol | None = None
+    """A measurement session (identification, assessment): the child runs this protocol
+    (:class:`~hardware.protocol_run.ProtocolRun`) instead of a controller, and hands its
+    result back (:attr:`LoopProcess.result`)."""
 
 
 def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
@@ -98,20 +105,7 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         conn.send(("error", str(exc)))  # the parent raises it: one clear sentence
         return
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
-    trajectory: Trajectory = spec.trajectory
-    loops: list[ControlLoop] = []
-
-    def pause_loop() -> None:  # the loop is built below, with this trajectory
-        loops[0].pause()
-
-    if spec.mirror is not None and source is not None:
-        m = spec.mirror
-        trajectory = MirrorTrajectory(source, m.mapping, MonotonicClock(), m.cutoff_hz, m.policy,
-                                      m.max_rate_rad_s, notify=supervisor.notify,
-                                      pause=pause_loop)  # fmt: skip
-    loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
-                       supervisor, spec.period_s, startup=_startup(spec, events))  # fmt: skip
-    loops.append(loop)
+    loop = _build_loop(spec, driver, supervisor, source, events)
     signal.signal(signal.SIGUSR1, lambda *_: supervisor.emergency_stop("signal SIGUSR1"))
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     stop = threading.Event()
@@ -165,25 +159,53 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         # message, then finds the last samples.
         _flush_or_drop((samples, events), FLUSH_TIMEOUT_S)
         with contextlib.suppress(OSError):  # the parent may be gone
+            if isinstance(loop, ProtocolRun):
+                conn.send(("result", loop.protocol.result()))
             conn.send(("stopped", loop.timing()))
 
 
-def _startup(spec: LoopSpec, events: Any) -> StartupIdentification | None:
+def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any
+             ) -> StartupIdentification | None:  # fmt: skip
     """The start-up identification ``spec`` asks for; its result joins the events queue."""
     if spec.identify_target_rad is None:
         return None
-    model = spec.setup.model
+    model = setup.model
     schedule = startup_schedule(model, np.asarray(spec.identify_target_rad), spec.period_s,
-                                spec.setup.limits.bias_kpa, spec.setup.hysteresis_n_m)  # fmt: skip
+                                setup.limits.bias_kpa, setup.hysteresis_n_m)  # fmt: skip
 
     def build(hand: HandModel) -> Controller:
-        return make_controller(spec.controller, with_hand_model(spec.setup, hand))
+        return make_controller(spec.controller, with_hand_model(setup, hand))
 
     def tell(hand: HandModel) -> None:
         with contextlib.suppress(queue.Full):
             events.put_nowait(hand)
 
     return StartupIdentification(schedule, model, build, tell)
+
+
+def _build_loop(spec: LoopSpec, driver: GloveDriver, supervisor: SafetySupervisor,
+                source: AngleSource | None, events: Any) -> PeriodicLoop:  # fmt: skip
+    """The protocol's run, or the control loop of the spec's controller and trajectory."""
+    if spec.protocol is not None:
+        return ProtocolRun(driver, spec.protocol, supervisor, spec.period_s)
+    if spec.setup is None or spec.trajectory is None:
+        raise ValueError("a session without a protocol needs a controller setup and trajectory")
+    trajectory: Trajectory = spec.trajectory
+    loops: list[ControlLoop] = []
+
+    def pause_loop() -> None:  # the loop is built below, with this trajectory
+        loops[0].pause()
+
+    if spec.mirror is not None and source is not None:
+        m = spec.mirror
+        trajectory = MirrorTrajectory(source, m.mapping, MonotonicClock(), m.cutoff_hz, m.policy,
+                                      m.max_rate_rad_s, notify=supervisor.notify,
+                                      pause=pause_loop)  # fmt: skip
+    loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
+                       supervisor, spec.period_s,
+                       startup=_startup(spec, spec.setup, events))  # fmt: skip
+    loops.append(loop)
+    return loop
 
 
 def _flush_or_drop(queues: tuple[Any, ...], timeout_s: float) -> None:
@@ -217,6 +239,8 @@ class LoopProcess:
         self._ended = False
         self.final_timing: LoopTiming | None = None
         """The loop's timing once it has stopped (by :meth:`stop` or at the trajectory's end)."""
+        self.result: Any = None
+        """A protocol's result, once its loop has stopped (``None`` before, or without one)."""
 
     def start(self) -> None:
         """Start the child; returns once its loop is about to run.
@@ -250,7 +274,9 @@ class LoopProcess:
         except (EOFError, OSError):
             self._ended = True
             return None
-        if kind == "stopped":
+        if kind == "result":
+            self.result = arg
+        elif kind == "stopped":
             self.final_timing = arg
             self._ended = True
         return kind, arg

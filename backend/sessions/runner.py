@@ -85,11 +85,14 @@ def sample_message(s: LoopSample, status: str, identifying: float | None = None)
         "status": status,
         "tracking": s.tracking,
         "identifying": identifying,
+        "progress": None if s.progress is None else round(s.progress, 4),
     }
 
 
 def completed(spec: LoopSpec) -> str:
     """Why a session that ran to its end ended, in the words of its mode."""
+    if spec.protocol is not None:
+        return f"the {spec.protocol.name} ran to its end"
     if spec.mirror is not None:
         return f"the planned {spec.duration_s or 0:g} s of mirroring are over"
     if isinstance(spec.trajectory, PassiveTrajectory):
@@ -154,6 +157,8 @@ class SessionRunner:
         self.identification_progress = 0.0
         self.fault: str | None = None
         self.pause_reason: str | None = None
+        self.progress: float | None = None
+        """The newest sample's :attr:`~hardware.loop.LoopSample.progress`, 0-1."""
         self.ended = threading.Event()
         self._finishing = False
         self._closed = False
@@ -211,6 +216,7 @@ class SessionRunner:
         self._on_events(events, samples)
         if samples:
             newest = samples[-1]
+            self.progress = newest.progress
             if self.identifying:
                 # Loop time since the start: the protocol's (a pause starts it over, so
                 # this is a lower bound of what is left, never more than 99 % until done).

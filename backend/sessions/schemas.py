@@ -8,7 +8,8 @@ from typing import Annotated, Any, Literal, cast
 from pydantic import BaseModel, ConfigDict, Field
 
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
-from pamcore.parameters import FINGERS
+from pamcore.identification import IDENTIFICATION_MAX_A_KPA, IDENTIFICATION_MAX_B_KPA
+from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -142,7 +143,29 @@ class MirrorParameters(BaseModel):
     ] = 4.0
 
 
-ModeParameters = Annotated[PassiveParameters | MirrorParameters, Field(discriminator="mode")]
+class IdentificationParameters(BaseModel):
+    """The identification protocol (``docs/plant.md``, "Fitting the twin to a real glove"):
+    open-loop pressure steps and sweeps per chamber, through the safety supervisor, within
+    the patient's range; about 4.5 minutes. Its samples CSV is what ``pamdash twin fit``
+    reads."""
+
+    model_config = _IN
+
+    mode: Literal["identification"] = "identification"
+    max_a_kpa: Annotated[
+        float,
+        Field(ge=10.0, le=CHAMBER_A_MAX_KPA, description="chamber A's top, kPa; the "
+              "supervisor's range hold stops a finger at the patient's flexion before it"),
+    ] = IDENTIFICATION_MAX_A_KPA  # fmt: skip
+    max_b_kpa: Annotated[
+        float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="chamber B's top, kPa")
+    ] = IDENTIFICATION_MAX_B_KPA
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1, description="the validation part's levels")] = 0
+
+
+ModeParameters = Annotated[
+    PassiveParameters | MirrorParameters | IdentificationParameters, Field(discriminator="mode")
+]
 
 
 class SessionStart(BaseModel):
@@ -204,6 +227,11 @@ class SessionOut(BaseModel):
         default=None,
         description="why it is paused, while paused (a person, nobody watching, the mirror "
         "source gone quiet, a reset after a fault)",
+    )
+    progress_percent: float | None = Field(
+        default=None,
+        description="how much of the planned session is done, %, pauses not counted (live "
+        "sessions with a planned end; 100 once completed)",
     )
     statistics: list[FingerStatisticOut]
     hand_model: HandModelOut | None = Field(

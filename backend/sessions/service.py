@@ -16,7 +16,7 @@ from dataclasses import replace
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import TypeAdapter
+from pydantic import BaseModel, TypeAdapter
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
@@ -25,6 +25,7 @@ from backend.mirror.service import playback
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
     ControllerSettings,
+    IdentificationParameters,
     LslSource,
     MirrorParameters,
     ModeParameters,
@@ -38,12 +39,14 @@ from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED, finish_run, sta
 from backend.telemetry.channel import TelemetryChannel
 from hardware.config import load_driver_config
 from hardware.errors import HardwareError
+from hardware.identification import ExcitationProtocol
 from hardware.loop import LoopSample
 from hardware.mirror import GloveSourceSpec, LslSourceSpec, MirrorSpec
 from hardware.process import LoopSpec
 from hardware.safety import SafetyLimits
 from pamcore.controllers import ControllerSetup
 from pamcore.hand_model import HAND_MODEL_CONTROLLERS, TARGET_FRACTION, HandModel, with_hand_model
+from pamcore.identification import identification_commands
 from pamcore.mirror import MirrorMapping
 from pamcore.parameters import FINGERS, N_FINGERS, table2_arrays
 from pamcore.plant import pam_model
@@ -66,7 +69,7 @@ def patient_range(patient: Patient) -> tuple[np.ndarray, np.ndarray]:
     return table2_arrays()
 
 
-def refuse_beyond_range(patient: Patient, params: PassiveParameters | MirrorParameters) -> None:
+def refuse_beyond_range(patient: Patient, params: BaseModel) -> None:
     """A 422 naming the first finger whose planned peak is beyond the patient's newest
     range, in radians and degrees (the dashboard shows degrees). Checked when a session
     is booked and again when it starts (the range may have been measured since)."""
@@ -123,6 +126,23 @@ def passive_spec(
         LOOP_PERIOD_S,
         duration_s=trajectory.duration_s,
     )
+
+
+OPEN_LOOP = "open-loop"
+"""What a protocol session stores as its controller: the protocol commands the pressures."""
+
+
+def identification_spec(
+    driver: dict[str, Any], patient: Patient, params: IdentificationParameters
+) -> LoopSpec:
+    """The identification protocol on the station's glove, open loop, through the supervisor
+    with the patient's range as its limits (it holds a finger at the edge of the range)."""
+    flexion, extension = patient_range(patient)
+    schedule = identification_commands(params.max_a_kpa, params.max_b_kpa, LOOP_PERIOD_S,
+                                       params.seed)  # fmt: skip
+    limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
+    return LoopSpec(load_driver_config(driver), OPEN_LOOP, None, None, limits, LOOP_PERIOD_S,
+                    protocol=ExcitationProtocol(schedule))  # fmt: skip
 
 
 MIRROR_RANGE_FRACTION = 0.9
@@ -197,6 +217,7 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spe
     """``spec`` with the hand model the controller settings ask for (``docs/control.md``):
     the start-up identification, the patient's last identified hand, or neither; unset,
     the identification if ``identify_by_default`` and the controller has a hand model.
+    A protocol session (identification, assessment) gets none: it tracks no trajectory.
     With it, the reused hand (to store with the new run), ``None`` otherwise.
 
     Raises:
@@ -207,8 +228,8 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spe
     choice = controller.hand_model or (
         "identify" if with_model and identify_by_default else "nominal"
     )
-    if choice == "nominal":
-        return spec, None
+    if choice == "nominal" or spec.setup is None or spec.trajectory is None:
+        return spec, None  # a protocol session (identification, assessment) tracks nothing
     if not with_model:
         raise BadRequest(
             "controller.hand_model",
@@ -324,22 +345,23 @@ class SessionRegistry:
             raise Conflict(f"station {station.id} is out of service", station_id=station.id)
         if params.mode == "mirror":
             spec = mirror_spec(db, station, patient, params, body.controller, self)
+        elif params.mode == "identification":
+            spec = identification_spec(station.driver, patient, params)
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
         spec, reused = plan_hand(db, patient, body.controller, spec, self.settings.identify_hand)
         self._claim(station.id, patient.id)
         try:
-            settings: dict[str, Any] = {
-                "parameters": params.model_dump(mode="json"),
-                "controller": body.controller.model_dump(mode="json"),
-            }
+            settings: dict[str, Any] = {"parameters": params.model_dump(mode="json")}
+            if spec.protocol is None:
+                settings["controller"] = body.controller.model_dump(mode="json")
             if isinstance(params, MirrorParameters) and isinstance(params.source, TakeSource):
                 take = db.get(TakeRecord, params.source.take_id)  # checked by mirror_spec
                 settings["take_name"] = None if take is None else take.name
             run_id = start_run(
                 self.engine,
                 params.mode,
-                body.controller.name,
+                body.controller.name if spec.protocol is None else OPEN_LOOP,
                 patient_id=patient.id,
                 station_id=station.id,
                 booking_id=None if booking is None else booking.id,

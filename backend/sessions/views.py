@@ -92,6 +92,7 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         pause_reason=None
         if runner is None or runner.ended.is_set() or runner.status != "paused"
         else runner.pause_reason,
+        progress_percent=_progress_percent(run, runner),
         statistics=[
             FingerStatisticOut.model_validate(s)
             for s in sorted(run.statistics, key=lambda s: FINGERS.index(s.finger))
@@ -101,6 +102,14 @@ def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
         if runner is None or runner.ended.is_set() or not runner.identifying
         else runner.identification_progress,
     )
+
+
+def _progress_percent(run: SessionRun, runner: SessionRunner | None) -> float | None:
+    if run.status == "completed":
+        return 100.0
+    if runner is None or runner.ended.is_set() or runner.progress is None:
+        return None
+    return round(100.0 * runner.progress, 1)
 
 
 def _run(db: Session, user: User, run_id: int, action: str, detail: str = "") -> SessionRun:

@@ -120,7 +120,8 @@ def repetitions(desired_rad: np.ndarray, measured_rad: np.ndarray) -> np.ndarray
     counts = np.zeros(fingers, dtype=int)
     if n < 2:
         return counts
-    peak = np.nanmax(np.abs(desired_rad), axis=0)
+    # NaN (an open-loop protocol prescribes no angle) counts as rest: no cycles
+    peak = np.abs(np.nan_to_num(desired_rad)).max(axis=0)
     for i in range(fingers):
         if not peak[i] > 0.05:
             continue
