@@ -41,6 +41,11 @@ log = logging.getLogger(__name__)
 
 RANGE_BACKOFF_KPA_PER_RAD = 400.0
 """How much a chamber's pressure is cut per radian beyond the patient's range."""
+PUSH_PRESSURE_DROP_KPA = 5.0
+"""A chamber whose measured pressure fell more than this over the push window was letting
+the finger go (venting), and one more than twice this below its command is still filling:
+neither is holding the finger, so no ``patient_push`` (the pump's ripple, about 2 kPa, and
+a ramp's lag of a few kPa stay inside)."""
 HOLD_RELEASE_BAND_RAD = 0.02
 """A hold at an edge ends only with the finger this far back inside (four times the flex
 sensor's noise), so that noise about the edge does not release and re-engage it."""
@@ -75,6 +80,7 @@ class Alarm(StrEnum):
     ANGLE_SOFT_LIMIT = "angle_soft_limit"
     OVERSHOOT_HOLD = "overshoot_hold"
     PRESSURE_CAPPED = "pressure_capped"
+    PATIENT_PUSH = "patient_push"
     RESET = "reset"
     SOURCE_HOLD = "source_hold"
     SOURCE_RAMP = "source_ramp"
@@ -108,6 +114,7 @@ ALARMS: dict[Alarm, AlarmSpec] = {
     Alarm.ANGLE_SOFT_LIMIT: AlarmSpec(Priority.MEDIUM, False, "hold pressure in that direction"),
     Alarm.OVERSHOOT_HOLD: AlarmSpec(Priority.MEDIUM, False, "hold pressure in that direction"),
     Alarm.PRESSURE_CAPPED: AlarmSpec(Priority.LOW, False, "clip to the cap"),
+    Alarm.PATIENT_PUSH: AlarmSpec(Priority.MEDIUM, False, "vent that finger for yield_s"),
     Alarm.RESET: AlarmSpec(Priority.LOW, False, "resume from vented"),
     # Mirror mode: the healthy hand's source went quiet, step by step (docs/mirror.md).
     Alarm.SOURCE_HOLD: AlarmSpec(Priority.MEDIUM, False, "hold the last setpoint"),
@@ -159,6 +166,15 @@ class SafetyLimits:
         overshoot_margin_rad: a finger this far past its prescribed peak, or below its
             prescribed rest, is held (``overshoot_hold``) ...
         overshoot_hold_s: ... and if it stays there this long, vented (``overshoot``).
+        yield_to_push: watch for a patient pushing against the glove (``patient_push``):
+            on in assessments and active training, where the patient moves too.
+        push_rad, push_window_s: a finger moving this far against its chamber within
+            the window ...
+        push_min_kpa: ... while that chamber held throughout the window, and is commanded,
+            at least this much (and kept its pressure), its command did not fall over the
+            window, the other chamber's did not rise and the finger did not slow,
+            is the patient pushing against the glove (co-contraction, a spasm) ...
+        yield_s: ... and the glove yields: that finger is vented for this long.
     """
 
     max_a_kpa: float = CHAMBER_A_MAX_KPA
@@ -182,6 +198,11 @@ class SafetyLimits:
     oscillation_pressure_kpa: float = 10.0
     overshoot_margin_rad: float = 0.05
     overshoot_hold_s: float = 0.5
+    yield_to_push: bool = False
+    push_rad: float = 0.1
+    push_window_s: float = 0.2
+    push_min_kpa: float = 15.0
+    yield_s: float = 2.0
 
     def __post_init__(self) -> None:
         require_finite_in_range("max_a_kpa", self.max_a_kpa, 0.0, CHAMBER_A_MAX_KPA,
@@ -199,7 +220,8 @@ class SafetyLimits:
         require_finite_in_range("overshoot_margin_rad", self.overshoot_margin_rad, 0.0, 0.5)
         positive = ("max_angle_rate_rad_s", "jump_tolerance_rad", "stuck_s", "stuck_command_kpa",
                     "stale_s", "mismatch_kpa", "mismatch_s", "oscillation_error_rad",
-                    "oscillation_pressure_kpa", "overshoot_hold_s")  # fmt: skip
+                    "oscillation_pressure_kpa", "overshoot_hold_s", "push_rad", "push_window_s",
+                    "push_min_kpa", "yield_s")  # fmt: skip
         for name in positive:
             require_finite_in_range(name, getattr(self, name), 0.0, 1e6, low_inclusive=False)
         if self.missed_deadlines < 1 or self.stall_periods < 2:
@@ -404,6 +426,11 @@ class SafetySupervisor:
         self._prescription_level = np.full((N_FINGERS, 2), math.nan)
         self._overshoot_since = np.full((N_FINGERS, 2), math.nan)
         self._setpoint: FloatArray | None = None
+        window = max(round(self.limits.push_window_s / self.period_s), 1) + 1
+        # angle, sent A, sent B, measured A, measured B
+        self._push_history = np.full((window, N_FINGERS, 5), np.nan)
+        self._push_next = 0
+        self._yield_until = np.full(N_FINGERS, -math.inf)
         self._oscillation.reset()
         self._capping = False
         self._raised_since_latch: set[tuple[Alarm, int | None]] = set()
@@ -682,6 +709,8 @@ class SafetySupervisor:
             self._hold_at_range(a, b, angles, measured_kpa, now)
             if self._hold_to_prescription(a, b, angles, measured_kpa, now):
                 return None
+            if lim.yield_to_push:
+                self._yield_to_push(a, b, angles, measured_kpa, now)
             command = SupervisedCommand.issue(a, b)
             try:
                 self.driver.send(command)
@@ -756,6 +785,68 @@ class SafetySupervisor:
                   f"prescribed {edge} ({target[i]:.3f} rad) after "
                   f"{lim.overshoot_hold_s:g} s of holding", i)  # fmt: skip
         return True
+
+    @property
+    def yielding(self) -> np.ndarray:
+        """Per finger, whether the glove is yielding to the patient now (``patient_push``)."""
+        with self._lock:
+            return np.asarray(self.clock.now() < self._yield_until)
+
+    def _yield_to_push(self, a: FloatArray, b: FloatArray, angles: FloatArray,
+                       measured_kpa: FloatArray | None, now: float) -> None:  # fmt: skip
+        """A patient pushing against the glove makes it yield: vent that finger (in place
+        on ``a``, ``b``) for ``yield_s``, rather than fight (``patient_push``).
+
+        Pushing: over the last ``push_window_s`` the finger moved ``push_rad`` against a
+        chamber (extending against chamber A, flexing against chamber B) that
+
+        * held at least ``push_min_kpa`` throughout and is commanded at least that much,
+        * kept its pressure: it fell by no more than :data:`PUSH_PRESSURE_DROP_KPA`, and
+          holds what it is commanded, less twice that (a chamber still filling is the glove
+          acting: a controller braking a movement it made),
+        * and whose command did not fall, while the other chamber's did not rise,
+
+        and the finger moved no slower in the window's second half than in its first. A
+        pressure the glove lowered or is still venting, the other chamber driving, or the
+        glove braking a movement it made (the finger slows) explains such a movement;
+        nothing but the patient explains this one.
+        """
+        lim = self.limits
+        hist = self._push_history
+        oldest = hist[self._push_next]  # the window's start (NaN until it has filled)
+        middle = hist[(self._push_next + hist.shape[0] // 2) % hist.shape[0], :, 0]
+        measured = np.zeros((N_FINGERS, 2)) if measured_kpa is None else np.asarray(measured_kpa)
+        moved = angles - oldest[:, 0]
+        recent, earlier = angles - middle, middle - oldest[:, 0]
+        with np.errstate(invalid="ignore"):
+            lowest = np.minimum(np.min(hist[:, :, 3:], axis=0), measured)
+            sent = np.column_stack([a, b])
+            held = (
+                (np.minimum(lowest, sent) >= lim.push_min_kpa)
+                & (measured >= oldest[:, 3:] - PUSH_PRESSURE_DROP_KPA)  # not venting
+                & (measured >= sent - PUSH_PRESSURE_DROP_KPA * 2)  # nor still filling
+            )
+            against_a = ((moved <= -lim.push_rad) & (recent <= earlier) & held[:, 0]
+                         & (a >= oldest[:, 1]) & (b <= oldest[:, 2]))  # fmt: skip
+            against_b = ((moved >= lim.push_rad) & (recent >= earlier) & held[:, 1]
+                         & (b >= oldest[:, 2]) & (a <= oldest[:, 1]))  # fmt: skip
+        pushing = (against_a | against_b) & (now >= self._yield_until)
+        for i in np.flatnonzero(pushing):
+            chamber = "A" if against_a[i] else "B"
+            self._emit(Alarm.PATIENT_PUSH,
+                       f"{FINGERS[i]}: the patient pushed {abs(moved[i]):.2f} rad against "
+                       f"chamber {chamber} ({measured[i, 0 if chamber == 'A' else 1]:.0f} kPa) "
+                       f"in {lim.push_window_s:g} s; venting that finger for "
+                       f"{lim.yield_s:g} s", int(i))  # fmt: skip
+        self._yield_until[pushing] = now + lim.yield_s
+        yielding = now < self._yield_until
+        a[yielding] = 0.0
+        b[yielding] = 0.0
+        hist[self._push_next, :, 0] = angles
+        hist[self._push_next, :, 1] = a
+        hist[self._push_next, :, 2] = b
+        hist[self._push_next, :, 3:] = measured
+        self._push_next = (self._push_next + 1) % hist.shape[0]
 
     # -- watchdog ----------------------------------------------------------------
 

@@ -88,9 +88,36 @@ class RangeOfMotionIn(RangeOfMotion):
 class RangeOfMotionOut(BaseModel):
     id: int
     measured_at: datetime
-    flexion_rad: list[float]
-    extension_rad: list[float]
+    flexion_rad: list[float | None] = Field(description="per finger, rad; null where a glove "
+                                            "assessment could not measure it")  # fmt: skip
+    extension_rad: list[float | None]
     source: str
+    confirmed_at: datetime | None = Field(
+        description="when a therapist confirmed it (entered by hand: when entered); sessions "
+        "are limited to the newest confirmed measurement; null until then"
+    )
+    confirmed_by: str | None = Field(description="the full name of who confirmed it")
+    run_id: int | None = Field(description="the assessment session that measured it")
+
+
+class ResistanceOut(BaseModel):
+    """A finger's resistance index from a glove assessment (``docs/assessments.md``): NOT a
+    Modified Ashworth score."""
+
+    id: int
+    run_id: int | None
+    finger: str
+    measured_at: datetime
+    method: str
+    stiffness_n_m_rad: float = Field(description="static part: the finger's stiffness")
+    velocity_n_m_s_rad: float = Field(
+        description="velocity-dependent part: resistance growing with the stretch's speed "
+        "(a spasticity indicator)"
+    )
+    slow_kpa: float = Field(description="extra chamber-A pressure the slow stretch took, kPa")
+    fast_kpa: float = Field(description="extra chamber-A pressure the fast stretch took, kPa")
+    slow_rad_s: float = Field(description="the slow stretch's speed as measured, rad/s")
+    fast_rad_s: float = Field(description="the fast stretch's speed as measured, rad/s")
 
 
 class CalibrationOut(BaseModel):

@@ -10,6 +10,7 @@ from sqlalchemy.orm import Session
 
 from backend.api.access import may_see
 from backend.api.errors import BadRequest, Conflict
+from backend.assessments.service import confirmed_range
 from backend.patients.schemas import (
     CalibrationOut,
     PatientCreate,
@@ -29,7 +30,7 @@ from hardware.calibration import FlexCalibration
 
 
 def out(patient: Patient) -> PatientOut:
-    rom = patient.ranges[-1] if patient.ranges else None
+    rom = confirmed_range(patient)
     cal = patient.calibrations[-1] if patient.calibrations else None
     return PatientOut(
         id=patient.id,
@@ -51,6 +52,9 @@ def rom_out(rec: RangeOfMotionRecord) -> RangeOfMotionOut:
         flexion_rad=rec.flexion_rad,
         extension_rad=rec.extension_rad,
         source=rec.source,
+        confirmed_at=rec.confirmed_at,
+        confirmed_by=None if rec.confirmed_by is None else rec.confirmed_by.full_name,
+        run_id=rec.run_id,
     )
 
 

@@ -12,6 +12,7 @@ from backend.api.access import only_visible
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
+from backend.assessments.service import confirm_range as confirm_measured_range
 from backend.audit import audit
 from backend.patients import service
 from backend.patients.schemas import (
@@ -23,12 +24,14 @@ from backend.patients.schemas import (
     PlanOut,
     RangeOfMotionIn,
     RangeOfMotionOut,
+    ResistanceOut,
     TherapistAssignment,
 )
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
     RangeOfMotionRecord,
+    ResistanceRecord,
     TherapyPlan,
     User,
 )
@@ -124,8 +127,44 @@ def add_range(
 ) -> RangeOfMotionOut:
     patient = patient_for(db, user, patient_id, "create", "range_of_motion")
     rec = service.add_range_of_motion(patient, body)
+    rec.confirmed_by_id = user.id  # entered by a person: confirmed by them
     db.commit()
     return service.rom_out(rec)
+
+
+@router.post(
+    "/{patient_id}/range-of-motion/{record_id}/confirm",
+    summary="Confirm a range of motion a glove assessment measured: from now on sessions may "
+    "be limited to it (the newest confirmed one)",
+    responses={409: {"description": "confirmed already, or a finger has no value in it"}},
+)
+def confirm_range(
+    db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
+) -> RangeOfMotionOut:
+    patient = patient_for(db, user, patient_id, "update", "range_of_motion",
+                          f"confirm range of motion {record_id}")  # fmt: skip
+    record = db.get(RangeOfMotionRecord, record_id)
+    if record is None or record.patient_id != patient.id:
+        raise NotFound("range of motion", record_id)
+    confirm_measured_range(record, user)
+    db.commit()
+    return service.rom_out(record)
+
+
+@router.get(
+    "/{patient_id}/resistance",
+    summary="Every resistance index a glove assessment measured, oldest first (not a "
+    "Modified Ashworth score)",
+)
+def list_resistance(db: SessionDep, user: CurrentUser, patient_id: int) -> list[ResistanceOut]:
+    patient_for(db, user, patient_id, "read", "resistance_index")
+    rows = db.scalars(
+        select(ResistanceRecord)
+        .where(ResistanceRecord.patient_id == patient_id)
+        .order_by(ResistanceRecord.measured_at, ResistanceRecord.id)
+    ).all()
+    db.commit()
+    return [ResistanceOut.model_validate(r, from_attributes=True) for r in rows]
 
 
 @router.get("/{patient_id}/plans", summary="The patient's therapy plans, oldest first")

@@ -405,6 +405,7 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         .where(RangeOfMotionRecord.patient_id == patient.id)
         .where(RangeOfMotionRecord.measured_at >= start_at)
         .where(RangeOfMotionRecord.measured_at < end_at)
+        .where(RangeOfMotionRecord.confirmed_at.is_not(None))  # a measurement nobody confirmed
         .order_by(RangeOfMotionRecord.measured_at)
     )
     return TherapyHistory(

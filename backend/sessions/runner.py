@@ -135,7 +135,11 @@ class SessionRunner:
         unattended_pause_s: float,
         on_frame: Callable[[LoopSample], None] | None = None,
         on_end: Callable[[SessionRunner], None] | None = None,
+        store_result: Callable[[Session, SessionRunner, Any], None] | None = None,
     ) -> None:
+        """``store_result`` writes what a protocol session measured (an assessment's
+        results), in one transaction, when it completes and before its end is stored;
+        nothing when it does not complete."""
         self.engine = engine
         self.run_id = run_id
         self.station_id = station_id
@@ -146,6 +150,7 @@ class SessionRunner:
         self.unattended_pause_s = unattended_pause_s
         self._on_frame = on_frame
         self._on_end = on_end
+        self._store_result = store_result
         self._proc = LoopProcess(spec)
         self._recorder = SampleRecorder(engine, run_id)
         self._lock = threading.RLock()
@@ -403,6 +408,10 @@ class SessionRunner:
             self._thread.join()  # the recorder is the pump's alone until it has stopped
         self._proc.stop()
         self._pump_remaining()
+        result = self._proc.result
+        if status == "completed" and result is not None and self._store_result is not None:
+            store = self._store_result
+            self._write(lambda db: store(db, self, result))
         for attempt in range(FINISH_ATTEMPTS):
             try:
                 self._recorder.flush()

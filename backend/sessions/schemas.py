@@ -7,6 +7,7 @@ from typing import Annotated, Any, Literal, cast
 
 from pydantic import BaseModel, ConfigDict, Field
 
+from hardware.assessment import TESTS as ASSESSMENT_TESTS
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
 from pamcore.identification import IDENTIFICATION_MAX_A_KPA, IDENTIFICATION_MAX_B_KPA
 from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS
@@ -163,8 +164,36 @@ class IdentificationParameters(BaseModel):
     seed: Annotated[int, Field(ge=0, le=2**31 - 1, description="the validation part's levels")] = 0
 
 
+AssessmentTest = Literal["active_range", "passive_range", "resistance"]
+
+
+class AssessmentParameters(BaseModel):
+    """Glove assessments (``docs/assessments.md``): the active and passive range of motion
+    of all five fingers, and the resistance index of the fingers asked for; at most about
+    a minute. The passive test and the resistance index need each finger's confirmed range
+    of motion; the active test needs none."""
+
+    model_config = _IN
+
+    mode: Literal["assessment"] = "assessment"
+    tests: Annotated[list[AssessmentTest], Field(min_length=1, max_length=3)] = Field(
+        default_factory=lambda: cast("list[AssessmentTest]", list(ASSESSMENT_TESTS))
+    )
+    fingers: Annotated[list[Finger], Field(min_length=1, max_length=5,
+                                           description="the resistance index's fingers")] = Field(
+        default_factory=lambda: cast("list[Finger]", list(FINGERS))
+    )  # fmt: skip
+    passive_max_a_kpa: Annotated[
+        float, Field(ge=20.0, le=CHAMBER_A_MAX_KPA, description="the passive flexion's top, kPa")
+    ] = 150.0
+    passive_max_b_kpa: Annotated[
+        float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="the passive extension's top, kPa")
+    ] = 50.0
+
+
 ModeParameters = Annotated[
-    PassiveParameters | MirrorParameters | IdentificationParameters, Field(discriminator="mode")
+    PassiveParameters | MirrorParameters | IdentificationParameters | AssessmentParameters,
+    Field(discriminator="mode"),
 ]
 
 

@@ -21,6 +21,7 @@ from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
 from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.assessments.service import assessment_spec, patient_range, store_outcome
 from backend.mirror.service import playback
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
@@ -48,7 +49,7 @@ from pamcore.controllers import ControllerSetup
 from pamcore.hand_model import HAND_MODEL_CONTROLLERS, TARGET_FRACTION, HandModel, with_hand_model
 from pamcore.identification import identification_commands
 from pamcore.mirror import MirrorMapping
-from pamcore.parameters import FINGERS, N_FINGERS, table2_arrays
+from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
@@ -59,14 +60,6 @@ Dependency = Literal["patient_id", "station_id", "booking_id", "started_by_id", 
 
 LOOP_PERIOD_S = 0.01
 """The paper's 100 Hz control rate."""
-
-
-def patient_range(patient: Patient) -> tuple[np.ndarray, np.ndarray]:
-    """The newest measured range of motion, or Table 2's when none was measured."""
-    if patient.ranges:
-        rom = patient.ranges[-1]
-        return np.asarray(rom.flexion_rad), np.asarray(rom.extension_rad)
-    return table2_arrays()
 
 
 def refuse_beyond_range(patient: Patient, params: BaseModel) -> None:
@@ -126,6 +119,10 @@ def passive_spec(
         LOOP_PERIOD_S,
         duration_s=trajectory.duration_s,
     )
+
+
+def store_assessment(db: Session, runner: SessionRunner, result: Any) -> None:
+    store_outcome(db, runner.run_id, runner.patient_id, result)
 
 
 OPEN_LOOP = "open-loop"
@@ -347,13 +344,15 @@ class SessionRegistry:
             spec = mirror_spec(db, station, patient, params, body.controller, self)
         elif params.mode == "identification":
             spec = identification_spec(station.driver, patient, params)
+        elif params.mode == "assessment":
+            spec = assessment_spec(station.driver, patient, params, body.controller)
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
         spec, reused = plan_hand(db, patient, body.controller, spec, self.settings.identify_hand)
         self._claim(station.id, patient.id)
         try:
             settings: dict[str, Any] = {"parameters": params.model_dump(mode="json")}
-            if spec.protocol is None:
+            if spec.setup is not None:  # a controller runs (an open-loop protocol has none)
                 settings["controller"] = body.controller.model_dump(mode="json")
             if isinstance(params, MirrorParameters) and isinstance(params.source, TakeSource):
                 take = db.get(TakeRecord, params.source.take_id)  # checked by mirror_spec
@@ -361,7 +360,7 @@ class SessionRegistry:
             run_id = start_run(
                 self.engine,
                 params.mode,
-                body.controller.name if spec.protocol is None else OPEN_LOOP,
+                body.controller.name if spec.setup is not None else OPEN_LOOP,
                 patient_id=patient.id,
                 station_id=station.id,
                 booking_id=None if booking is None else booking.id,
@@ -388,6 +387,7 @@ class SessionRegistry:
                 self.settings.unattended_pause_s,
                 frame,
                 self._ended,
+                store_assessment if params.mode == "assessment" else None,
             )
             try:
                 runner.start()

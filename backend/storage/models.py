@@ -122,7 +122,13 @@ class Patient(Base):
 
 
 class RangeOfMotionRecord(Base):
-    """A measured range of motion per finger (Table 2's columns), rad."""
+    """A measured range of motion per finger (Table 2's columns), rad.
+
+    Sessions are limited to the newest *confirmed* one. One entered by a person is confirmed
+    as it is entered; one a glove assessment measured (``run_id``) waits, unconfirmed, until a
+    therapist confirms it. A finger a measurement could not give is ``None`` in its lists
+    (such a record cannot be confirmed).
+    """
 
     __tablename__ = "range_of_motion"
 
@@ -133,7 +139,39 @@ class RangeOfMotionRecord(Base):
     flexion_rad: Mapped[list[float]] = mapped_column(JSON)
     extension_rad: Mapped[list[float]] = mapped_column(JSON)
     source: Mapped[str] = mapped_column(String(32), default="manual")
+    confirmed_at: Mapped[datetime | None] = mapped_column(default=utcnow)
+    confirmed_by_id: Mapped[int | None] = mapped_column(
+        ForeignKey("app_user.id", ondelete="SET NULL"), default=None
+    )
+    run_id: Mapped[int | None] = mapped_column(
+        ForeignKey("session_run.id", ondelete="SET NULL"), default=None
+    )
+    """The assessment session that measured it; ``None`` for one entered by hand."""
     patient: Mapped[Patient] = relationship(back_populates="ranges")
+    confirmed_by: Mapped[User | None] = relationship()
+
+
+class ResistanceRecord(Base):
+    """A finger's resistance index from a glove assessment (``pamcore.assessment``): not a
+    Modified Ashworth score."""
+
+    __tablename__ = "resistance_index"
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
+                                            index=True)  # fmt: skip
+    run_id: Mapped[int | None] = mapped_column(
+        ForeignKey("session_run.id", ondelete="SET NULL"), default=None
+    )
+    finger: Mapped[str] = mapped_column(String(8))
+    measured_at: Mapped[datetime] = mapped_column(default=utcnow)
+    method: Mapped[str] = mapped_column(String(32), default="glove-resistance")
+    stiffness_n_m_rad: Mapped[float] = mapped_column(Float)
+    velocity_n_m_s_rad: Mapped[float] = mapped_column(Float)
+    slow_kpa: Mapped[float] = mapped_column(Float)
+    fast_kpa: Mapped[float] = mapped_column(Float)
+    slow_rad_s: Mapped[float] = mapped_column(Float)
+    fast_rad_s: Mapped[float] = mapped_column(Float)
 
 
 class CalibrationRecord(Base):

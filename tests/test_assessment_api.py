@@ -1,0 +1,129 @@
+"""Assessment sessions through the API, on the simulated glove with a simulated patient: a
+finger without a confirmed range is a 422 naming it, with nothing stored; what a completed
+assessment measured waits unconfirmed until a therapist confirms it, and only then limits
+the patient's sessions; the resistance index is stored per finger."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import func, select
+from sqlalchemy.orm import Session
+
+from backend.storage.database import make_engine
+from backend.storage.models import RangeOfMotionRecord, ResistanceRecord, SessionRun
+from tests.api_helpers import ApiRig, api_rig
+
+V = "/api/v1"
+PATIENT = {"flexion_capacity_n_m": [0.02, 0.05, 0.04, 0.05, 0.02], "extension_capacity_n_m": 0.01}
+
+
+def _start(rig: ApiRig, headers: dict[str, str], patient_id: int, **params: Any) -> Any:
+    return rig.client.post(f"{V}/sessions", headers=headers, json={
+        "patient_id": patient_id, "station_id": rig.station_id,
+        "parameters": {"mode": "assessment", **params}})  # fmt: skip
+
+
+def _wait_completed(rig: ApiRig, headers: dict[str, str], run_id: int, timeout_s: float) -> Any:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        run = rig.client.get(f"{V}/sessions/{run_id}", headers=headers).json()
+        if run["status"] not in ("running",):
+            return run
+        time.sleep(0.5)
+    raise AssertionError(f"session {run_id} still running")
+
+
+def _count(rig: ApiRig, model: type, patient_id: int) -> int:
+    engine = make_engine(rig.settings.database_url)
+    with Session(engine) as db:
+        n = db.scalar(select(func.count()).select_from(model).where(
+            model.patient_id == patient_id))  # type: ignore[attr-defined]  # fmt: skip
+    engine.dispose()
+    return int(n or 0)
+
+
+def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirmed(
+    tmp_path: Path,
+) -> None:
+    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
+                 unattended_pause_s=600.0) as rig:  # fmt: skip
+        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
+                             json={"driver": {"type": "simulated", "seed": 3,
+                                              "patient": PATIENT}})  # fmt: skip
+        assert r.status_code == 200, r.text
+        _, headers = rig.therapist("t.assess")
+        pid = rig.patient(headers, "P-ASSESS")
+
+        # No confirmed range: the passive test and the resistance index are refused, naming
+        # the finger, and nothing is stored (not even a run).
+        r = _start(rig, headers, pid, tests=["passive_range"])
+        assert r.status_code == 422, r.text
+        assert r.json()["detail"][0]["loc"] == ["body", "parameters", "fingers"]
+        assert "the thumb has no confirmed range of motion" in r.json()["detail"][0]["msg"]
+        r = _start(rig, headers, pid, tests=["resistance"], fingers=["ring", "little"])
+        assert r.status_code == 422 and "the ring has no confirmed" in r.text
+        assert _count(rig, SessionRun, pid) == 0 and _count(rig, RangeOfMotionRecord, pid) == 0
+
+        # The active test needs no range; its result waits for a therapist.
+        r = _start(rig, headers, pid, tests=["active_range"])
+        assert r.status_code == 201, r.text
+        run = _wait_completed(rig, headers, r.json()["id"], 60.0)
+        assert run["status"] == "completed", run
+        assert run["end_reason"] == "the assessment ran to its end"
+        ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
+        assert len(ranges) == 1
+        active = ranges[0]
+        assert active["source"] == "glove, active" and active["run_id"] == run["id"]
+        assert active["confirmed_at"] is None and active["confirmed_by"] is None
+        assert 0.3 < active["flexion_rad"][1] < 0.8  # the index, by the patient's own torque
+        assert active["flexion_rad"][0] < active["flexion_rad"][1]  # a weaker thumb
+        patient = rig.client.get(f"{V}/patients/{pid}", headers=headers).json()
+        assert patient["range_of_motion"] is None  # unconfirmed: sessions still use Table 2
+        passive = {"mode": "passive", "peak_rad": 1.0, "period_s": 8.0, "repetitions": 1}
+        passive_start = {"patient_id": pid, "station_id": rig.station_id, "parameters": passive}
+
+        url = f"{V}/patients/{pid}/range-of-motion/{active['id']}/confirm"
+        r = rig.client.post(url, headers=headers)
+        assert r.status_code == 200, r.text
+        assert r.json()["confirmed_by"] == "T.Assess" and r.json()["confirmed_at"]
+        assert rig.client.post(url, headers=headers).status_code == 409
+        patient = rig.client.get(f"{V}/patients/{pid}", headers=headers).json()
+        assert patient["range_of_motion"]["id"] == active["id"]
+        # now a peak beyond the confirmed (active) range is refused, naming the finger
+        r = rig.client.post(f"{V}/sessions", headers=headers, json=passive_start)
+        assert r.status_code == 422 and "beyond the thumb's measured flexion" in r.text
+
+        # The therapist measures the passive range with a goniometer (confirmed as entered);
+        # with it, all three tests on all five fingers, in under two minutes.
+        goniometer = {"flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4], "source": "goniometer, passive",
+                      "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2]}  # fmt: skip
+        r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers,
+                            json=goniometer)  # fmt: skip
+        assert r.status_code == 201 and r.json()["confirmed_by"] == "T.Assess", r.text
+        confirmed = r.json()
+        t0 = time.monotonic()
+        r = _start(rig, headers, pid)
+        assert r.status_code == 201, r.text
+        run = _wait_completed(rig, headers, r.json()["id"], 150.0)
+        assert run["status"] == "completed", run
+        assert time.monotonic() - t0 < 120.0
+        ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
+        new = [x for x in ranges if x["run_id"] == run["id"]]
+        assert sorted(x["source"] for x in new) == ["glove, active", "glove, passive"]
+        assert all(x["confirmed_at"] is None for x in new)
+        got = {x["source"]: x for x in new}
+        # the glove takes the fingers no further than the confirmed range plus the margin
+        for f_passive, f_confirmed in zip(got["glove, passive"]["flexion_rad"],
+                                          confirmed["flexion_rad"], strict=True):  # fmt: skip
+            assert 0.8 < f_passive <= f_confirmed + 0.1 + 0.03
+        index = rig.client.get(f"{V}/patients/{pid}/resistance", headers=headers).json()
+        assert [x["finger"] for x in index] == ["thumb", "index", "middle", "ring", "little"]
+        for x in index:
+            assert x["run_id"] == run["id"] and x["method"] == "glove-resistance"
+            assert x["velocity_n_m_s_rad"] > 0.0 and x["fast_kpa"] > x["slow_kpa"]
+        assert _count(rig, ResistanceRecord, pid) == 5
+        patient = rig.client.get(f"{V}/patients/{pid}", headers=headers).json()
+        assert patient["range_of_motion"]["id"] == confirmed["id"]  # still the confirmed one
