@@ -29,9 +29,10 @@ from typing import Literal
 
 import numpy as np
 
-from hardware.driver import SensorFrame
-from hardware.protocol_run import RELAX, Protocol, ProtocolStep
-from hardware.safety import SafetySupervisor
+from hardware.clock import Clock
+from hardware.driver import GloveDriver, SensorFrame
+from hardware.protocol_run import RELAX, Protocol, ProtocolRun, ProtocolStep, ProtocolStoppedError
+from hardware.safety import SafetyLimits, SafetySupervisor
 from pamcore.assessment import (
     ResistanceIndex,
     StretchPlan,
@@ -331,3 +332,55 @@ class AssessmentProtocol(Protocol):
 
     def result(self) -> AssessmentOutcome:
         return self.outcome
+
+
+def assessment_limits(flexion_rad: FloatArray, extension_rad: FloatArray) -> SafetyLimits:
+    """The supervisor's limits for an assessment: the confirmed range plus
+    :data:`PASSIVE_MARGIN_RAD`, and yielding to a patient who pushes against the glove."""
+    margin = PASSIVE_MARGIN_RAD
+    return SafetyLimits(flexion_limit_rad=np.asarray(flexion_rad) + margin,
+                        extension_limit_rad=np.asarray(extension_rad) + margin,
+                        yield_to_push=True)  # fmt: skip
+
+
+def make_assessment(
+    tests: tuple[Test, ...],
+    flexion_rad: FloatArray,
+    extension_rad: FloatArray,
+    resistance_fingers: np.ndarray,
+    model: PamModel,
+    controller: str,
+    nodes: int = 10,
+    seed: int = 0,
+    passive_max_a_kpa: float = 150.0,
+    passive_max_b_kpa: float = 50.0,
+) -> tuple[AssessmentProtocol, ControllerSetup, SafetyLimits]:
+    """The assessment of a patient with this confirmed range: its protocol, the resistance
+    test's controller setup (RBF centres over the stretch) and the supervisor's limits."""
+    flex = np.asarray(flexion_rad, dtype=np.float64)
+    tested = np.asarray(resistance_fingers, dtype=bool)
+    plan = stretch_plan(np.where(tested, flex, 0.0))
+    setup = ControllerSetup(model, np.stack([plan.angle_rad, plan.velocity_rad_s], axis=2),
+                            nodes=nodes, seed=seed, flexion_rad=flex,
+                            extension_rad=np.asarray(extension_rad))  # fmt: skip
+    protocol = AssessmentProtocol(tests, flex, tested, controller, setup, model,
+                                  passive_max_a_kpa, passive_max_b_kpa)  # fmt: skip
+    return protocol, setup, assessment_limits(flex, extension_rad)
+
+
+def run_assessment(driver: GloveDriver, supervisor: SafetySupervisor,
+                   protocol: AssessmentProtocol, clock: Clock) -> AssessmentOutcome:  # fmt: skip
+    """Run ``protocol`` on ``driver`` (connected) in this thread, stopping at a fault.
+
+    Raises:
+        ProtocolStoppedError: naming the alarm, if the supervisor latched one.
+    """
+    run = ProtocolRun(driver, protocol, supervisor, protocol.dt, clock, stop_on_fault=True)
+    run.warm_up()
+    try:
+        run.run()
+    finally:
+        supervisor.vent()
+    if run.stopped_by is not None:
+        raise ProtocolStoppedError(run.stopped_by, protocol.result())
+    return protocol.result()

@@ -10,21 +10,26 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from hardware.assessment import PASSIVE_MARGIN_RAD, AssessmentOutcome, AssessmentProtocol
+from hardware.assessment import (
+    PASSIVE_MARGIN_RAD,
+    AssessmentOutcome,
+    Test,
+    make_assessment,
+    run_assessment,
+)
 from hardware.clock import VirtualClock
 from hardware.config import SimulatedGloveConfig, SimulatedPatientConfig
 from hardware.drivers.simulated import SimulatedGlove
-from hardware.protocol_run import ProtocolRun
-from hardware.safety import Alarm, SafetyLimits, SafetySupervisor
-from pamcore.assessment import FAST_SPEED_RAD_S, SLOW_SPEED_RAD_S, stretch_plan
-from pamcore.controllers import DEFAULT_CONTROLLER, ControllerSetup
+from hardware.safety import Alarm, SafetySupervisor
+from pamcore.assessment import FAST_SPEED_RAD_S, SLOW_SPEED_RAD_S
+from pamcore.controllers import DEFAULT_CONTROLLER
 from pamcore.identification import plant_toml
 from pamcore.model import solve_static_angle
 from pamcore.parameters import N_FINGERS, table2_arrays
 from pamcore.plant import K_CUB, K_FLEX, K_LIN, pack_parameters, pam_model
 from pamcore.plant_config import PlantConfig
 
-ALL = ("active_range", "passive_range", "resistance")
+ALL: tuple[Test, ...] = ("active_range", "passive_range", "resistance")
 
 
 def _assess(
@@ -32,7 +37,7 @@ def _assess(
     plant: PlantConfig,
     seed: int = 0,
     patient: SimulatedPatientConfig | None = None,
-    tests: tuple[str, ...] = ALL,
+    tests: tuple[Test, ...] = ALL,
     glove_type: type[SimulatedGlove] = SimulatedGlove,
 ) -> tuple[AssessmentOutcome, SafetySupervisor, float]:
     """The assessment as a session runs it (the supervisor with the session's limits), on a
@@ -43,22 +48,13 @@ def _assess(
     glove = glove_type(SimulatedGloveConfig(plant=path, seed=seed, patient=patient), clock)
     glove.connect()
     flex, ext = table2_arrays()
-    margin = PASSIVE_MARGIN_RAD
-    limits = SafetyLimits(flexion_limit_rad=flex + margin, extension_limit_rad=ext + margin,
-                          yield_to_push=True)  # fmt: skip
-    supervisor = SafetySupervisor(glove, limits, clock=clock)
+    everyone = np.ones(N_FINGERS, dtype=bool)
     model = pam_model(PlantConfig.paper_twin())
-    plan = stretch_plan(flex)
-    setup = ControllerSetup(model, np.stack([plan.angle_rad, plan.velocity_rad_s], axis=2),
-                            flexion_rad=flex, extension_rad=ext)  # fmt: skip
-    protocol = AssessmentProtocol(tests, flex, np.ones(N_FINGERS, dtype=bool), DEFAULT_CONTROLLER,  # type: ignore[arg-type]
-                                  setup, model, 150.0, 50.0)  # fmt: skip
-    run = ProtocolRun(glove, protocol, supervisor, 0.01, clock, stop_on_fault=True)
-    run.warm_up()
-    run.run()
+    protocol, _, limits = make_assessment(tests, flex, ext, everyone, model, DEFAULT_CONTROLLER)
+    supervisor = SafetySupervisor(glove, limits, clock=clock)
+    outcome = run_assessment(glove, supervisor, protocol, clock)
     glove.disconnect()
-    assert run.finished, run.stopped_by
-    return protocol.result(), supervisor, clock.now()
+    return outcome, supervisor, clock.now()
 
 
 class SpasmGlove(SimulatedGlove):

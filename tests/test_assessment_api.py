@@ -36,11 +36,11 @@ def _wait_completed(rig: ApiRig, headers: dict[str, str], run_id: int, timeout_s
     raise AssertionError(f"session {run_id} still running")
 
 
-def _count(rig: ApiRig, model: type, patient_id: int) -> int:
-    engine = make_engine(rig.settings.database_url)
+def _count(rig: ApiRig, model: type[SessionRun | RangeOfMotionRecord | ResistanceRecord],
+           patient_id: int) -> int:  # fmt: skip
+    engine = make_engine(rig.settings.resolved_database_url())
     with Session(engine) as db:
-        n = db.scalar(select(func.count()).select_from(model).where(
-            model.patient_id == patient_id))  # type: ignore[attr-defined]  # fmt: skip
+        n = db.scalar(select(func.count()).select_from(model).where(model.patient_id == patient_id))
     engine.dispose()
     return int(n or 0)
 

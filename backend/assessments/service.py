@@ -23,12 +23,9 @@ from sqlalchemy.orm import Session
 from backend.api.errors import BadRequest, Conflict
 from backend.sessions.schemas import AssessmentParameters, ControllerSettings
 from backend.storage.models import Patient, RangeOfMotionRecord, ResistanceRecord, User, utcnow
-from hardware.assessment import PASSIVE_MARGIN_RAD, AssessmentOutcome, AssessmentProtocol
+from hardware.assessment import AssessmentOutcome, make_assessment
 from hardware.config import load_driver_config
 from hardware.process import LoopSpec
-from hardware.safety import SafetyLimits
-from pamcore.assessment import stretch_plan
-from pamcore.controllers import ControllerSetup
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS, table2_arrays
 from pamcore.plant import pam_model
@@ -82,16 +79,10 @@ def assessment_spec(
     if "resistance" in tests:
         flexion = _require_ranges(patient, list(params.fingers), "resistance index")
     tested = np.array([name in params.fingers for name in FINGERS])
-    model = pam_model(PlantConfig.paper_twin())
-    plan = stretch_plan(np.where(tested, flexion, 0.0))
-    setup = ControllerSetup(model, np.stack([plan.angle_rad, plan.velocity_rad_s], axis=2),
-                            nodes=controller.nodes, seed=controller.seed, flexion_rad=flexion,
-                            extension_rad=extension)  # fmt: skip
-    limits = SafetyLimits(flexion_limit_rad=flexion + PASSIVE_MARGIN_RAD,
-                          extension_limit_rad=extension + PASSIVE_MARGIN_RAD,
-                          yield_to_push=True)  # fmt: skip
-    protocol = AssessmentProtocol(tests, flexion, tested, controller.name, setup, model,
-                                  params.passive_max_a_kpa, params.passive_max_b_kpa)  # fmt: skip
+    protocol, setup, limits = make_assessment(
+        tests, flexion, extension, tested, pam_model(PlantConfig.paper_twin()), controller.name,
+        controller.nodes, controller.seed, params.passive_max_a_kpa, params.passive_max_b_kpa,
+    )  # fmt: skip
     return LoopSpec(load_driver_config(driver), controller.name, setup, None, limits,
                     protocol=protocol)  # fmt: skip
 
