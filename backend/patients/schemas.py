@@ -85,12 +85,9 @@ class RangeOfMotionIn(RangeOfMotion):
     )
 
 
-class RangeOfMotionOut(BaseModel):
+class _RangeRecordOut(BaseModel):
     id: int
     measured_at: datetime
-    flexion_rad: list[float | None] = Field(description="per finger, rad; null where a glove "
-                                            "assessment could not measure it")  # fmt: skip
-    extension_rad: list[float | None]
     source: str
     confirmed_at: datetime | None = Field(
         description="when a therapist confirmed it (entered by hand: when entered); sessions "
@@ -98,6 +95,21 @@ class RangeOfMotionOut(BaseModel):
     )
     confirmed_by: str | None = Field(description="the full name of who confirmed it")
     run_id: int | None = Field(description="the assessment session that measured it")
+
+
+class RangeOfMotionOut(_RangeRecordOut):
+    """A range of motion with every finger's value: one entered, or a confirmed one."""
+
+    flexion_rad: list[float]
+    extension_rad: list[float]
+
+
+class MeasuredRangeOut(_RangeRecordOut):
+    """Any stored range of motion, confirmed or not."""
+
+    flexion_rad: list[float | None] = Field(description="per finger, rad; null where a glove "
+                                            "assessment could not measure it")  # fmt: skip
+    extension_rad: list[float | None]
 
 
 class ResistanceOut(BaseModel):

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from datetime import UTC, timedelta
+from typing import TypeVar
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
@@ -13,6 +14,7 @@ from backend.api.errors import BadRequest, Conflict
 from backend.assessments.service import confirmed_range
 from backend.patients.schemas import (
     CalibrationOut,
+    MeasuredRangeOut,
     PatientCreate,
     PatientOut,
     PatientUpdate,
@@ -45,8 +47,13 @@ def out(patient: Patient) -> PatientOut:
     )
 
 
-def rom_out(rec: RangeOfMotionRecord) -> RangeOfMotionOut:
-    return RangeOfMotionOut(
+_RangeOut = TypeVar("_RangeOut", RangeOfMotionOut, MeasuredRangeOut)
+
+
+def rom_out(rec: RangeOfMotionRecord, as_: type[_RangeOut] = RangeOfMotionOut) -> _RangeOut:  # type: ignore[assignment]
+    """The record as ``as_``: :class:`RangeOfMotionOut` for one with every finger's value (one
+    entered or confirmed), :class:`MeasuredRangeOut` for any."""
+    return as_(
         id=rec.id,
         measured_at=rec.measured_at,
         flexion_rad=rec.flexion_rad,

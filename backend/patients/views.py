@@ -17,6 +17,7 @@ from backend.audit import audit
 from backend.patients import service
 from backend.patients.schemas import (
     CalibrationOut,
+    MeasuredRangeOut,
     PatientCreate,
     PatientOut,
     PatientUpdate,
@@ -111,10 +112,10 @@ def assign_therapists(
 @router.get(
     "/{patient_id}/range-of-motion", summary="Every range-of-motion measurement, oldest first"
 )
-def list_ranges(db: SessionDep, user: CurrentUser, patient_id: int) -> list[RangeOfMotionOut]:
+def list_ranges(db: SessionDep, user: CurrentUser, patient_id: int) -> list[MeasuredRangeOut]:
     patient = patient_for(db, user, patient_id, "read", "range_of_motion")
     db.commit()
-    return [service.rom_out(r) for r in patient.ranges]
+    return [service.rom_out(r, MeasuredRangeOut) for r in patient.ranges]
 
 
 @router.post(

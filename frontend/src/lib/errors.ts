@@ -19,7 +19,7 @@ export interface ApiErrorInfo {
   retryAfterS: number | null;
 }
 
-const UNION_TAGS = new Set(["passive", "mirror"]);
+const UNION_TAGS = new Set(["passive", "mirror", "identification", "assessment"]);
 
 export function fieldPath(loc: unknown): string {
   if (!Array.isArray(loc)) return "";

@@ -1,6 +1,7 @@
 import { useState } from "preact/hooks";
 import { api, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
+import { AssessmentCard } from "../components/Assessments";
 import { CalibrationForm } from "../components/CalibrationForm";
 import { PatientForm } from "../components/PatientForm";
 import { PlansCard } from "../components/Plans";
@@ -38,6 +39,10 @@ export function PatientPage({ id }: { id: number }) {
     ranges.reload();
     setRecording("");
   };
+  // confirmed measurements before the one in use, newest first (unconfirmed: the assessments card)
+  const earlier = (ranges.data ?? [])
+    .filter((r) => r.confirmed_at !== null && r.id !== p.range_of_motion?.id)
+    .reverse();
 
   return (
     <div class="page">
@@ -91,12 +96,14 @@ export function PatientPage({ id }: { id: number }) {
             {recording === "rom" ? "Cancel" : "Record a measurement"}
           </button>
         </div>
-        <p class="muted small">Sessions are limited to the newest measurement: a peak beyond a finger's flexion is refused.</p>
+        <p class="muted small">
+          Sessions are limited to the newest confirmed measurement: a peak beyond a finger's flexion is refused.
+        </p>
         {recording === "rom" ? <RangeForm patientId={p.id} current={p.range_of_motion} onDone={reload} /> : null}
         <table class="stats" data-testid="rom-table">
           <caption>
             {p.range_of_motion
-              ? `Newest, ${formatDateTime(p.range_of_motion.measured_at)} (${p.range_of_motion.source})`
+              ? `Newest confirmed, ${formatDateTime(p.range_of_motion.measured_at)} (${p.range_of_motion.source})`
               : "Not measured: sessions use the paper's Table 2 range until it is."}
           </caption>
           <thead>
@@ -116,9 +123,9 @@ export function PatientPage({ id }: { id: number }) {
             ))}
           </tbody>
         </table>
-        {ranges.data && ranges.data.length > 1 ? (
+        {earlier.length > 0 ? (
           <details>
-            <summary>Earlier measurements ({ranges.data.length - 1})</summary>
+            <summary>Earlier measurements ({earlier.length})</summary>
             <table class="list">
               <thead>
                 <tr>
@@ -132,10 +139,7 @@ export function PatientPage({ id }: { id: number }) {
                 </tr>
               </thead>
               <tbody>
-                {ranges.data
-                  .slice(0, -1)
-                  .reverse()
-                  .map((r) => (
+                {earlier.map((r) => (
                     <tr key={r.id}>
                       <th scope="row">{formatDateTime(r.measured_at)}</th>
                       <td>{r.source}</td>
@@ -151,6 +155,8 @@ export function PatientPage({ id }: { id: number }) {
           </details>
         ) : null}
       </section>
+
+      <AssessmentCard patient={p} ranges={ranges.data ?? []} onChange={reload} />
 
       <section class="card" aria-labelledby="cal-title">
         <div class="section-head">
