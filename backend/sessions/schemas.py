@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal, cast
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from hardware.assessment import TESTS as ASSESSMENT_TESTS
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
@@ -189,6 +189,14 @@ class AssessmentParameters(BaseModel):
     passive_max_b_kpa: Annotated[
         float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="the passive extension's top, kPa")
     ] = 50.0
+
+    @field_validator("tests", "fingers")
+    @classmethod
+    def _once_each(cls, values: list[str]) -> list[str]:
+        twice = sorted({v for v in values if values.count(v) > 1})
+        if twice:
+            raise ValueError(f"{', '.join(twice)} given more than once")
+        return values
 
 
 ModeParameters = Annotated[

@@ -5,8 +5,9 @@ import { LIVE_STATUSES } from "../api/types";
 import type { components } from "../api/schema";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { formatDateTime } from "../lib/time";
-import { formatDeg, formatNumber } from "../lib/units";
+import { formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
+import { RangeHistory } from "./RangeHistory";
 
 type Test = NonNullable<components["schemas"]["AssessmentParameters"]["tests"]>[number];
 type MeasuredRange = components["schemas"]["MeasuredRangeOut"];
@@ -174,38 +175,15 @@ export function AssessmentCard({
       {waiting.length === 0 ? (
         <p class="muted">None. Sessions are limited to the newest confirmed range.</p>
       ) : (
-        <table class="list" data-testid="unconfirmed-ranges">
-          <thead>
-            <tr>
-              <th scope="col">Measured</th>
-              <th scope="col">Method</th>
-              {FINGERS.map((f) => (
-                <th key={f} scope="col">
-                  {FINGER_LABEL[f]} flex / ext
-                </th>
-              ))}
-              <th scope="col" />
-            </tr>
-          </thead>
-          <tbody>
-            {waiting.map((r) => (
-              <tr key={r.id}>
-                <th scope="row">{formatDateTime(r.measured_at)}</th>
-                <td>{r.source}</td>
-                {FINGERS.map((f, i) => (
-                  <td key={f}>
-                    {formatDeg(r.flexion_rad[i])} / {formatDeg(r.extension_rad[i])}
-                  </td>
-                ))}
-                <td>
-                  <button type="button" onClick={() => void confirm(r)}>
-                    Confirm as the patient's range
-                  </button>
-                </td>
-              </tr>
-            ))}
-          </tbody>
-        </table>
+        <RangeHistory
+          ranges={waiting}
+          testId="unconfirmed-ranges"
+          action={(r) => (
+            <button type="button" onClick={() => void confirm(r)}>
+              Confirm as the patient's range
+            </button>
+          )}
+        />
       )}
 
       <h3>Resistance index, newest per finger</h3>

@@ -7,6 +7,7 @@ import { PatientForm } from "../components/PatientForm";
 import { PlansCard } from "../components/Plans";
 import { ProgressCharts } from "../components/Progress";
 import { RangeForm } from "../components/RangeForm";
+import { RangeHistory } from "../components/RangeHistory";
 import { TherapistAssignment } from "../components/TherapistAssignment";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { href } from "../lib/router";
@@ -126,32 +127,7 @@ export function PatientPage({ id }: { id: number }) {
         {earlier.length > 0 ? (
           <details>
             <summary>Earlier measurements ({earlier.length})</summary>
-            <table class="list">
-              <thead>
-                <tr>
-                  <th scope="col">Measured</th>
-                  <th scope="col">Method</th>
-                  {FINGERS.map((f) => (
-                    <th key={f} scope="col">
-                      {FINGER_LABEL[f]} flex / ext
-                    </th>
-                  ))}
-                </tr>
-              </thead>
-              <tbody>
-                {earlier.map((r) => (
-                    <tr key={r.id}>
-                      <th scope="row">{formatDateTime(r.measured_at)}</th>
-                      <td>{r.source}</td>
-                      {FINGERS.map((f, i) => (
-                        <td key={f}>
-                          {formatDeg(r.flexion_rad[i])} / {formatDeg(r.extension_rad[i])}
-                        </td>
-                      ))}
-                    </tr>
-                  ))}
-              </tbody>
-            </table>
+            <RangeHistory ranges={earlier} />
           </details>
         ) : null}
       </section>
