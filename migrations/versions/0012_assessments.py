@@ -4,7 +4,7 @@ the resistance index per finger.
 Existing range-of-motion records were entered by people: confirmed when measured.
 
 Revision ID: 0012
-Revises: 0010 (the lead re-chains it onto 0011 at merge)
+Revises: 0015 (main's head when rebased; the lead re-chains it at merge)
 Create Date: 2026-12-17
 """
 
@@ -14,7 +14,7 @@ import sqlalchemy as sa
 from alembic import op
 
 revision = "0012"
-down_revision = "0010"
+down_revision = "0015"
 branch_labels = None
 depends_on = None
 
