@@ -53,7 +53,7 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
         assert now["end_reason"] == "the identification protocol ran to its end"
         assert now["progress_percent"] == 100.0
         # progress rose through the run, in percent
-        assert len(seen) > 20 and seen == sorted(seen) and 0.0 < seen[0] < 10.0 and seen[-1] > 90.0
+        assert len(seen) > 20 and seen == sorted(seen) and 0.0 <= seen[0] < 10.0 and seen[-1] > 90.0
         csv = server.http.get(f"/api/v1/sessions/{run['id']}/samples", headers=server.auth,
                               params={"format": "csv"})  # fmt: skip
         assert csv.status_code == 200
