@@ -244,6 +244,7 @@ def test_the_session_s_trajectory_and_prescription_take_each_finger_s_peak() -> 
     spec = passive_spec({"type": "simulated", "seed": 0}, patient, params, ControllerSettings())
     expected = np.array([0.7, 1.0, 0.0, 1.0, 0.0])
     # The supervisor is prescribed the trajectory's bounds: each finger's own peak.
+    assert spec.trajectory is not None and spec.setup is not None
     bounds = spec.trajectory.bounds()
     assert bounds is not None
     np.testing.assert_allclose(bounds[0], expected)

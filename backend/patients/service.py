@@ -4,21 +4,23 @@ from __future__ import annotations
 
 import json
 from datetime import UTC, datetime, timedelta
+from typing import TypeVar
 
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.access import may_see
 from backend.api.errors import BadRequest, Conflict
+from backend.assessments.service import confirmed_range, patient_range
 from backend.patients.schemas import (
     CalibrationOut,
+    MeasuredRangeOut,
     PatientCreate,
     PatientOut,
     PatientUpdate,
     RangeOfMotionIn,
     RangeOfMotionOut,
 )
-from backend.sessions.service import patient_range
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
@@ -30,7 +32,7 @@ from hardware.calibration import FlexCalibration
 
 
 def out(patient: Patient) -> PatientOut:
-    rom = patient.ranges[-1] if patient.ranges else None
+    rom = confirmed_range(patient)
     cal = patient.calibrations[-1] if patient.calibrations else None
     return PatientOut(
         id=patient.id,
@@ -46,13 +48,21 @@ def out(patient: Patient) -> PatientOut:
     )
 
 
-def rom_out(rec: RangeOfMotionRecord) -> RangeOfMotionOut:
-    return RangeOfMotionOut(
+_RangeOut = TypeVar("_RangeOut", RangeOfMotionOut, MeasuredRangeOut)
+
+
+def rom_out(rec: RangeOfMotionRecord, as_: type[_RangeOut] = RangeOfMotionOut) -> _RangeOut:  # type: ignore[assignment]
+    """The record as ``as_``: :class:`RangeOfMotionOut` for one with every finger's value (one
+    entered or confirmed), :class:`MeasuredRangeOut` for any."""
+    return as_(
         id=rec.id,
         measured_at=rec.measured_at,
         flexion_rad=rec.flexion_rad,
         extension_rad=rec.extension_rad,
         source=rec.source,
+        confirmed_at=rec.confirmed_at,
+        confirmed_by=None if rec.confirmed_by is None else rec.confirmed_by.full_name,
+        run_id=rec.run_id,
     )
 
 

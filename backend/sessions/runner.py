@@ -85,11 +85,14 @@ def sample_message(s: LoopSample, status: str, identifying: float | None = None)
         "status": status,
         "tracking": s.tracking,
         "identifying": identifying,
+        "progress": None if s.progress is None else round(s.progress, 4),
     }
 
 
 def completed(spec: LoopSpec) -> str:
     """Why a session that ran to its end ended, in the words of its mode."""
+    if spec.protocol is not None:
+        return f"the {spec.protocol.name} ran to its end"
     if spec.mirror is not None:
         return f"the planned {spec.duration_s or 0:g} s of mirroring are over"
     if isinstance(spec.trajectory, PassiveTrajectory):
@@ -132,7 +135,11 @@ class SessionRunner:
         unattended_pause_s: float,
         on_frame: Callable[[LoopSample], None] | None = None,
         on_end: Callable[[SessionRunner], None] | None = None,
+        store_result: Callable[[Session, SessionRunner, Any], None] | None = None,
     ) -> None:
+        """``store_result`` writes what a protocol session measured (an assessment's
+        results), in one transaction, when it completes and before its end is stored;
+        nothing when it does not complete."""
         self.engine = engine
         self.run_id = run_id
         self.station_id = station_id
@@ -143,6 +150,7 @@ class SessionRunner:
         self.unattended_pause_s = unattended_pause_s
         self._on_frame = on_frame
         self._on_end = on_end
+        self._store_result = store_result
         self._proc = LoopProcess(spec)
         self._recorder = SampleRecorder(engine, run_id)
         self._lock = threading.RLock()
@@ -154,6 +162,8 @@ class SessionRunner:
         self.identification_progress = 0.0
         self.fault: str | None = None
         self.pause_reason: str | None = None
+        self.progress: float | None = None
+        """The newest sample's :attr:`~hardware.loop.LoopSample.progress`, 0-1."""
         self.ended = threading.Event()
         self._finishing = False
         self._closed = False
@@ -211,6 +221,7 @@ class SessionRunner:
         self._on_events(events, samples)
         if samples:
             newest = samples[-1]
+            self.progress = newest.progress
             if self.identifying:
                 # Loop time since the start: the protocol's (a pause starts it over, so
                 # this is a lower bound of what is left, never more than 99 % until done).
@@ -397,6 +408,10 @@ class SessionRunner:
             self._thread.join()  # the recorder is the pump's alone until it has stopped
         self._proc.stop()
         self._pump_remaining()
+        result = self._proc.result
+        if status == "completed" and result is not None and self._store_result is not None:
+            store = self._store_result
+            self._write(lambda db: store(db, self, result))
         for attempt in range(FINISH_ATTEMPTS):
             try:
                 self._recorder.flush()

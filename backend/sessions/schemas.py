@@ -5,10 +5,12 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Any, Literal, cast
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
+from hardware.assessment import TESTS as ASSESSMENT_TESTS
 from pamcore.controllers import CONTROLLERS, DEFAULT_CONTROLLER
-from pamcore.parameters import FINGERS
+from pamcore.identification import IDENTIFICATION_MAX_A_KPA, IDENTIFICATION_MAX_B_KPA
+from pamcore.parameters import CHAMBER_A_MAX_KPA, CHAMBER_B_MAX_KPA, FINGERS
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
@@ -167,7 +169,65 @@ class MirrorParameters(BaseModel):
     ] = 4.0
 
 
-ModeParameters = Annotated[PassiveParameters | MirrorParameters, Field(discriminator="mode")]
+class IdentificationParameters(BaseModel):
+    """The identification protocol (``docs/plant.md``, "Fitting the twin to a real glove"):
+    open-loop pressure steps and sweeps per chamber, through the safety supervisor, within
+    the patient's range; about 4.5 minutes. Its samples CSV is what ``pamdash twin fit``
+    reads."""
+
+    model_config = _IN
+
+    mode: Literal["identification"] = "identification"
+    max_a_kpa: Annotated[
+        float,
+        Field(ge=10.0, le=CHAMBER_A_MAX_KPA, description="chamber A's top, kPa; the "
+              "supervisor's range hold stops a finger at the patient's flexion before it"),
+    ] = IDENTIFICATION_MAX_A_KPA  # fmt: skip
+    max_b_kpa: Annotated[
+        float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="chamber B's top, kPa")
+    ] = IDENTIFICATION_MAX_B_KPA
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1, description="the validation part's levels")] = 0
+
+
+AssessmentTest = Literal["active_range", "passive_range", "resistance"]
+
+
+class AssessmentParameters(BaseModel):
+    """Glove assessments (``docs/assessments.md``): the active and passive range of motion
+    of all five fingers, and the resistance index of the fingers asked for; at most about
+    a minute. The passive test and the resistance index need each finger's confirmed range
+    of motion; the active test needs none."""
+
+    model_config = _IN
+
+    mode: Literal["assessment"] = "assessment"
+    tests: Annotated[list[AssessmentTest], Field(min_length=1, max_length=3)] = Field(
+        default_factory=lambda: cast("list[AssessmentTest]", list(ASSESSMENT_TESTS))
+    )
+    fingers: Annotated[list[Finger], Field(min_length=1, max_length=5,
+                                           description="the resistance index's fingers")] = Field(
+        default_factory=lambda: cast("list[Finger]", list(FINGERS))
+    )  # fmt: skip
+    passive_max_a_kpa: Annotated[
+        float, Field(ge=20.0, le=CHAMBER_A_MAX_KPA, description="the passive flexion's top, kPa")
+    ] = 150.0
+    passive_max_b_kpa: Annotated[
+        float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="the passive extension's top, kPa")
+    ] = 50.0
+
+    @field_validator("tests", "fingers")
+    @classmethod
+    def _once_each(cls, values: list[str]) -> list[str]:
+        twice = sorted({v for v in values if values.count(v) > 1})
+        if twice:
+            raise ValueError(f"{', '.join(twice)} given more than once")
+        return values
+
+
+ModeParameters = Annotated[
+    PassiveParameters | MirrorParameters | IdentificationParameters | AssessmentParameters,
+    Field(discriminator="mode"),
+]
 
 
 class SessionStart(BaseModel):
@@ -229,6 +289,11 @@ class SessionOut(BaseModel):
         default=None,
         description="why it is paused, while paused (a person, nobody watching, the mirror "
         "source gone quiet, a reset after a fault)",
+    )
+    progress_percent: float | None = Field(
+        default=None,
+        description="how much of the planned session is done, %, pauses not counted (live "
+        "sessions with a planned end; 100 once completed)",
     )
     statistics: list[FingerStatisticOut]
     hand_model: HandModelOut | None = Field(

@@ -1,9 +1,8 @@
 """Clinical scales entered by the therapist: Fugl-Meyer wrist and hand, Action Research
 Arm Test, Box and Block Test, Modified Ashworth per finger.
 
-Revision ID: 0011
-Revises: 0015 (0011 was assigned after 0010; 0015, the hand model, reached main first and
-revises 0010, so this follows it and the history keeps one head)
+Revision ID: 0012
+Revises: 0011
 Create Date: 2026-12-17
 """
 
@@ -12,8 +11,8 @@ from __future__ import annotations
 import sqlalchemy as sa
 from alembic import op
 
-revision = "0011"
-down_revision = "0015"
+revision = "0012"
+down_revision = "0011"
 branch_labels = None
 depends_on = None
 
