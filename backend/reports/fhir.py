@@ -110,7 +110,6 @@ LOCAL_CODES: dict[str, str] = {
 }
 """pamdash's own codes, in the code system :func:`systems` names ``codes``. The clinical
 scales' are local too: no LOINC code for them could be confirmed here (``docs/fhir.md``)."""
-SURVEY = {"system": OBSERVATION_CATEGORY, "code": "survey", "display": "Survey"}
 
 PROCEDURE_STATUS = {
     "completed": "completed",

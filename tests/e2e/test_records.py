@@ -11,7 +11,7 @@ from pathlib import Path
 
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.e2e.conftest import SCREENSHOT_TIMEOUT_MS, E2EServer, log_in, screenshot
 
 DEG = 180 / math.pi
 
@@ -164,7 +164,11 @@ def test_a_finger_s_own_peak_is_driven_and_shown_on_the_summary(
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
     expect(page.get_by_test_id("ended-panel")).to_contain_text("completed", timeout=45_000)
-    page.get_by_test_id("open-summary").click()
+    # Followed with a patient timeout: on a loaded machine the console's renderer (the 3D
+    # hand in software GL) has kept a click on the link waiting more than 15 s.
+    summary = page.get_by_test_id("open-summary").get_attribute("href")
+    assert summary is not None and summary.startswith("#/sessions/")
+    page.goto(f"/{summary}", timeout=SCREENSHOT_TIMEOUT_MS)
     stats = page.get_by_test_id("summary-stats")
     expect(stats.locator('tr[data-finger="ring"] td[data-col="planned"]')).to_have_text("25.0°")
     expect(stats.locator('tr[data-finger="index"] td[data-col="planned"]')).to_have_text("40.0°")

@@ -12,7 +12,7 @@ import re
 
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.e2e.conftest import SCREENSHOT_TIMEOUT_MS, E2EServer, log_in, screenshot
 from tests.e2e.test_console import _start_passive, assert_plots_move
 
 
@@ -35,7 +35,11 @@ def test_every_page_as_the_docs_show_it(page: Page, e2e_server: E2EServer) -> No
     page.wait_for_timeout(1500)  # a little more of the trajectory in the picture
     screenshot(page, "console-running", figure="dashboard.png", full_page=False)
     expect(page.get_by_test_id("ended-panel")).to_contain_text("completed", timeout=45_000)
-    page.get_by_test_id("open-summary").click()
+    # Followed with a patient timeout: on a loaded machine the console's renderer (the 3D
+    # hand in software GL) has kept a click on the link waiting more than 15 s.
+    summary = page.get_by_test_id("open-summary").get_attribute("href")
+    assert summary is not None and summary.startswith("#/sessions/")
+    page.goto(f"/{summary}", timeout=SCREENSHOT_TIMEOUT_MS)
     expect(page.get_by_test_id("summary-stats").locator('td[data-col="rmse"]').first).to_have_text(
         re.compile(r"^\d+\.\d\d°$")
     )
