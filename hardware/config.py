@@ -10,11 +10,18 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated, Any, Literal
 
+import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from hardware.calibration import FlexCalibration
 from hardware.clock import Clock
 from hardware.errors import DriverConfigError
+from pamcore.patient import (
+    FATIGUE_TIME_CONSTANT_S,
+    MAX_CAPACITY_N_M,
+    RECOVERY_TIME_CONSTANT_S,
+    PatientParameters,
+)
 
 if TYPE_CHECKING:
     from hardware.driver import GloveDriver
@@ -62,6 +69,30 @@ class FaultSpec(BaseModel):
         return self.start_s <= t_s < end
 
 
+Capacity = Annotated[float, Field(ge=0.0, le=MAX_CAPACITY_N_M)]
+Capacities = Capacity | Annotated[list[Capacity], Field(min_length=5, max_length=5)]
+
+
+class SimulatedPatientConfig(BaseModel):
+    """The simulated patient's voluntary side (``pamcore.patient``): capacities per finger
+    (thumb to little) or one for all, N·m, and the fatigue time constants, s."""
+
+    model_config = _STRICT
+
+    flexion_capacity_n_m: Capacities = 0.0
+    extension_capacity_n_m: Capacities = 0.0
+    fatigue_time_constant_s: Annotated[float, Field(ge=1.0, le=1e5)] = FATIGUE_TIME_CONSTANT_S
+    recovery_time_constant_s: Annotated[float, Field(ge=1.0, le=1e5)] = RECOVERY_TIME_CONSTANT_S
+
+    def parameters(self) -> PatientParameters:
+        return PatientParameters(
+            np.asarray(self.flexion_capacity_n_m, dtype=np.float64),
+            np.asarray(self.extension_capacity_n_m, dtype=np.float64),
+            self.fatigue_time_constant_s,
+            self.recovery_time_constant_s,
+        )
+
+
 class SimulatedGloveConfig(BaseModel):
     """The digital twin behind the driver interface."""
 
@@ -72,6 +103,9 @@ class SimulatedGloveConfig(BaseModel):
     """Plant TOML file; the calibrated paper twin when absent."""
     seed: int = 0
     faults: list[FaultSpec] = Field(default_factory=list)
+    patient: SimulatedPatientConfig | None = None
+    """The patient's voluntary torque and fatigue; none (a paralysed hand) when absent.
+    The patient does what the glove's driver is told to instruct (``GloveDriver.instruct``)."""
 
 
 class SerialGloveConfig(BaseModel):

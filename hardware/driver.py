@@ -109,6 +109,15 @@ class GloveDriver(ABC):
     def vent(self) -> None:
         """Vent every chamber now. Must not raise on a connected driver."""
 
+    def instruct(self, intent: FloatArray) -> None:
+        """What the patient is asked to do now, per finger ``(5,)`` in [-1, 1]: positive
+        "flex as far as you can", negative "extend", 0 "relax" (an assessment's instruction).
+
+        A glove cannot tell its wearer anything (the console shows the instruction), so a
+        real glove ignores it; the simulated glove's patient obeys it.
+        """
+        del intent  # nobody to tell
+
     @abstractmethod
     def disconnect(self) -> None:
         """Vent, then close the link. Safe to call twice."""

@@ -14,7 +14,9 @@ Eq. (21) per finger plus what a real rig adds:
 * sampling-time jitter of the rig's software-timed loop;
 * the patient's finger as a load: passive stiffness (different in flexion and
   extension), viscous damping, inertia, and a velocity-dependent spastic term that resists
-  extension faster than a threshold (Lance's definition of spasticity).
+  extension faster than a threshold (Lance's definition of spasticity);
+* the patient's own voluntary torque, from :mod:`pamcore.patient` (intent, capacity and
+  fatigue), held over each step like the valves' setpoints.
 
 The state is advanced by fixed-step RK4 in compiled kernels (numba) shared by
 :class:`DigitalTwin` and the closed-loop simulator. Randomness enters only
@@ -32,6 +34,7 @@ from numba import njit
 
 from pamcore.model import FloatArray, LagrangianCoefficients, PamModel, derive_coefficients
 from pamcore.parameters import N_FINGERS, Material, PamGeometry
+from pamcore.patient import PatientParameters, SimulatedPatient
 from pamcore.plant_config import FingerPlantConfig, PlantConfig
 
 # Column layout of the packed parameter array, shape (5, N_PARAMS).
@@ -75,7 +78,10 @@ RIPPLE_A = 7
 RIPPLE_B = 8
 SETPOINT_A = 9
 SETPOINT_B = 10
-N_STATE = 11
+VOLUNTARY = 11
+"""The patient's own torque on the finger, N·m (flexing positive), held over a step: set by
+:class:`DigitalTwin` from its :class:`~pamcore.patient.SimulatedPatient`, zero without one."""
+N_STATE = 12
 RK4_RATE_STEP = 2.0
 """Largest h·rate a sub-step may take (see :func:`plant_step`)."""
 N_CONTINUOUS = 7  # θ, ω, z and the four pressures are integrated; ripple and setpoints are stepped.
@@ -175,7 +181,7 @@ def fastest_rate(params: FloatArray) -> FloatArray:
 
 @njit(cache=True)
 def _derivative(p: FloatArray, x: FloatArray, ripple_a: float, ripple_b: float,
-                set_a: float, set_b: float, dx: FloatArray) -> None:  # fmt: skip
+                set_a: float, set_b: float, voluntary: float, dx: FloatArray) -> None:  # fmt: skip
     th = x[THETA]
     om = x[OMEGA]
     z = x[HYST_Z]
@@ -189,7 +195,7 @@ def _derivative(p: FloatArray, x: FloatArray, ripple_a: float, ripple_b: float,
         dx[chamber] = min(max(rate, -p[RATE_VENT]), p[RATE_FILL])
     pa = max(x[CHAMBER_A] + ripple_a, 0.0)
     pb = max(x[CHAMBER_B] + ripple_b, 0.0)
-    drive = p[TORQUE_A] * pa - p[TORQUE_B] * pb  # Eq. (14)
+    drive = p[TORQUE_A] * pa - p[TORQUE_B] * pb + voluntary  # Eq. (14), and the patient's own
     restoring = (p[K_LIN] - p[K_CUB] * th) * th  # Eq. (21), elastic and gravity
     finger = (p[K_FLEX] if th > 0.0 else p[K_EXT]) * th + p[FINGER_DAMPING] * om
     spastic = 0.0
@@ -248,24 +254,24 @@ def _substeps(p: FloatArray, dt: float, substeps: int) -> int:
 
 @njit(cache=True)
 def _rk4_substep(p: FloatArray, x: FloatArray, ra: float, rb: float, dra: float, drb: float,
-                 sa: float, sb: float, h: float, k1: FloatArray, k2: FloatArray,
+                 sa: float, sb: float, tv: float, h: float, k1: FloatArray, k2: FloatArray,
                  k3: FloatArray, k4: FloatArray, tmp: FloatArray) -> None:  # fmt: skip
     """One classical RK4 sub-step of length ``h`` of one finger's state ``x``, in place.
 
     The disturbance on the chambers (``ra``, ``rb``) rises by ``dra``, ``drb`` over the
     sub-step (0 for the ripple, held over a step; the change of a recorded pressure when
-    replaying); the valves' setpoints ``sa``, ``sb`` are held.
+    replaying); the valves' setpoints ``sa``, ``sb`` and the patient's torque ``tv`` are held.
     """
-    _derivative(p, x, ra, rb, sa, sb, k1)
+    _derivative(p, x, ra, rb, sa, sb, tv, k1)
     for j in range(N_CONTINUOUS):
         tmp[j] = x[j] + 0.5 * h * k1[j]
-    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, k2)
+    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, tv, k2)
     for j in range(N_CONTINUOUS):
         tmp[j] = x[j] + 0.5 * h * k2[j]
-    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, k3)
+    _derivative(p, tmp, ra + 0.5 * dra, rb + 0.5 * drb, sa, sb, tv, k3)
     for j in range(N_CONTINUOUS):
         tmp[j] = x[j] + h * k3[j]
-    _derivative(p, tmp, ra + dra, rb + drb, sa, sb, k4)
+    _derivative(p, tmp, ra + dra, rb + drb, sa, sb, tv, k4)
     for j in range(N_CONTINUOUS):
         x[j] += h / 6.0 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
 
@@ -297,7 +303,7 @@ def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: 
         n = _substeps(p, dt, substeps)
         h = dt / n
         for _ in range(n):
-            _rk4_substep(p, x, ra, rb, 0.0, 0.0, sa, sb, h, k1, k2, k3, k4, tmp)
+            _rk4_substep(p, x, ra, rb, 0.0, 0.0, sa, sb, x[VOLUNTARY], h, k1, k2, k3, k4, tmp)
 
 
 @njit(cache=True)
@@ -310,7 +316,16 @@ def plant_derivative(params: FloatArray, state: FloatArray, out: FloatArray) -> 
     """
     for i in range(state.shape[0]):
         x = state[i]
-        _derivative(params[i], x, x[RIPPLE_A], x[RIPPLE_B], x[SETPOINT_A], x[SETPOINT_B], out[i])
+        _derivative(
+            params[i],
+            x,
+            x[RIPPLE_A],
+            x[RIPPLE_B],
+            x[SETPOINT_A],
+            x[SETPOINT_B],
+            x[VOLUNTARY],
+            out[i],
+        )
 
 
 @njit(cache=True)
@@ -340,23 +355,39 @@ class DigitalTwin:
     """The rig's five PAMs on a patient's fingers, stepped by the caller.
 
     ``step`` advances exactly the time it is given: on a virtual clock the
-    caller picks it, in real time it is the elapsed time.
+    caller picks it, in real time it is the elapsed time. With a ``patient``
+    (:class:`~pamcore.patient.PatientParameters`), the fingers also move by the patient's
+    own torque: :meth:`set_intent` says what the patient tries to do, and each step holds
+    the patient's torque over the step and advances their fatigue.
     """
 
-    def __init__(self, config: PlantConfig, rng: np.random.Generator | int = 0) -> None:
+    def __init__(
+        self,
+        config: PlantConfig,
+        rng: np.random.Generator | int = 0,
+        patient: PatientParameters | None = None,
+    ) -> None:
         self.config = config
         self.params = pack_parameters(config)
         self.rng = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+        self.patient = SimulatedPatient(patient or PatientParameters.paralysed())
         self.state = np.zeros((N_FINGERS, N_STATE))
         self._angle = np.zeros(N_FINGERS)
         self._pressure = np.zeros((N_FINGERS, 2))
 
     def reset(self) -> None:
-        """Back to rest: straight fingers, vented chambers."""
+        """Back to rest: straight fingers, vented chambers, a relaxed and rested patient."""
         self.state[:] = 0.0
+        self.patient.rest()
+
+    def set_intent(self, intent: npt.ArrayLike) -> None:
+        """What the simulated patient tries to do from now on: per finger in [-1, 1], the
+        fraction of their capacity, positive to flex (:meth:`SimulatedPatient.set_intent`)."""
+        self.patient.set_intent(intent)
 
     def step(self, pressure_a_kpa: FloatArray, pressure_b_kpa: FloatArray, dt_s: float) -> None:
         """Apply the commanded chamber pressures (kPa, ``(5,)`` each) for ``dt_s`` seconds."""
+        self.state[:, VOLUNTARY] = self.patient.advance(dt_s)
         plant_step(
             self.params,
             self.state,
@@ -452,6 +483,20 @@ def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray
             dpb = (pressure_b[k + 1, i] - pb0) / m
             for s in range(m):
                 _rk4_substep(
-                    p, x, pa0 + s * dpa, pb0 + s * dpb, dpa, dpb, 0.0, 0.0, h, k1, k2, k3, k4, tmp
+                    p,
+                    x,
+                    pa0 + s * dpa,
+                    pb0 + s * dpb,
+                    dpa,
+                    dpb,
+                    0.0,
+                    0.0,
+                    0.0,
+                    h,
+                    k1,
+                    k2,
+                    k3,
+                    k4,
+                    tmp,
                 )
             theta_out[k + 1, i] = x[THETA]

@@ -18,6 +18,7 @@ from hardware.config import SimulatedGloveConfig
 from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
 from hardware.errors import DeviceLinkError
 from hardware.faults import FaultInjector
+from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
 from pamcore.plant import DigitalTwin
 from pamcore.plant_config import PlantConfig
@@ -69,7 +70,8 @@ class SimulatedGlove(GloveDriver):
                 else PlantConfig.load(self.config.plant)
             )
         with self._lock:
-            self._twin = DigitalTwin(plant, self.config.seed)
+            patient = None if self.config.patient is None else self.config.patient.parameters()
+            self._twin = DigitalTwin(plant, self.config.seed, patient)
             self._t0 = self._t_last = self.clock.now()
             self._cmd_a[:] = 0.0
             self._cmd_b[:] = 0.0
@@ -110,6 +112,12 @@ class SimulatedGlove(GloveDriver):
         with self._lock:
             self._cmd_a[:] = 0.0
             self._cmd_b[:] = 0.0
+
+    def instruct(self, intent: FloatArray) -> None:
+        """The simulated patient tries to do it (``DigitalTwin.set_intent``)."""
+        self._require_connected()
+        with self._lock:
+            self.twin.set_intent(intent)
 
     @property
     def commanded_kpa(self) -> tuple[np.ndarray, np.ndarray]:
