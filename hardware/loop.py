@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hardware.active import ActiveStatus, ActiveTrajectory
 from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
 from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
@@ -83,6 +84,11 @@ class LoopSample:
     clock_s: float = 0.0
     """When the sample was made, on the loop's clock (``time.perf_counter`` in real time,
     which is CLOCK_MONOTONIC: comparable across processes, for latency measurements)."""
+    assistance: FloatArray | None = None
+    """Active training: the assistance level in effect, per finger, 0-1 (chamber A's
+    ceiling in shares of full assistance; 1 while releasing, 0 vented)."""
+    active: ActiveStatus | None = None
+    """Active training: phase, repetitions, assistance levels, the last repetition."""
 
 
 @dataclass(frozen=True)
@@ -138,6 +144,9 @@ class ControlLoop:
         self._trajectory_k = 0
         self._block_start = -TRAJECTORY_BLOCK
         self._block: tuple[FloatArray, FloatArray, FloatArray] = (np.zeros(0),) * 3
+        self._active = trajectory if isinstance(trajectory, ActiveTrajectory) else None
+        self._last_desired = np.zeros(N_FINGERS)
+        self._was_paused = False
 
     # -- running ----------------------------------------------------------------
 
@@ -214,6 +223,8 @@ class ControlLoop:
             deadline = self._t0 + k * self.period_s
             if (k - self._held_periods) * self.period_s >= end - 1e-12:
                 break
+            if self._active is not None and self._active.finished:
+                break
             self.clock.sleep_until(deadline)
             late = self.clock.now() - deadline
             missed = late > self.period_s
@@ -252,11 +263,19 @@ class ControlLoop:
             if self.startup is not None:
                 self.startup.restart()
         if self._pause.is_set():
+            self._was_paused = True
             return self._tick_paused(k, t_s, late_s)
         if self.startup is not None and not self.startup.done:
+            # To an active session the identification is a pause: its wait starts after.
+            self._was_paused = True
             return self._tick_identifying(k, t_s, late_s)
+        active = self._active
+        if active is not None and self._was_paused:
+            active.resumed()
+        self._was_paused = False
         self._trajectory_k = k - self._held_periods
         desired, desired_vel, desired_acc = self._desired(self._trajectory_k)
+        self._last_desired = desired
         frame = self._read(t_s, desired, late_s)
         if isinstance(frame, LoopSample):
             return frame
@@ -268,8 +287,20 @@ class ControlLoop:
             self._have_previous = True
         estimate_velocity(finite, self._previous, self._velocity, self.period_s,
                           VELOCITY_FILTER_S)  # fmt: skip
+        if active is not None:
+            # The setpoint of the next period follows from this frame (intention, scoring).
+            active.observe(angles, frame.pressures_kpa)
+            self.driver.instruct(active.cue)
+            if active.restart:  # a movement begins: what the controller learnt waiting goes
+                active.restart = False
+                self.controller.reset()
         pa, pb = self.controller.step(angles, self._velocity, desired, desired_vel, desired_acc,
                                       self.period_s)  # fmt: skip
+        if active is not None:
+            # Assist as needed: the glove's chambers under the ceilings of the assistance
+            # level; the supervisor checks what is sent, as for every mode.
+            pa = np.minimum(pa, active.limit_a_kpa)
+            pb = np.minimum(pb, active.limit_b_kpa)
         sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
         return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s)
 
@@ -287,7 +318,9 @@ class ControlLoop:
         sup = self.supervisor
         # The trajectory clock stands still: on resume it goes on from here.
         self._held_periods = k + 1 - self._trajectory_k  # resume repeats the held period
-        desired = self._desired(self._trajectory_k)[0]
+        # An active session's plan does not go on while paused (no movement would be
+        # scored against a vented glove): its last setpoint is held.
+        desired = self._last_desired if self._active else self._desired(self._trajectory_k)[0]
         frame = self._read(t_s, desired, late_s)
         if isinstance(frame, LoopSample):
             return frame
@@ -341,6 +374,8 @@ class ControlLoop:
             late_s=late_s,
             tracking=cmd is not None and tracking,
             clock_s=self.clock.now(),
+            assistance=None if self._active is None else self._active.assistance.copy(),
+            active=None if self._active is None else self._active.status(),
         )
         self.samples.publish(sample)
         return sample

@@ -26,8 +26,10 @@ from typing import Any
 
 import numpy as np
 
+from hardware.active import ActiveSpec, ActiveTrajectory
 from hardware.clock import MonotonicClock
 from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
+from hardware.emg import LslEmgSource
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
 from hardware.loop import ControlLoop, LoopSample, LoopTiming, realtime_priority
@@ -66,6 +68,9 @@ class LoopSpec:
     """Identify the hand before tracking (:mod:`hardware.hand_identification`), bending
     each finger at most to this angle, rad (0: that finger is left at rest); the
     identified :class:`~pamcore.hand_model.HandModel` goes to the parent with the events."""
+    active: ActiveSpec | None = None
+    """An active session: the child opens the EMG stream (if any) and follows the
+    patient's intention instead of ``trajectory`` (RBF centres only, as for mirror)."""
 
 
 def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
@@ -87,14 +92,19 @@ def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
 
 def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
     source: AngleSource | None = None
+    emg: LslEmgSource | None = None
     try:
         if spec.mirror is not None:
             source = open_source(spec.mirror.source)
+        if spec.active is not None and spec.active.intent == "emg":
+            assert spec.active.emg is not None  # ActiveSpec checks it
+            emg = LslEmgSource(spec.active.emg)
         driver = make_driver(spec.driver)
         driver.connect()
     except (HardwareError, PamcoreError) as exc:
-        if source is not None:
-            source.close()
+        for opened in (source, emg):
+            if opened is not None:
+                opened.close()
         conn.send(("error", str(exc)))  # the parent raises it: one clear sentence
         return
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
@@ -109,6 +119,9 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         trajectory = MirrorTrajectory(source, m.mapping, MonotonicClock(), m.cutoff_hz, m.policy,
                                       m.max_rate_rad_s, notify=supervisor.notify,
                                       pause=pause_loop)  # fmt: skip
+    if spec.active is not None:
+        trajectory = ActiveTrajectory(spec.active, MonotonicClock(), emg,
+                                      notify=supervisor.notify, pause=pause_loop)  # fmt: skip
     loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
                        supervisor, spec.period_s, startup=_startup(spec, events))  # fmt: skip
     loops.append(loop)
@@ -155,8 +168,9 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         supervisor.stop_watchdog()
         supervisor.vent()
         driver.disconnect()
-        if source is not None:
-            source.close()
+        for opened in (source, emg):
+            if opened is not None:
+                opened.close()
         log.warning("control loop stopped: glove vented and disconnected")
         stop.set()
         for t in forwarders:

@@ -80,6 +80,7 @@ class Alarm(StrEnum):
     SOURCE_RAMP = "source_ramp"
     SOURCE_PAUSE = "source_pause"
     SOURCE_BACK = "source_back"
+    PATIENT_RESISTS = "patient_resists"
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,9 @@ ALARMS: dict[Alarm, AlarmSpec] = {
     Alarm.SOURCE_RAMP: AlarmSpec(Priority.MEDIUM, False, "ramp the setpoint back to rest"),
     Alarm.SOURCE_PAUSE: AlarmSpec(Priority.MEDIUM, False, "pause the session (vented)"),
     Alarm.SOURCE_BACK: AlarmSpec(Priority.LOW, False, "follow the source again"),
+    Alarm.PATIENT_RESISTS: AlarmSpec(
+        Priority.MEDIUM, False, "vent that finger until the next movement"
+    ),
 }
 
 

@@ -895,7 +895,7 @@ class AngleSource(Protocol):
         ...
 
 
-def _lsl_to_perf_counter_s() -> float:
+def lsl_to_perf_counter_s() -> float:
     """``time.perf_counter() - pylsl.local_clock()``, measured in the tightest of 9 brackets.
 
     On Linux both read CLOCK_MONOTONIC and this is ~1 µs; measuring it keeps
@@ -910,6 +910,67 @@ def _lsl_to_perf_counter_s() -> float:
         c = time.perf_counter()
         best = min(best, (c - a, 0.5 * (a + c) - b))
     return best[1]
+
+
+def resolve_lsl_stream(*, name: str | None = None, stream_type: str | None = None,
+                       source_id: str | None = None, timeout_s: float = 2.0,
+                       unique_wait_s: float = 0.2) -> Any:  # fmt: skip
+    """The one LSL stream with these properties (its ``pylsl.StreamInfo``).
+
+    liblsl answers as soon as one stream matches; a second one with the same name (the
+    other hand?) may answer a moment later, so this waits ``unique_wait_s`` more for it
+    and refuses if one does (a duplicate that starts later is not noticed).
+
+    Raises:
+        ParameterError: no property given, or one empty or with a quote.
+        SourceError: none found within ``timeout_s``, or more than one.
+    """
+    import pylsl  # noqa: PLC0415
+
+    props = {"name": name, "type": stream_type, "source_id": source_id}
+    given = {k: v for k, v in props.items() if v is not None}
+    if not given:
+        raise ParameterError("name", "give the stream's name, stream_type or source_id")
+    for k, v in given.items():
+        if not v or "'" in v:
+            raise ParameterError(k, f"must be a non-empty name without quotes, got {v!r}")
+    what = " and ".join(f"{k} {v!r}" for k, v in given.items())
+
+    def resolve(minimum: int, wait_s: float) -> list[Any]:
+        if len(given) == 1:
+            ((prop, value),) = given.items()
+            return list(pylsl.resolve_byprop(prop, value, minimum=minimum, timeout=wait_s))
+        predicate = " and ".join(f"{k}='{v}'" for k, v in given.items())
+        return list(pylsl.resolve_bypred(predicate, minimum=minimum, timeout=wait_s))
+
+    infos = resolve(1, timeout_s)
+    if len(infos) == 1 and unique_wait_s > 0:
+        infos = resolve(2, unique_wait_s) or infos
+    if not infos:
+        raise SourceError(f"no LSL stream with {what} found within {timeout_s:g} s")
+    if len(infos) > 1:
+        ids = ", ".join(repr(i.source_id() or i.hostname()) for i in infos)
+        raise SourceError(f"{len(infos)} LSL streams match {what} ({ids}); "
+                          f"give source_id to choose one")  # fmt: skip
+    return infos[0]
+
+
+def open_lsl_inlet(info: Any, buffer_s: int, timeout_s: float) -> tuple[Any, float]:
+    """An open inlet on the stream ``info`` and its clock offset to this machine, s.
+
+    Raises:
+        SourceError: the stream did not answer within ``timeout_s``.
+    """
+    import pylsl  # noqa: PLC0415
+
+    inlet = pylsl.StreamInlet(info, max_buflen=buffer_s, recover=True)
+    try:
+        inlet.open_stream(timeout=timeout_s)
+        return inlet, inlet.time_correction(timeout=timeout_s)
+    except RuntimeError as exc:  # pylsl's TimeoutError and LostError
+        inlet.close_stream()
+        raise SourceError(f"LSL stream {info.name()!r} did not answer within "
+                          f"{timeout_s:g} s: {exc}") from None  # fmt: skip
 
 
 class LslAngleSource:
@@ -951,34 +1012,8 @@ class LslAngleSource:
     ) -> None:
         import pylsl  # noqa: PLC0415
 
-        props = {"name": name, "type": stream_type, "source_id": source_id}
-        given = {k: v for k, v in props.items() if v is not None}
-        if not given:
-            raise ParameterError("name", "give the stream's name, stream_type or source_id")
-        for k, v in given.items():
-            if not v or "'" in v:
-                raise ParameterError(k, f"must be a non-empty name without quotes, got {v!r}")
-        what = " and ".join(f"{k} {v!r}" for k, v in given.items())
-
-        def resolve(minimum: int, wait_s: float) -> list[Any]:
-            if len(given) == 1:
-                ((prop, value),) = given.items()
-                return list(pylsl.resolve_byprop(prop, value, minimum=minimum, timeout=wait_s))
-            predicate = " and ".join(f"{k}='{v}'" for k, v in given.items())
-            return list(pylsl.resolve_bypred(predicate, minimum=minimum, timeout=wait_s))
-
-        infos = resolve(1, timeout_s)
-        if len(infos) == 1 and unique_wait_s > 0:
-            # liblsl returns as soon as one stream answers; a second one with the same
-            # name (the other hand?) may answer a moment later. Wait for it a little.
-            infos = resolve(2, unique_wait_s) or infos
-        if not infos:
-            raise SourceError(f"no LSL stream with {what} found within {timeout_s:g} s")
-        if len(infos) > 1:
-            ids = ", ".join(repr(i.source_id() or i.hostname()) for i in infos)
-            raise SourceError(f"{len(infos)} LSL streams match {what} ({ids}); "
-                              f"give source_id to choose one")  # fmt: skip
-        info = infos[0]
+        info = resolve_lsl_stream(name=name, stream_type=stream_type, source_id=source_id,
+                                  timeout_s=timeout_s, unique_wait_s=unique_wait_s)  # fmt: skip
         self.stream_name: str = info.name()
         self.channel_count: int = info.channel_count()
         self.nominal_rate_hz: float = info.nominal_srate()
@@ -996,15 +1031,9 @@ class LslAngleSource:
                 f"({MARKERS_PER_HAND} markers × x, y, z)"
             )
         self.marker_set = marker_set
-        self._inlet: Any = pylsl.StreamInlet(info, max_buflen=buffer_s, recover=True)
-        try:
-            self._inlet.open_stream(timeout=timeout_s)
-            self.clock_offset_s: float = self._inlet.time_correction(timeout=timeout_s)
-        except RuntimeError as exc:  # pylsl's TimeoutError and LostError
-            self.close()
-            raise SourceError(f"LSL stream {self.stream_name!r} did not answer within "
-                              f"{timeout_s:g} s: {exc}") from None  # fmt: skip
-        self._to_perf_s = _lsl_to_perf_counter_s()
+        self._inlet: Any
+        self._inlet, self.clock_offset_s = open_lsl_inlet(info, buffer_s, timeout_s)
+        self._to_perf_s = lsl_to_perf_counter_s()
 
     def pull(self) -> list[Sample]:
         if self._inlet is None:

@@ -45,10 +45,15 @@ class Rig:
     loop: ControlLoop
 
     def run(self, seconds: float) -> list[LoopSample]:
-        sub = self.loop.samples.subscribe(1_000_000)
-        self.loop.run(seconds)
-        self.loop.samples.unsubscribe(sub)
-        return sub.drain()
+        return run_collecting(self.loop, seconds)
+
+
+def run_collecting(loop: ControlLoop, seconds: float) -> list[LoopSample]:
+    """Run ``loop`` in this thread for ``seconds`` of its time; every sample it made."""
+    sub = loop.samples.subscribe(10_000_000)
+    loop.run(seconds)
+    loop.samples.unsubscribe(sub)
+    return sub.drain()
 
 
 def make_rig(

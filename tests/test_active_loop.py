@@ -1,0 +1,117 @@
+"""Active assist-as-needed training in the control loop, on the twin with a simulated patient."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from hardware.active import min_jerk
+from hardware.clock import VirtualClock
+from tests.active_helpers import (
+    GrowingPatientGlove,
+    ResistingPatientGlove,
+    active_rig,
+    active_spec,
+    patient_glove,
+    repetitions,
+)
+
+
+def test_a_patient_growing_stronger_sees_the_assistance_fall() -> None:
+    clock = VirtualClock()
+    spec = active_spec(repetitions=14)
+    rig = active_rig(GrowingPatientGlove(clock, final_n_m=0.06, over_s=50.0), spec)
+    reps = repetitions(rig.run(300.0))
+    assert len(reps) == 14 and rig.supervisor.state == "ok"
+    levels = np.array([r.level[1] for r in reps])  # the index finger's
+    # Too weak at first: the glove starts and fully assists; strong at the end: it fades.
+    assert reps[0].initiated_by == "glove" and levels[:2].min() == 1.0
+    assert all(r.initiated_by == "patient" for r in reps[-5:])
+    assert levels[-1] < 0.5 * levels[:4].mean()
+    assert np.all(np.diff(levels[-6:]) < 0)  # falling, repetition after repetition
+    assert all(bool(np.all(r.success)) for r in reps[-5:])  # and the patient still gets there
+
+
+def test_a_patient_with_no_voluntary_torque_is_fully_assisted() -> None:
+    clock = VirtualClock()
+    rig = active_rig(patient_glove(clock, 0.0), active_spec(repetitions=6))
+    samples = rig.run(200.0)
+    reps = repetitions(samples)
+    assert len(reps) == 6 and rig.supervisor.state == "ok"
+    for r in reps:
+        assert r.initiated_by == "glove"
+        np.testing.assert_allclose(r.level, 1.0)
+        np.testing.assert_allclose(r.reached_rad, 1.0, atol=0.1)  # the glove alone got there
+    assert samples[-1].active is not None and samples[-1].active.phase == "done"
+
+
+def test_the_glove_vents_while_waiting_and_never_pulls_against_the_movement() -> None:
+    clock = VirtualClock()
+    rig = active_rig(patient_glove(clock, 0.04), active_spec(repetitions=4))
+    samples = rig.run(120.0)
+    phases = [s.active.phase for s in samples if s.active is not None]
+    full = np.asarray(rig.trajectory.spec.full_kpa)
+    release_start: dict[int, float] = {}
+    for s, phase in zip(samples, phases, strict=True):
+        if phase == "waiting":
+            assert np.all(s.command_a_kpa == 0) and np.all(s.command_b_kpa == 0)
+        if phase == "releasing":  # A only eases the grasp's ceiling down, never more
+            assert s.active is not None and s.active.last is not None
+            since = s.clock_s - release_start.setdefault(s.active.repetitions, s.clock_s)
+            # The ceiling is set a period before the sample is stamped: allow that period.
+            left = 1.0 - min_jerk((since - 0.011) / rig.trajectory.spec.movement_s)
+            assert np.all(s.command_a_kpa <= s.active.last.level * full * left + 1e-9)
+        if phase in ("moving", "holding"):
+            assert np.all(s.command_b_kpa == 0)
+            assert s.assistance is not None
+            assert np.all(s.command_a_kpa <= s.assistance * full + 1e-9)
+
+
+def test_the_glove_never_pushes_a_finger_beyond_its_range_or_the_chamber_limits() -> None:
+    # A patient stronger than the PAM flexes past their recorded range by themselves: the
+    # glove never adds to it (chamber A at 0 beyond the range), the hard limit vents and
+    # latches, and nothing is commanded afterwards until a person resets.
+    clock = VirtualClock()
+    rig = active_rig(patient_glove(clock, 0.2), active_spec(target_rad=1.2, repetitions=3))
+    events = rig.supervisor.events.subscribe(1000)
+    samples = rig.run(30.0)
+    lim = rig.limits
+    flexion = np.asarray(lim.flexion_limit_rad)
+    for s in samples:
+        assert np.all(s.command_a_kpa <= lim.max_a_kpa) and np.all(s.command_b_kpa <= lim.max_b_kpa)
+        assert np.all(s.command_a_kpa[s.measured_rad > flexion] == 0.0)
+    assert "angle_hard_limit" in {e.alarm.value for e in events.drain()}
+    faulted = [i for i, s in enumerate(samples) if s.safety_state == "faulted"]
+    assert faulted and not any(samples[i].tracking for i in range(faulted[0], len(samples)))
+
+
+def test_a_patient_pushing_against_the_glove_makes_that_finger_yield_not_fight() -> None:
+    # From 8 s on the patient pushes back (extends when cued to close, flexes when cued to
+    # open): each finger is vented within the rule's hold and named, and gets nothing until
+    # the next movement; the repetitions pushed against are not successes.
+    clock = VirtualClock()
+    rig = active_rig(ResistingPatientGlove(clock, 0.04, after_s=8.0), active_spec(repetitions=2))
+    events = rig.supervisor.events.subscribe(1000)
+    samples = rig.run(20.0)
+    got = events.drain()
+    resists = [e for e in got if e.alarm.value == "patient_resists"]
+    assert {e.finger for e in resists} == {"thumb", "index", "middle", "ring", "little"}
+    assert all("pushing against the glove" in e.message for e in resists)
+    first = min(e.timestamp_s for e in resists)
+    assert 8.0 <= first < 8.0 + 1.5
+    assert not any(e.latched for e in got), [e.message for e in got if e.latched]
+    for s in samples:
+        if s.active is not None and s.clock_s > first + 0.02 and s.assistance is not None:
+            vented = s.assistance == 0.0
+            assert np.all(s.command_a_kpa[vented] == 0.0) and np.all(s.command_b_kpa[vented] == 0.0)
+    reps = repetitions(samples)
+    assert len(reps) == 2 and bool(np.all(reps[0].success)) and not np.any(reps[1].success)
+    np.testing.assert_allclose(reps[1].next_level, reps[1].level)  # resisting is not lacking
+
+
+def test_moving_with_the_glove_never_counts_as_pushing_against_it() -> None:
+    for capacity in (0.0, 0.02, 0.05):
+        clock = VirtualClock()
+        rig = active_rig(patient_glove(clock, capacity), active_spec(repetitions=3))
+        events = rig.supervisor.events.subscribe(1000)
+        rig.run(40.0)
+        assert not [e for e in events.drain() if e.alarm.value == "patient_resists"], capacity
