@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session, selectinload
 from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import SampleBlock, decode
 from backend.storage.models import (
+    ActiveRepetition,
     Booking,
     Patient,
     RangeOfMotionRecord,
@@ -143,6 +144,8 @@ class SessionRecord:
     statistics: tuple[FingerStatisticOut, ...]
     """In :data:`~pamcore.parameters.FINGERS` order; empty while the session runs."""
     events: tuple[SafetyEventOut, ...]
+    active_repetitions: tuple[ActiveRep, ...] = ()
+    """An active session's scored repetitions, in order (``docs/active.md``)."""
 
     @property
     def parameters(self) -> dict[str, Any]:
@@ -165,7 +168,7 @@ class SessionRecord:
     @property
     def planned_repetitions(self) -> int | None:
         """Passive sessions plan their cycles; a mirror session follows the healthy hand
-        and has no plan."""
+        and has no plan (an active session's are its scored repetitions, apart)."""
         value = self.parameters.get("repetitions")
         return value if self.mode == "passive" and isinstance(value, int) else None
 
@@ -217,6 +220,18 @@ class SessionRecord:
 def _mean(values: Iterable[float | None]) -> float | None:
     known = [v for v in values if v is not None and math.isfinite(v)]
     return sum(known) / len(known) if known else None
+
+
+@dataclass(frozen=True)
+class ActiveRep:
+    """One scored repetition of an active session, over its trained fingers."""
+
+    repetition: int
+    assistance: float
+    """The mean assistance level over the fingers, 0-1."""
+    success: bool
+    """Every finger reached the target."""
+    initiated_by: str
 
 
 @dataclass(frozen=True)
@@ -351,6 +366,13 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
     )
     for e in rows:
         events[e.run_id].append(SafetyEventOut.model_validate(e))
+    reps: dict[int, list[ActiveRepetition]] = {r.id: [] for r in runs}
+    for a in db.scalars(
+        select(ActiveRepetition)
+        .where(ActiveRepetition.run_id.in_(list(reps)))
+        .order_by(ActiveRepetition.repetition, ActiveRepetition.id)
+    ):
+        reps[a.run_id].append(a)
     order = {f: i for i, f in enumerate(FINGERS)}
     return [
         SessionRecord(
@@ -373,9 +395,25 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
                 for s in sorted(r.statistics, key=lambda s: order.get(s.finger, len(order)))
             ),
             events=tuple(events[r.id]),
+            active_repetitions=_active_reps(reps[r.id]),
         )
         for r in runs
     ]
+
+
+def _active_reps(rows: Sequence[ActiveRepetition]) -> tuple[ActiveRep, ...]:
+    by_rep: dict[int, list[ActiveRepetition]] = {}
+    for a in rows:
+        by_rep.setdefault(a.repetition, []).append(a)
+    return tuple(
+        ActiveRep(
+            k,
+            sum(a.assistance for a in fingers) / len(fingers),
+            all(a.success for a in fingers),
+            fingers[0].initiated_by,
+        )
+        for k, fingers in sorted(by_rep.items())
+    )
 
 
 def session_record(db: Session, run: SessionRun) -> SessionRecord:

@@ -518,12 +518,45 @@ def session_report(
     else:
         story.append(_p("No statistics yet: they are computed when the session ends."))
     story += _session_charts(samples, session)
+    if session.active_repetitions:
+        story += [
+            CondPageBreak(40 * mm),
+            _p("Active training: assistance per repetition", "h2"),
+            _table(active_rows(session)),
+            _p(
+                "Assistance: the glove's share of the help a repetition could have, 0-100 %, "
+                "the mean over the fingers (docs/active.md); it falls when the patient "
+                "reaches the target and rises when they do not.",
+                "note",
+            ),
+        ]
     story += [
         CondPageBreak(40 * mm),
         _p("Safety events", "h2"),
         *_events_table([(None, e) for e in session.events], tz),
     ]
     return _build(story, "Session report", patient.code, tz)
+
+
+def active_rows(session: SessionRecord) -> list[list[str]]:
+    """One row per scored repetition of an active session."""
+    rows = [["Repetition", "Assistance", "Every finger reached the target", "Started by"]]
+    for r in session.active_repetitions:
+        rows.append([str(r.repetition), f"{100 * r.assistance:.0f} %",
+                     "yes" if r.success else "no", r.initiated_by])  # fmt: skip
+    return rows
+
+
+def _active_progress_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
+    rows = [["Date", "Session", "Repetitions", "Reached", "Assistance first → last"]]
+    for s in history.sessions:
+        reps = s.active_repetitions
+        if reps:
+            rows.append([_when(s.started_at, tz, "%d %b %Y"), str(s.id), str(len(reps)),
+                         str(sum(r.success for r in reps)),
+                         f"{100 * reps[0].assistance:.0f} % → {100 * reps[-1].assistance:.0f} %",
+                         ])  # fmt: skip
+    return rows
 
 
 # -- the progress report ---------------------------------------------------------------------
@@ -792,6 +825,19 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
                 "Duration: from start to end; tracking: the time the glove was moving the "
                 "fingers, which the statistics are over. Reached and RMSE: the mean over the "
                 "fingers the session moved.",
+                "note",
+            ),
+        ]
+    if any(s.active_repetitions for s in history.sessions):
+        story += [
+            CondPageBreak(40 * mm),
+            _p("Active training", "h2"),
+            _table(_active_progress_rows(history, tz), numeric_from=2),
+            _p(
+                "Reached: repetitions in which every finger reached the target by the "
+                "deadline. Assistance: the mean level over the fingers in the first and the "
+                "last repetition of the session; lower is more of the movement done by the "
+                "patient (docs/active.md).",
                 "note",
             ),
         ]

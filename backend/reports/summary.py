@@ -117,8 +117,25 @@ def session_summary(s: SessionRecord) -> str:
         )
     elif not s.statistics or all(r.samples == 0 for r in s.statistics):
         parts.append("No samples were stored, so there are no statistics.")
+    if s.active_repetitions:
+        parts.append(active_phrase(s))
     parts.append(events_phrase(len(s.events), sum(e.latched for e in s.events)))
     return " ".join(parts)
+
+
+def active_phrase(s: SessionRecord) -> str:
+    """An active session's repetitions and its assistance, first to last (``docs/active.md``)."""
+    reps = s.active_repetitions
+    ok = sum(r.success for r in reps)
+    by_glove = sum(r.initiated_by == "glove" for r in reps)
+    started = (
+        f"; the glove started {by_glove} of them (no intention within the wait)" if by_glove else ""
+    )
+    return (
+        f"In active training {_plural(len(reps), 'repetition')} were scored and {ok} reached "
+        f"the target with every finger{started}. The assistance level went from "
+        f"{reps[0].assistance:.0%} in the first to {reps[-1].assistance:.0%} in the last."
+    )
 
 
 @dataclass(frozen=True)

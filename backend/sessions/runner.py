@@ -33,14 +33,15 @@ from sqlalchemy import Engine
 from sqlalchemy.exc import IntegrityError, NoResultFound, SQLAlchemyError
 from sqlalchemy.orm import Session
 
-from backend.storage.models import SafetyEventRecord, SessionRun, utcnow
+from backend.storage.models import ActiveRepetition, SafetyEventRecord, SessionRun, utcnow
 from backend.storage.recorder import SampleRecorder, finish_run
 from backend.telemetry.channel import TelemetryChannel
+from hardware.active import RepetitionResult
 from hardware.loop import LoopSample
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyEvent
 from pamcore.hand_model import PROTOCOL_S, HandModel
-from pamcore.parameters import finger_index
+from pamcore.parameters import FINGERS, finger_index
 from pamcore.trajectories import PassiveTrajectory
 
 log = logging.getLogger(__name__)
@@ -68,8 +69,9 @@ def _finite(values: np.ndarray) -> list[float | None]:
 
 def sample_message(s: LoopSample, status: str, identifying: float | None = None) -> dict[str, Any]:
     """The telemetry message of one sample: rad and kPa, NaN as null; while the hand is
-    identified at the start, how far that is (0-1, else null)."""
-    return {
+    identified at the start, how far that is (0-1, else null); an active session's also
+    its phase, assistance and counts (``docs/api.md``)."""
+    message: dict[str, Any] = {
         "type": "sample",
         "sequence": s.sequence,
         "t_s": round(s.t_s, 4),
@@ -86,12 +88,62 @@ def sample_message(s: LoopSample, status: str, identifying: float | None = None)
         "tracking": s.tracking,
         "identifying": identifying,
     }
+    if s.active is not None and s.assistance is not None:
+        a = s.active
+        message["assistance"] = _finite(s.assistance)
+        message["active"] = {
+            "phase": a.phase,
+            "repetitions": a.repetitions,
+            "successes": a.successes,
+            "level": _finite(a.level),
+            "target_rad": _finite(a.target_rad),
+            "emg_ratio": None if a.emg_ratio is None else round(a.emg_ratio, 3),
+        }
+    return message
+
+
+def repetition_rows(run_id: int, r: RepetitionResult) -> list[ActiveRepetition]:
+    """One row per trained finger (target above zero) of a scored repetition."""
+    return [
+        ActiveRepetition(
+            run_id=run_id,
+            repetition=r.index,
+            finger=FINGERS[i],
+            assistance=float(r.level[i]),
+            next_assistance=float(r.next_level[i]),
+            target_rad=float(r.target_rad[i]),
+            reached_rad=float(r.reached_rad[i]) if math.isfinite(r.reached_rad[i]) else None,
+            shortfall=float(r.shortfall[i]),
+            success=bool(r.success[i]),
+            initiated_by=r.initiated_by,
+            t_s=r.t_s,
+        )
+        for i in range(len(FINGERS))
+        if r.target_rad[i] > 0.0
+    ]
+
+
+def repetition_message(r: RepetitionResult) -> dict[str, Any]:
+    """The telemetry message of a scored repetition."""
+    return {
+        "type": "repetition",
+        "repetition": r.index,
+        "assistance": _finite(r.level),
+        "next_assistance": _finite(r.next_level),
+        "reached_rad": _finite(r.reached_rad),
+        "shortfall": _finite(r.shortfall),
+        "success": [bool(x) for x in r.success],
+        "initiated_by": r.initiated_by,
+        "t_s": round(r.t_s, 3),
+    }
 
 
 def completed(spec: LoopSpec) -> str:
     """Why a session that ran to its end ended, in the words of its mode."""
     if spec.mirror is not None:
         return f"the planned {spec.duration_s or 0:g} s of mirroring are over"
+    if spec.active is not None:
+        return f"all {spec.active.repetitions} active repetitions done"
     if isinstance(spec.trajectory, PassiveTrajectory):
         return "all repetitions done"
     return "the take played to its end"  # mirror mode from a recorded take
@@ -159,6 +211,7 @@ class SessionRunner:
         self._closed = False
         self._pending: list[Callable[[Session], None]] = []
         self._last_trouble_log = -math.inf
+        self._repetitions_stored = 0
 
     # -- life ----------------------------------------------------------------------
 
@@ -209,6 +262,7 @@ class SessionRunner:
         except SQLAlchemyError as exc:  # busy or unreachable: the recorder keeps its buffer
             self._database_trouble(exc)
         self._on_events(events, samples)
+        self._on_repetitions(samples)
         if samples:
             newest = samples[-1]
             if self.identifying:
@@ -245,6 +299,21 @@ class SessionRunner:
         self._write(write)
         self.identifying = False
         self._store_event("hand_identified", "low", hand.summary())
+
+    def _on_repetitions(self, samples: list[LoopSample]) -> None:
+        """Store each newly scored repetition of an active session, once.
+
+        Each sample carries the last one scored, so a dropped sample loses nothing: the
+        next carries it too (repetitions are seconds apart, samples 10 ms).
+        """
+        for s in samples:
+            last = None if s.active is None else s.active.last
+            if last is None or last.index <= self._repetitions_stored:
+                continue
+            self._repetitions_stored = last.index
+            rows = repetition_rows(self.run_id, last)
+            self._write(lambda db, rows=rows: db.add_all(rows))  # type: ignore[misc]
+            self.telemetry.publish(repetition_message(last))
 
     def _on_event(self, event: SafetyEvent, samples: list[LoopSample]) -> None:
         self._store_event(
@@ -430,6 +499,7 @@ class SessionRunner:
         samples = self._proc.samples()
         self._recorder.extend(samples)
         self._on_events(self._proc.events(), samples)
+        self._on_repetitions(samples)
 
     # -- requests (API threads) ------------------------------------------------------------
 

@@ -142,7 +142,81 @@ class MirrorParameters(BaseModel):
     ] = 4.0
 
 
-ModeParameters = Annotated[PassiveParameters | MirrorParameters, Field(discriminator="mode")]
+class EmgStream(BaseModel):
+    """A surface-EMG stream over Lab Streaming Layer and the intention read from it
+    (``docs/active.md``: every parameter's default and source)."""
+
+    model_config = _IN
+
+    name: Annotated[str | None, Field(max_length=128, examples=["FlexorEMG"])] = None
+    stream_type: Annotated[str | None, Field(max_length=64)] = "EMG"
+    channels: Annotated[int, Field(ge=1, le=16, description="electrode pairs the stream has")] = 1
+    baseline_s: Annotated[float, Field(ge=0.5, le=30.0, description="rest recorded first, s")] = 3.0
+    onset_ratio: Annotated[float, Field(ge=1.2, le=50.0, description="onset, rest baselines")] = 3.0
+    offset_ratio: Annotated[float, Field(ge=1.0, le=50.0, description="offset, baselines")] = 2.0
+    refractory_s: Annotated[float, Field(ge=0.0, le=10.0)] = 0.5
+    switch_hold_s: Annotated[
+        float,
+        Field(ge=0.3, le=10.0, description="a contraction this long releases the grasp, s"),
+    ] = 1.5
+
+
+class AssistanceSettings(BaseModel):
+    """The assist-as-needed law (``docs/active.md``)."""
+
+    model_config = _IN
+
+    forgetting: Annotated[float, Field(ge=0.0, lt=1.0)] = 0.9
+    error_gain: Annotated[float, Field(ge=0.0, lt=2.0, description="below 1 + forgetting")] = 1.5
+    tolerance: Annotated[float, Field(ge=0.0, le=0.5, description="success band, of the move")] = (
+        0.1
+    )
+    initial: Annotated[float, Field(ge=0.0, le=1.0)] = 1.0
+
+
+class ActiveParameters(BaseModel):
+    """Assist-as-needed: the patient starts each movement, the glove adds what they lack
+    (``docs/active.md``)."""
+
+    model_config = _IN
+
+    mode: Literal["active"] = "active"
+    target_rad: Annotated[
+        float,
+        Field(gt=0.0, le=2.5, examples=[1.0], description="flexion to reach; within the range"),
+    ]
+    repetitions: Annotated[int, Field(ge=1, le=500, examples=[10])]
+    fingers: Annotated[list[Finger], Field(min_length=1, max_length=5)] = Field(
+        default_factory=lambda: cast("list[Finger]", list(FINGERS))
+    )
+    intent: Literal["flex", "emg"] = Field(
+        default="flex",
+        description="how the patient starts a movement: moving the finger, or EMG over LSL",
+    )
+    movement_s: Annotated[
+        float,
+        Field(
+            ge=2.0,
+            le=10.0,
+            description="time to reach the target, s (at least 2: a passive cycle's ramps)",
+        ),
+    ] = 3.0
+    hold_s: Annotated[float, Field(ge=0.0, le=60.0, description="grasp held, s (EMG: at most)")] = (
+        2.0
+    )
+    start_after_s: Annotated[
+        float, Field(ge=2.0, le=120.0, description="no intention this long: the glove starts")
+    ] = 10.0
+    flex_threshold_rad: Annotated[
+        float, Field(ge=0.02, le=0.5, description="flex intention: movement towards the target")
+    ] = 0.08
+    emg: EmgStream | None = None
+    assistance: AssistanceSettings = Field(default_factory=AssistanceSettings)
+
+
+ModeParameters = Annotated[
+    PassiveParameters | MirrorParameters | ActiveParameters, Field(discriminator="mode")
+]
 
 
 class SessionStart(BaseModel):
@@ -212,6 +286,23 @@ class SessionOut(BaseModel):
     identifying: float | None = Field(
         default=None, description="while the hand is identified at the start: how far (0-1)"
     )
+
+
+class ActiveRepetitionOut(BaseModel):
+    """One finger in one scored repetition of an active session."""
+
+    model_config = ConfigDict(from_attributes=True)
+
+    repetition: int = Field(description="1-based")
+    finger: Finger
+    assistance: float = Field(description="the level the movement had, 0-1")
+    next_assistance: float = Field(description="the level it leads to, 0-1")
+    target_rad: float
+    reached_rad: float | None = Field(description="the angle at the movement's deadline")
+    shortfall: float = Field(description="missing of the movement, 0-1, as scored")
+    success: bool
+    initiated_by: Literal["patient", "glove"]
+    t_s: float = Field(description="session time of the deadline, s")
 
 
 class SafetyEventOut(BaseModel):

@@ -22,8 +22,10 @@ from sqlalchemy.orm import Session
 
 from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.mirror.service import playback
+from backend.sessions.active import active_spec
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
+    ActiveParameters,
     ControllerSettings,
     LslSource,
     MirrorParameters,
@@ -66,19 +68,27 @@ def patient_range(patient: Patient) -> tuple[np.ndarray, np.ndarray]:
     return table2_arrays()
 
 
-def refuse_beyond_range(patient: Patient, params: PassiveParameters | MirrorParameters) -> None:
-    """A 422 naming the first finger whose planned peak is beyond the patient's newest
-    range, in radians and degrees (the dashboard shows degrees). Checked when a session
-    is booked and again when it starts (the range may have been measured since)."""
-    if not isinstance(params, PassiveParameters):
+def refuse_beyond_range(
+    patient: Patient, params: PassiveParameters | MirrorParameters | ActiveParameters
+) -> None:
+    """A 422 naming the first finger whose planned peak (an active session's target) is
+    beyond the patient's newest range, in radians and degrees (the dashboard shows degrees).
+    Checked when a session is booked and again when it starts (the range may have been
+    measured since)."""
+    if isinstance(params, MirrorParameters):
         return  # a mirror session's setpoint is mapped into the range by construction
+    field, peak = (
+        ("peak_rad", params.peak_rad)
+        if isinstance(params, PassiveParameters)
+        else ("target_rad", params.target_rad)
+    )
     flexion, _ = patient_range(patient)
     for name in params.fingers:
         limit = float(flexion[FINGERS.index(name)])
-        if params.peak_rad > limit:
+        if peak > limit:
             raise BadRequest(
-                "parameters.peak_rad",
-                f"{params.peak_rad:.3f} rad ({math.degrees(params.peak_rad):.1f}°) is beyond "
+                f"parameters.{field}",
+                f"{peak:.3f} rad ({math.degrees(peak):.1f}°) is beyond "
                 f"the {name}'s measured flexion range of {limit:.3f} rad "
                 f"({math.degrees(limit):.1f}°)",
             )
@@ -324,6 +334,9 @@ class SessionRegistry:
             raise Conflict(f"station {station.id} is out of service", station_id=station.id)
         if params.mode == "mirror":
             spec = mirror_spec(db, station, patient, params, body.controller, self)
+        elif params.mode == "active":
+            refuse_beyond_range(patient, params)
+            spec = active_spec(station, params, body.controller, *patient_range(patient))
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
         spec, reused = plan_hand(db, patient, body.controller, spec, self.settings.identify_hand)

@@ -37,6 +37,7 @@ from backend.audit import audit, audit_entry
 from backend.reports.exports import sample_csv, sample_json
 from backend.sessions.runner import IllegalTransitionError, SessionRunner
 from backend.sessions.schemas import (
+    ActiveRepetitionOut,
     FingerStatisticOut,
     HandModelOut,
     Reason,
@@ -49,6 +50,7 @@ from backend.sessions.schemas import (
 )
 from backend.sessions.service import SessionRegistry
 from backend.storage.models import (
+    ActiveRepetition,
     Booking,
     Patient,
     SafetyEventRecord,
@@ -343,6 +345,21 @@ def statistics(db: SessionDep, user: CurrentUser, run_id: int) -> list[FingerSta
     run = _run(db, user, run_id, "read", f"session {run_id}: statistics")
     db.commit()
     return out(run).statistics
+
+
+@router.get(
+    "/{run_id}/repetitions",
+    summary="An active session's scored repetitions, per finger, in order (docs/active.md)",
+)
+def active_repetitions(db: SessionDep, user: CurrentUser, run_id: int) -> list[ActiveRepetitionOut]:
+    _run(db, user, run_id, "read", f"session {run_id}: repetitions")
+    db.commit()
+    rows = db.scalars(
+        select(ActiveRepetition)
+        .where(ActiveRepetition.run_id == run_id)
+        .order_by(ActiveRepetition.repetition, ActiveRepetition.id)
+    )
+    return [ActiveRepetitionOut.model_validate(r) for r in rows]
 
 
 @router.get("/{run_id}/events", summary="Safety events of the session, in order")

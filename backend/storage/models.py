@@ -376,3 +376,31 @@ class MarkerSetRecord(Base):
     created_by_id: Mapped[int | None] = mapped_column(
         ForeignKey("app_user.id", ondelete="SET NULL"), default=None
     )
+
+
+class ActiveRepetition(Base):
+    """One finger in one scored repetition of an active session (``docs/active.md``): the
+    assistance level it had, what it reached by the deadline, and the level it leads to."""
+
+    __tablename__ = "active_repetition"
+    __table_args__ = (UniqueConstraint("run_id", "repetition", "finger"),)
+
+    id: Mapped[int] = mapped_column(primary_key=True)
+    run_id: Mapped[int] = mapped_column(
+        ForeignKey("session_run.id", ondelete="CASCADE"), index=True
+    )
+    repetition: Mapped[int] = mapped_column(Integer)
+    """1-based, in the order of the session."""
+    finger: Mapped[str] = mapped_column(String(8))
+    assistance: Mapped[float] = mapped_column(Float)
+    """The share of the tracking command the glove applied in the movement, 0-1."""
+    next_assistance: Mapped[float] = mapped_column(Float)
+    target_rad: Mapped[float] = mapped_column(Float)
+    reached_rad: Mapped[float | None] = mapped_column(Float)
+    shortfall: Mapped[float] = mapped_column(Float)
+    """What was missing of the movement at its deadline, 0-1."""
+    success: Mapped[bool] = mapped_column(Boolean)
+    initiated_by: Mapped[str] = mapped_column(String(8))
+    """``patient`` (intention seen) or ``glove`` (none within the wait: the glove started)."""
+    t_s: Mapped[float] = mapped_column(Float)
+    """Session time of the movement's deadline, s."""

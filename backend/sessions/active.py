@@ -1,0 +1,86 @@
+"""Starting an active (assist-as-needed) session: its loop, checked before anything is
+stored (``docs/active.md``)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from backend.api.errors import BadRequest
+from backend.sessions.schemas import ActiveParameters, ControllerSettings
+from backend.storage.models import Station
+from hardware.active import ActiveSpec
+from hardware.config import load_driver_config
+from hardware.emg import EmgSourceSpec, EmgStreamError, find_emg_stream
+from hardware.process import LoopSpec
+from hardware.safety import SafetyLimits
+from pamcore.assistance import AssistanceLaw, full_assistance_kpa
+from pamcore.controllers import ControllerSetup
+from pamcore.emg import EmgSettings
+from pamcore.exceptions import ParameterError
+from pamcore.parameters import FINGERS, N_FINGERS
+from pamcore.plant import pam_model
+from pamcore.plant_config import PlantConfig
+from pamcore.tracking import desired_samples
+from pamcore.trajectories import PassiveTrajectory
+
+
+def _emg_spec(params: ActiveParameters) -> EmgSourceSpec | None:
+    """The EMG stream, found and checked now (a 422 naming the field otherwise)."""
+    if params.intent != "emg":
+        return None
+    e = params.emg
+    if e is None:
+        raise BadRequest("parameters.emg", "EMG intention needs the EMG stream (name or type)")
+    if e.name is None and e.stream_type is None:
+        raise BadRequest("parameters.emg.name", "give the stream's name or type")
+    if e.offset_ratio > e.onset_ratio:
+        raise BadRequest("parameters.emg.offset_ratio",
+                         f"{e.offset_ratio:g} is above onset_ratio {e.onset_ratio:g}")  # fmt: skip
+    settings = EmgSettings(baseline_s=e.baseline_s, onset_ratio=e.onset_ratio,
+                           offset_ratio=e.offset_ratio, refractory_s=e.refractory_s,
+                           switch_hold_s=e.switch_hold_s)  # fmt: skip
+    spec = EmgSourceSpec(name=e.name, stream_type=e.stream_type, channels=e.channels,
+                         settings=settings)  # fmt: skip
+    try:
+        find_emg_stream(spec)
+    except EmgStreamError as exc:
+        raise BadRequest(f"parameters.emg.{exc.field}", str(exc)) from None
+    return spec
+
+
+def active_spec(
+    station: Station,
+    params: ActiveParameters,
+    controller: ControllerSettings,
+    flexion: np.ndarray,
+    extension: np.ndarray,
+) -> LoopSpec:
+    """The loop of an active session, or a 422 naming what is wrong (the caller has
+    checked the target against the patient's range, ``refuse_beyond_range``).
+
+    ``flexion`` and ``extension`` are the patient's newest range, rad: the supervisor
+    holds the hand inside it.
+    """
+    target = np.zeros(N_FINGERS)
+    for name in params.fingers:
+        target[FINGERS.index(name)] = params.target_rad
+    a = params.assistance
+    try:
+        law = AssistanceLaw(forgetting=a.forgetting, error_gain=a.error_gain,
+                            tolerance=a.tolerance, initial=a.initial)  # fmt: skip
+    except ParameterError as exc:
+        raise BadRequest(f"parameters.assistance.{exc.field}", exc.problem) from None
+    model = pam_model(PlantConfig.paper_twin())
+    active = ActiveSpec(target, params.repetitions, movement_s=params.movement_s,
+                        hold_s=params.hold_s, start_after_s=params.start_after_s,
+                        flex_threshold_rad=params.flex_threshold_rad, intent=params.intent,
+                        emg=_emg_spec(params), law=law,
+                        full_kpa=full_assistance_kpa(model, target), model=model)  # fmt: skip
+    # The RBF centres cover the movement, as a passive session's to the target would.
+    centres = PassiveTrajectory(peak_rad=target, period_s=2.0 * params.movement_s + 1.0)
+    setup = ControllerSetup(model, desired_samples(centres, 0.01), nodes=controller.nodes,
+                            seed=controller.seed, flexion_rad=flexion,
+                            extension_rad=extension)  # fmt: skip
+    limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
+    return LoopSpec(load_driver_config(station.driver), controller.name, setup, centres, limits,
+                    0.01, duration_s=None, active=active)  # fmt: skip
