@@ -252,13 +252,19 @@ export interface PassiveBody {
  * `flexionRad`: the patient's newest measured flexion per finger (the server refuses a
  * peak beyond it for any chosen finger), or null when none was measured.
  */
-export function checkPassive(f: PassiveForm, flexionRad: number[] | null): Checked<PassiveBody> {
-  const errors: FieldErrors = {};
+/** The peak (or target) in degrees, within every chosen finger's measured flexion. */
+function checkPeak(
+  errors: FieldErrors,
+  key: string,
+  text: string,
+  fingers: readonly Finger[],
+  flexionRad: number[] | null,
+): number | null {
   let maxDeg = floorDeg(LIMITS.peakRad.max);
   let limitedBy = "";
-  if (f.fingers.length === 0) errors.fingers = "choose at least one finger";
+  if (fingers.length === 0) errors.fingers = "choose at least one finger";
   if (flexionRad) {
-    for (const name of f.fingers) {
+    for (const name of fingers) {
       const lim = flexionRad[FINGERS.indexOf(name)];
       if (lim !== undefined && floorDeg(lim) < maxDeg) {
         maxDeg = floorDeg(lim);
@@ -266,12 +272,18 @@ export function checkPassive(f: PassiveForm, flexionRad: number[] | null): Check
       }
     }
   }
-  const peak = parseDecimal(f.peak_deg);
-  if (peak === null) errors.peak_deg = "enter a number";
-  else if (peak <= 0) errors.peak_deg = "must be above 0°";
+  const peak = parseDecimal(text);
+  if (peak === null) errors[key] = "enter a number";
+  else if (peak <= 0) errors[key] = "must be above 0°";
   else if (peak > maxDeg) {
-    errors.peak_deg = `at most ${maxDeg.toFixed(1)}°${limitedBy ? ` (${limitedBy})` : ""}`;
+    errors[key] = `at most ${maxDeg.toFixed(1)}°${limitedBy ? ` (${limitedBy})` : ""}`;
   }
+  return peak;
+}
+
+export function checkPassive(f: PassiveForm, flexionRad: number[] | null): Checked<PassiveBody> {
+  const errors: FieldErrors = {};
+  const peak = checkPeak(errors, "peak_deg", f.peak_deg, f.fingers, flexionRad);
   const { periodS, repetitions, holdS } = LIMITS;
   const period = numberIn(errors, "period_s", f.period_s, periodS.min, periodS.max, "s");
   const reps = numberIn(
@@ -377,4 +389,58 @@ export function checkSlot(f: SlotForm): Checked<Slot> {
     const e = new Date(s.getTime() + minutes * 60_000);
     return { starts_at: s.toISOString(), ends_at: e.toISOString() };
   });
+}
+
+export interface ActiveForm {
+  target_deg: string;
+  repetitions: string;
+  movement_s: string;
+  hold_s: string;
+  fingers: Finger[];
+  intent: "flex" | "emg";
+  emg_name: string;
+  emg_channels: string;
+}
+
+export const DEFAULT_ACTIVE: ActiveForm = {
+  target_deg: "50",
+  repetitions: "10",
+  movement_s: "3",
+  hold_s: "2",
+  fingers: [...FINGERS],
+  intent: "flex",
+  emg_name: "",
+  emg_channels: "1",
+};
+
+export interface ActiveBody {
+  mode: "active";
+  target_rad: number;
+  repetitions: number;
+  movement_s: number;
+  hold_s: number;
+  fingers: Finger[];
+  intent: "flex" | "emg";
+  emg?: { name: string; channels: number };
+}
+
+/** Active training's parameters, as the server checks them (docs/active.md). */
+export function checkActive(f: ActiveForm, flexionRad: number[] | null): Checked<ActiveBody> {
+  const errors: FieldErrors = {};
+  const target = checkPeak(errors, "target_deg", f.target_deg, f.fingers, flexionRad);
+  const reps = numberIn(errors, "repetitions", f.repetitions, LIMITS.repetitions.min, LIMITS.repetitions.max, "", true);
+  const movement = numberIn(errors, "movement_s", f.movement_s, 2, 10, "s");
+  const hold = numberIn(errors, "hold_s", f.hold_s || "0", 0, 60, "s");
+  const channels = f.intent === "emg" ? numberIn(errors, "emg_channels", f.emg_channels, 1, 16, "", true) : 1;
+  if (f.intent === "emg" && !f.emg_name.trim()) errors.emg_name = "the EMG stream's LSL name";
+  return result(errors, () => ({
+    mode: "active" as const,
+    target_rad: (target as number) / DEG_PER_RAD,
+    repetitions: reps,
+    movement_s: movement,
+    hold_s: hold,
+    fingers: FINGERS.filter((x) => f.fingers.includes(x)),
+    intent: f.intent,
+    ...(f.intent === "emg" ? { emg: { name: f.emg_name.trim(), channels } } : {}),
+  }));
 }

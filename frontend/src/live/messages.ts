@@ -6,6 +6,27 @@
 
 export type Five = (number | null)[];
 
+/** An active session's training state, in each of its samples (docs/active.md). */
+export interface ActiveState {
+  phase: string;
+  repetitions: number;
+  successes: number;
+  /** Per finger, the assistance level 0-1 (the next movement's while waiting). */
+  level: Five;
+  target_rad: Five;
+  /** The EMG envelope in rest baselines, or null. */
+  emg_ratio: number | null;
+}
+
+/** One scored repetition of an active session. */
+export interface RepetitionMessage {
+  type: "repetition";
+  repetition: number;
+  assistance: Five;
+  success: boolean[];
+  initiated_by: string;
+}
+
 export interface SampleMessage {
   type: "sample";
   sequence: number;
@@ -23,6 +44,7 @@ export interface SampleMessage {
   tracking: boolean;
   /** While the hand is identified before tracking: how far (0-1); else null. */
   identifying: number | null;
+  active?: ActiveState;
 }
 
 export interface EventMessage {
@@ -43,7 +65,7 @@ export interface StatusMessage {
   at: string | null;
 }
 
-export type LiveMessage = SampleMessage | EventMessage | StatusMessage;
+export type LiveMessage = SampleMessage | EventMessage | StatusMessage | RepetitionMessage;
 
 const FIVE_FIELDS = [
   "desired_rad",
@@ -92,7 +114,24 @@ export function parseLiveMessage(text: string): LiveMessage | null {
       if (v === null) return null;
       out[f] = v;
     }
+    if (o.active !== undefined) {
+      const a = activeState(o.active);
+      if (a === null) return null;
+      out.active = a;
+    }
     return out as unknown as SampleMessage;
+  }
+  if (o.type === "repetition") {
+    const assistance = five(o.assistance);
+    const ok = Array.isArray(o.success) && o.success.length === 5 && o.success.every((x) => typeof x === "boolean");
+    if (!num(o.repetition) || assistance === null || !ok) return null;
+    return {
+      type: "repetition",
+      repetition: o.repetition,
+      assistance,
+      success: o.success as boolean[],
+      initiated_by: str(o.initiated_by) ? o.initiated_by : "",
+    };
   }
   if (o.type === "event") {
     if (!str(o.alarm) || !str(o.message)) return null;
@@ -117,4 +156,20 @@ export function parseLiveMessage(text: string): LiveMessage | null {
     };
   }
   return null;
+}
+
+function activeState(x: unknown): ActiveState | null {
+  if (x === null || typeof x !== "object") return null;
+  const a = x as Record<string, unknown>;
+  const level = five(a.level);
+  const target = five(a.target_rad);
+  if (!str(a.phase) || !num(a.repetitions) || !num(a.successes) || level === null || target === null) return null;
+  return {
+    phase: a.phase,
+    repetitions: a.repetitions,
+    successes: a.successes,
+    level,
+    target_rad: target,
+    emg_ratio: num(a.emg_ratio) ? a.emg_ratio : null,
+  };
 }

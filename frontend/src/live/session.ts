@@ -9,10 +9,17 @@
  */
 import { api, unwrap } from "../api/client";
 import type { Session } from "../api/types";
+import { FINGERS, type Finger } from "../lib/fingers";
 import { LiveStatistics, type ErrorStatistics } from "../lib/livestats";
 import { SampleRing } from "../lib/ringbuffer";
 import { Store } from "../lib/store";
-import { type EventMessage, parseLiveMessage, type SampleMessage } from "./messages";
+import {
+  type ActiveState,
+  type EventMessage,
+  parseLiveMessage,
+  type RepetitionMessage,
+  type SampleMessage,
+} from "./messages";
 
 export const WINDOW_S = 30;
 /** 30 s at up to 60 Hz (PAMDASH_TELEMETRY_HZ), with room to spare. */
@@ -38,6 +45,9 @@ export interface LiveInfo {
   stats: ErrorStatistics[];
   samples: number;
   session: Session | null;
+  /** An active session's training state (newest sample's) and its scored repetitions. */
+  active: ActiveState | null;
+  repetitions: RepetitionMessage[];
 }
 
 const MAX_EVENTS = 500;
@@ -79,6 +89,8 @@ export class LiveSession {
       stats: this.stats.result(),
       samples: 0,
       session,
+      active: null,
+      repetitions: [],
     });
   }
 
@@ -91,6 +103,7 @@ export class LiveSession {
     // Statistics and counters change with every sample; the page re-renders them 4×/s.
     this.statsTimer = window.setInterval(() => this.publishStats(), 250);
     void this.loadEvents();
+    void this.loadRepetitions();
   }
 
   /** Stop following (the page closes it when the session has ended or on logout). */
@@ -204,6 +217,7 @@ export class LiveSession {
     const m = parseLiveMessage(text);
     if (m === null) return;
     if (m.type === "sample") this.onSample(m);
+    else if (m.type === "repetition") this.onRepetition(m);
     else if (m.type === "event") {
       this.patch({ events: [...this.info.get().events, m].slice(-MAX_EVENTS) });
     } else {
@@ -232,5 +246,61 @@ export class LiveSession {
     if (i.status !== m.status || i.safetyState !== m.safety_state) {
       this.patch({ status: m.status || i.status, safetyState: m.safety_state });
     }
+    // The phase and counts re-render the page; the fingers' angles are read from
+    // `newest` at display rate by the biofeedback itself.
+    const a = m.active;
+    const was = i.active;
+    if (a && (!was || was.phase !== a.phase || was.repetitions !== a.repetitions || was.successes !== a.successes)) {
+      this.patch({ active: a });
+    }
   }
+
+  private onRepetition(m: RepetitionMessage): void {
+    const reps = this.info.get().repetitions;
+    if (reps.some((r) => r.repetition === m.repetition)) return; // a reconnect sends it again
+    this.patch({ repetitions: [...reps, m].sort((a, b) => a.repetition - b.repetition) });
+  }
+
+  /** Repetitions scored before we joined (a reload): the stream sends only new ones. */
+  private async loadRepetitions(): Promise<void> {
+    try {
+      const rows = await unwrap(
+        api.GET("/api/v1/sessions/{run_id}/repetitions", { params: { path: { run_id: this.runId } } }),
+      );
+      for (const m of repetitionsFromRows(rows)) this.onRepetition(m);
+    } catch {
+      // Not fatal: the live ones still come.
+    }
+  }
+}
+
+/** The API's per-finger repetition rows as the stream's per-repetition messages. */
+export function repetitionsFromRows(
+  rows: { repetition: number; finger: string; assistance: number; success: boolean; initiated_by: string }[],
+): RepetitionMessage[] {
+  const by = new Map<number, RepetitionMessage>();
+  for (const r of rows) {
+    const f = FINGERS.indexOf(r.finger as Finger);
+    if (f < 0) continue;
+    let m = by.get(r.repetition);
+    if (!m) {
+      m = {
+        type: "repetition",
+        repetition: r.repetition,
+        assistance: [null, null, null, null, null],
+        success: [true, true, true, true, true],
+        initiated_by: r.initiated_by,
+      };
+      by.set(r.repetition, m);
+    }
+    m.assistance[f] = r.assistance;
+    m.success[f] = r.success;
+  }
+  return [...by.values()].sort((a, b) => a.repetition - b.repetition);
+}
+
+/** The mean assistance over the fingers that were trained (null ones left out), 0-1. */
+export function meanAssistance(m: RepetitionMessage): number | null {
+  const known = m.assistance.filter((v): v is number => v !== null);
+  return known.length ? known.reduce((a, b) => a + b, 0) / known.length : null;
 }

@@ -6,6 +6,8 @@
 import { useEffect, useMemo, useState } from "preact/hooks";
 import { api, errorInfo, unwrap } from "../api/client";
 import { LIVE_STATUSES, type Patient, type Session, type SessionStart, type Station } from "../api/types";
+import { ActiveFeedback } from "../components/ActiveFeedback";
+import { ActiveFields } from "../components/ActiveFields";
 import { EventsList } from "../components/Events";
 import { Field, FormMessage, TextField } from "../components/Field";
 import { LivePlots } from "../components/LivePlots";
@@ -28,6 +30,9 @@ import { addDays, formatTime, parseDay, formatDate } from "../lib/time";
 import { degreesInText, formatDeg, formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import {
+  type ActiveForm,
+  checkActive,
+  DEFAULT_ACTIVE,
   CONTROLLER_NAMES,
   HAND_MODEL_CONTROLLERS,
   type HandModelChoice,
@@ -62,6 +67,8 @@ function forwardEscape(frame: HTMLIFrameElement): void {
     /* another origin: nothing to listen to (the header's button still works) */
   }
 }
+
+const MODE_LABEL = { passive: "Passive", mirror: "Mirror", active: "Active (assist as needed)" } as const;
 
 const CONTROLLER_LABEL: Record<string, string> = {
   pamdash: "pamdash (default)",
@@ -132,7 +139,8 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
     [station.id],
   );
   const [patientId, setPatientId] = useState(query.get("patient") ?? "");
-  const [mode, setMode] = useState<"passive" | "mirror">("passive");
+  const [mode, setMode] = useState<"passive" | "mirror" | "active">("passive");
+  const [active, setActive] = useState<ActiveForm>(DEFAULT_ACTIVE);
   const [passive, setPassive] = useState<PassiveForm>(DEFAULT_PASSIVE);
   const [mirror, setMirror] = useState<MirrorForm>(DEFAULT_MIRROR);
   const [mirrorCaps, setMirrorCaps] = useState<Awaited<ReturnType<typeof mirrorCapabilities>> | null>(null);
@@ -167,6 +175,12 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
       if (p === "parameters.cutoff_hz") return "cutoff_hz";
       if (p.startsWith("parameters.healthy_flexion_rad")) return "healthy_flexion_deg";
       if (p === "patient_id") return "patient";
+      if (mode === "active") {
+        if (p === "parameters.target_rad") return "target_deg";
+        if (p.startsWith("parameters.emg.channels")) return "emg_channels";
+        if (p.startsWith("parameters.emg")) return "emg_name";
+        if (p === "parameters.movement_s" || p === "parameters.hold_s") return p.slice("parameters.".length);
+      }
       return passiveField(p) ?? controllerField(p);
     });
     setErrors(split.byField);
@@ -183,7 +197,12 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
     const c = checkController(controller);
     if (!c.ok) Object.assign(errs, c.errors.name ? { controller: c.errors.name } : {}, c.errors);
     const caps = mode === "mirror" ? await mirrorCapabilities().catch(() => null) : null;
-    const params = mode === "passive" ? checkPassive(passive, flexion) : mirrorParameters(mirror, caps);
+    const params =
+      mode === "passive"
+        ? checkPassive(passive, flexion)
+        : mode === "active"
+          ? checkActive(active, flexion)
+          : mirrorParameters(mirror, caps);
     if (!params.ok) Object.assign(errs, params.errors);
     setErrors(errs);
     if (Object.keys(errs).length > 0 || !c.ok || !params.ok) {
@@ -264,16 +283,21 @@ function StartPanel({ station, query }: { station: Station; query: URLSearchPara
           <Field id="start-mode" label="Mode" error={errors.mode}>
             {(aria) => (
               <div class="segmented" role="radiogroup" id={aria.id} aria-invalid={aria["aria-invalid"]} aria-describedby={aria["aria-describedby"]}>
-                {(["passive", "mirror"] as const).map((m) => (
+                {(["passive", "mirror", "active"] as const).map((m) => (
                   <label class="check" key={m}>
                     <input type="radio" name="mode" value={m} checked={mode === m} onChange={() => setMode(m)} />
-                    {m === "passive" ? "Passive" : "Mirror"}
+                    {MODE_LABEL[m]}
                   </label>
                 ))}
               </div>
             )}
           </Field>
-          {mode === "passive" ? (
+          {mode === "active" ? (
+            <fieldset>
+              <legend>Active: the patient starts, the glove helps as needed</legend>
+              <ActiveFields form={active} set={setActive} errors={errors} />
+            </fieldset>
+          ) : mode === "passive" ? (
             <fieldset>
               <legend>Passive flexion and extension</legend>
               <PassiveFields prefix="start" form={passive} set={setPassive} errors={errors} flexionRad={flexion} />
@@ -684,6 +708,15 @@ function LiveConsole({ live, station }: { live: LiveSession; station: Station })
             New session
           </button>
         </section>
+      ) : null}
+
+      {info.active ? (
+        <ActiveFeedback
+          live={live}
+          active={info.active}
+          reps={info.repetitions}
+          planned={typeof params.repetitions === "number" ? params.repetitions : null}
+        />
       ) : null}
 
       <div class="console-grid">

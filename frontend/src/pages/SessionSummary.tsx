@@ -15,6 +15,7 @@ import { href } from "../lib/router";
 import { durationText, formatDateTime, parseIso, tzQuery } from "../lib/time";
 import { DEG_PER_RAD, formatDeg, degreesInText } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
+import { meanAssistance, repetitionsFromRows } from "../live/session";
 
 /** Above this many stored samples (about 33 min at 100 Hz) the plots are not loaded. */
 const MAX_PLOTTED_SAMPLES = 200_000;
@@ -69,6 +70,13 @@ export function SessionSummaryPage({ id }: { id: number }) {
   const path = { params: { path: { run_id: id } } };
   const run = useAsync(() => unwrap(api.GET("/api/v1/sessions/{run_id}", path)), [id]);
   const events = useAsync(() => unwrap(api.GET("/api/v1/sessions/{run_id}/events", path)), [id]);
+  const reps = useAsync(
+    async () =>
+      run.data?.mode === "active"
+        ? repetitionsFromRows(await unwrap(api.GET("/api/v1/sessions/{run_id}/repetitions", path)))
+        : null,
+    [id, run.data?.mode, run.data?.ended_at],
+  );
   const estimated = useMemo(() => {
     const r = run.data;
     if (!r) return 0;
@@ -171,6 +179,37 @@ export function SessionSummaryPage({ id }: { id: number }) {
         <h2 id="sum-hand">Patient's hand</h2>
         <HandModelTable hand={r.hand_model} />
       </section>
+
+      {reps.data?.length ? (
+        <section class="card" aria-labelledby="sum-active" data-testid="summary-active">
+          <h2 id="sum-active">Active training: assistance per repetition</h2>
+          <p>
+            {reps.data.filter((m) => m.success.every(Boolean)).length} of {reps.data.length} repetitions reached the
+            target with every finger; the glove started {reps.data.filter((m) => m.initiated_by === "glove").length}{" "}
+            of them (no intention within the wait).
+          </p>
+          <table class="stats">
+            <thead>
+              <tr>
+                <th scope="col">Repetition</th>
+                <th scope="col">Assistance (mean over the fingers)</th>
+                <th scope="col">Reached the target</th>
+                <th scope="col">Started by</th>
+              </tr>
+            </thead>
+            <tbody>
+              {reps.data.map((m) => (
+                <tr key={m.repetition}>
+                  <td>{m.repetition}</td>
+                  <td>{Math.round((meanAssistance(m) ?? 0) * 100)} %</td>
+                  <td>{m.success.every(Boolean) ? "yes" : "no"}</td>
+                  <td>{m.initiated_by}</td>
+                </tr>
+              ))}
+            </tbody>
+          </table>
+        </section>
+      ) : null}
 
       <section class="card" aria-labelledby="sum-plots">
         <h2 id="sum-plots">Desired and measured angle per finger</h2>
