@@ -647,6 +647,7 @@ def matrix() -> list[Case]:
         patient_case("GET", s),
         patient_case("GET", f"{s}/statistics"),
         patient_case("GET", f"{s}/events"),
+        patient_case("GET", f"{s}/repetitions"),
         patient_case("GET", f"{s}/record"),
         patient_case("PUT", f"{s}/record", body({"notes": "matrix", "pain_before_nrs": 2})),
         patient_case("GET", f"{s}/samples"),
