@@ -18,9 +18,11 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
+from hardware.active import ActiveStatus, ActiveTrajectory
 from hardware.broadcast import Broadcast
 from hardware.clock import Clock, MonotonicClock
 from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
@@ -87,6 +89,11 @@ class LoopSample:
     progress: float | None = None
     """How much of the planned run is done, 0-1 (pauses not counted); ``None`` for a run
     without a planned end."""
+    assistance: FloatArray | None = None
+    """Active training: the assistance level in effect, per finger, 0-1 (chamber A's
+    ceiling in shares of full assistance; 1 while releasing, 0 vented)."""
+    active: ActiveStatus | None = None
+    """Active training: phase, repetitions, assistance levels, the last repetition."""
 
 
 @dataclass(frozen=True)
@@ -198,13 +205,22 @@ class PeriodicLoop(ABC):
         """Periods of the run done by period ``k`` (pauses not counted)."""
         return k
 
+    def _finished(self) -> bool:
+        """The run has ended by itself before its planned length (an active session's
+        repetitions all done)."""
+        return False
+
+    def _extras(self) -> dict[str, Any]:
+        """Fields of this loop's samples beyond the common ones (:class:`LoopSample`)."""
+        return {}
+
     def _run(self, duration_s: float | None, watchdog: bool) -> None:
         self._t0 = self.clock.now()
         k = 0
         end = self._end_s = math.inf if duration_s is None else duration_s
         while not self._stop.is_set():
             deadline = self._t0 + k * self.period_s
-            if self._done_periods(k) * self.period_s >= end - 1e-12:
+            if self._done_periods(k) * self.period_s >= end - 1e-12 or self._finished():
                 break
             self.clock.sleep_until(deadline)
             late = self.clock.now() - deadline
@@ -239,6 +255,7 @@ class PeriodicLoop(ABC):
             tracking=cmd is not None and tracking,
             clock_s=self.clock.now(),
             progress=progress,
+            **self._extras(),
         )
         self.samples.publish(sample)
         return sample
@@ -287,6 +304,17 @@ class ControlLoop(PeriodicLoop):
         self._trajectory_k = 0
         self._block_start = -TRAJECTORY_BLOCK
         self._block: tuple[FloatArray, FloatArray, FloatArray] = (np.zeros(0),) * 3
+        self._active = trajectory if isinstance(trajectory, ActiveTrajectory) else None
+        self._last_desired = np.zeros(N_FINGERS)
+        self._was_paused = False
+
+    def _finished(self) -> bool:
+        return self._active is not None and self._active.finished
+
+    def _extras(self) -> dict[str, Any]:
+        if self._active is None:
+            return {}
+        return {"assistance": self._active.assistance.copy(), "active": self._active.status()}
 
     def warm_up(self) -> None:
         zeros = np.zeros(N_FINGERS)
@@ -323,11 +351,19 @@ class ControlLoop(PeriodicLoop):
             if self.startup is not None:
                 self.startup.restart()
         if self._pause.is_set():
+            self._was_paused = True
             return self._tick_paused(k, t_s, late_s)
         if self.startup is not None and not self.startup.done:
+            # To an active session the identification is a pause: its wait starts after.
+            self._was_paused = True
             return self._tick_identifying(k, t_s, late_s)
+        active = self._active
+        if active is not None and self._was_paused:
+            active.resumed()
+        self._was_paused = False
         self._trajectory_k = k - self._held_periods
         desired, desired_vel, desired_acc = self._desired(self._trajectory_k)
+        self._last_desired = desired
         frame = self._read(t_s, desired, late_s)
         if isinstance(frame, LoopSample):
             return frame
@@ -339,8 +375,20 @@ class ControlLoop(PeriodicLoop):
             self._have_previous = True
         estimate_velocity(finite, self._previous, self._velocity, self.period_s,
                           VELOCITY_FILTER_S)  # fmt: skip
+        if active is not None:
+            # The setpoint of the next period follows from this frame (intention, scoring).
+            active.observe(angles, frame.pressures_kpa)
+            self.driver.instruct(active.cue)
+            if active.restart:  # a movement begins: what the controller learnt waiting goes
+                active.restart = False
+                self.controller.reset()
         pa, pb = self.controller.step(angles, self._velocity, desired, desired_vel, desired_acc,
                                       self.period_s)  # fmt: skip
+        if active is not None:
+            # Assist as needed: the glove's chambers under the ceilings of the assistance
+            # level; the supervisor checks what is sent, as for every mode.
+            pa = np.minimum(pa, active.limit_a_kpa)
+            pb = np.minimum(pb, active.limit_b_kpa)
         sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
         return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
                              progress=self._progress())  # fmt: skip
@@ -359,7 +407,9 @@ class ControlLoop(PeriodicLoop):
         sup = self.supervisor
         # The trajectory clock stands still: on resume it goes on from here.
         self._held_periods = k + 1 - self._trajectory_k  # resume repeats the held period
-        desired = self._desired(self._trajectory_k)[0]
+        # An active session's plan does not go on while paused (no movement would be
+        # scored against a vented glove): its last setpoint is held.
+        desired = self._last_desired if self._active else self._desired(self._trajectory_k)[0]
         frame = self._read(t_s, desired, late_s)
         if isinstance(frame, LoopSample):
             return frame

@@ -27,9 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from hardware.active import ActiveSpec, ActiveTrajectory
 from hardware.clock import MonotonicClock
 from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
 from hardware.driver import GloveDriver
+from hardware.emg import LslEmgSource
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
 from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop, realtime_priority
@@ -74,6 +76,9 @@ class LoopSpec:
     """A measurement session (identification, assessment): the child runs this protocol
     (:class:`~hardware.protocol_run.ProtocolRun`) instead of a controller, and hands its
     result back (:attr:`LoopProcess.result`)."""
+    active: ActiveSpec | None = None
+    """An active session: the child opens the EMG stream (if any) and follows the
+    patient's intention instead of ``trajectory`` (RBF centres only, as for mirror)."""
 
 
 def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
@@ -95,18 +100,23 @@ def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
 
 def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
     source: AngleSource | None = None
+    emg: LslEmgSource | None = None
     try:
         if spec.mirror is not None:
             source = open_source(spec.mirror.source)
+        if spec.active is not None and spec.active.intent == "emg":
+            assert spec.active.emg is not None  # ActiveSpec checks it
+            emg = LslEmgSource(spec.active.emg)
         driver = make_driver(spec.driver)
         driver.connect()
     except (HardwareError, PamcoreError) as exc:
-        if source is not None:
-            source.close()
+        for opened in (source, emg):
+            if opened is not None:
+                opened.close()
         conn.send(("error", str(exc)))  # the parent raises it: one clear sentence
         return
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
-    loop = _build_loop(spec, driver, supervisor, source, events)
+    loop = _build_loop(spec, driver, supervisor, source, emg, events)
     signal.signal(signal.SIGUSR1, lambda *_: supervisor.emergency_stop("signal SIGUSR1"))
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     stop = threading.Event()
@@ -150,8 +160,9 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         supervisor.stop_watchdog()
         supervisor.vent()
         driver.disconnect()
-        if source is not None:
-            source.close()
+        for opened in (source, emg):
+            if opened is not None:
+                opened.close()
         log.warning("control loop stopped: glove vented and disconnected")
         stop.set()
         for t in forwarders:
@@ -185,7 +196,8 @@ def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any
 
 
 def _build_loop(spec: LoopSpec, driver: GloveDriver, supervisor: SafetySupervisor,
-                source: AngleSource | None, events: Any) -> PeriodicLoop:  # fmt: skip
+                source: AngleSource | None, emg: LslEmgSource | None,
+                events: Any) -> PeriodicLoop:  # fmt: skip
     """The protocol's run, or the control loop of the spec's controller and trajectory."""
     if spec.protocol is not None:
         return ProtocolRun(driver, spec.protocol, supervisor, spec.period_s)
@@ -202,6 +214,9 @@ def _build_loop(spec: LoopSpec, driver: GloveDriver, supervisor: SafetySuperviso
         trajectory = MirrorTrajectory(source, m.mapping, MonotonicClock(), m.cutoff_hz, m.policy,
                                       m.max_rate_rad_s, notify=supervisor.notify,
                                       pause=pause_loop)  # fmt: skip
+    if spec.active is not None:
+        trajectory = ActiveTrajectory(spec.active, MonotonicClock(), emg,
+                                      notify=supervisor.notify, pause=pause_loop)  # fmt: skip
     loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
                        supervisor, spec.period_s,
                        startup=_startup(spec, spec.setup, events))  # fmt: skip

@@ -24,6 +24,7 @@ from sqlalchemy.orm import Session, selectinload
 from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import SampleBlock, decode
 from backend.storage.models import (
+    ActiveRepetition,
     Booking,
     ClinicalScaleRecord,
     Patient,
@@ -175,6 +176,8 @@ class SessionRecord:
     events: tuple[SafetyEventOut, ...]
     clinical: ClinicalNote | None = None
     """``None`` when nothing was recorded."""
+    active_repetitions: tuple[ActiveRep, ...] = ()
+    """An active session's scored repetitions, in order (``docs/active.md``)."""
 
     @property
     def parameters(self) -> dict[str, Any]:
@@ -197,7 +200,7 @@ class SessionRecord:
     @property
     def planned_repetitions(self) -> int | None:
         """Passive sessions plan their cycles; a mirror session follows the healthy hand
-        and has no plan."""
+        and has no plan (an active session's are its scored repetitions, apart)."""
         value = self.parameters.get("repetitions")
         return value if self.mode == "passive" and isinstance(value, int) else None
 
@@ -263,6 +266,18 @@ class SessionRecord:
 def _mean(values: Iterable[float | None]) -> float | None:
     known = [v for v in values if v is not None and math.isfinite(v)]
     return sum(known) / len(known) if known else None
+
+
+@dataclass(frozen=True)
+class ActiveRep:
+    """One scored repetition of an active session, over its trained fingers."""
+
+    repetition: int
+    assistance: float
+    """The mean assistance level over the fingers, 0-1."""
+    success: bool
+    """Every finger reached the target."""
+    initiated_by: str
 
 
 @dataclass(frozen=True)
@@ -422,6 +437,13 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
     }
     user_ids |= {c.updated_by_id for c in clinical.values() if c.updated_by_id is not None}
     names = dict(db.execute(select(User.id, User.full_name).where(User.id.in_(user_ids))).all())
+    reps: dict[int, list[ActiveRepetition]] = {r.id: [] for r in runs}
+    for a in db.scalars(
+        select(ActiveRepetition)
+        .where(ActiveRepetition.run_id.in_(list(reps)))
+        .order_by(ActiveRepetition.repetition, ActiveRepetition.id)
+    ):
+        reps[a.run_id].append(a)
     order = {f: i for i, f in enumerate(FINGERS)}
     return [
         SessionRecord(
@@ -445,6 +467,7 @@ def _records(db: Session, runs: Sequence[SessionRun]) -> list[SessionRecord]:
             ),
             events=tuple(events[r.id]),
             clinical=_clinical_note(clinical.get(r.id), names),
+            active_repetitions=_active_reps(reps[r.id]),
         )
         for r in runs
     ]
@@ -461,6 +484,21 @@ def _clinical_note(row: ClinicalRecordRow | None, names: dict[int, str]) -> Clin
         recorded_by=names.get(row.updated_by_id or -1, "–"),
     )
     return None if note.empty else note
+
+
+def _active_reps(rows: Sequence[ActiveRepetition]) -> tuple[ActiveRep, ...]:
+    by_rep: dict[int, list[ActiveRepetition]] = {}
+    for a in rows:
+        by_rep.setdefault(a.repetition, []).append(a)
+    return tuple(
+        ActiveRep(
+            k,
+            sum(a.assistance for a in fingers) / len(fingers),
+            all(a.success for a in fingers),
+            fingers[0].initiated_by,
+        )
+        for k, fingers in sorted(by_rep.items())
+    )
 
 
 def session_record(db: Session, run: SessionRun) -> SessionRecord:

@@ -23,8 +23,10 @@ from sqlalchemy.orm import Session
 from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.assessments.service import assessment_spec, patient_range, store_outcome
 from backend.mirror.service import playback
+from backend.sessions.active import active_spec
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
+    ActiveParameters,
     ControllerSettings,
     Finger,
     IdentificationParameters,
@@ -64,19 +66,23 @@ LOOP_PERIOD_S = 0.01
 
 
 def refuse_beyond_range(patient: Patient, params: BaseModel) -> None:
-    """A 422 naming the first finger whose planned peak is beyond the patient's newest
-    range, in radians and degrees (the dashboard shows degrees), and the field it came
-    from (the finger's own peak, or the common one). Checked when a session is booked or
-    planned and again when it starts (the range may have been measured since)."""
-    if not isinstance(params, PassiveParameters):
+    """A 422 naming the first finger whose planned peak (an active session's target) is
+    beyond the patient's newest range, in radians and degrees (the dashboard shows
+    degrees), and the field it came from (the finger's own peak, the common one, the
+    target). Checked when a session is booked or planned and again when it starts (the
+    range may have been measured since)."""
+    if not isinstance(params, PassiveParameters | ActiveParameters):
         return  # a mirror session's setpoint is mapped into the range by construction
     flexion, _ = patient_range(patient)
-    own = params.finger_peaks_rad or {}
+    own = params.finger_peaks_rad or {} if isinstance(params, PassiveParameters) else {}
     for name in params.fingers:
         limit = float(flexion[FINGERS.index(name)])
-        peak = params.peak_of(name)
-        if peak > limit:
+        if isinstance(params, PassiveParameters):
+            peak = params.peak_of(name)
             field = f"finger_peaks_rad.{name}" if name in own else "peak_rad"
+        else:
+            peak, field = params.target_rad, "target_rad"
+        if peak > limit:
             raise BadRequest(
                 f"parameters.{field}",
                 f"{name}: {peak:.3f} rad ({math.degrees(peak):.1f}°) is beyond "
@@ -349,6 +355,9 @@ class SessionRegistry:
             spec = identification_spec(station.driver, patient, params)
         elif params.mode == "assessment":
             spec = assessment_spec(station.driver, patient, params, body.controller)
+        elif params.mode == "active":
+            refuse_beyond_range(patient, params)
+            spec = active_spec(station, params, body.controller, *patient_range(patient))
         else:
             spec = passive_spec(station.driver, patient, params, body.controller)
         spec, reused = plan_hand(db, patient, body.controller, spec, self.settings.identify_hand)

@@ -409,3 +409,58 @@ export function checkSlot(f: SlotForm): Checked<Slot> {
     return { starts_at: s.toISOString(), ends_at: e.toISOString() };
   });
 }
+
+export interface ActiveForm {
+  target_deg: string;
+  repetitions: string;
+  movement_s: string;
+  hold_s: string;
+  fingers: Finger[];
+  intent: "flex" | "emg";
+  emg_name: string;
+  emg_channels: string;
+}
+
+export const DEFAULT_ACTIVE: ActiveForm = {
+  target_deg: "50",
+  repetitions: "10",
+  movement_s: "3",
+  hold_s: "2",
+  fingers: [...FINGERS],
+  intent: "flex",
+  emg_name: "",
+  emg_channels: "1",
+};
+
+export interface ActiveBody {
+  mode: "active";
+  target_rad: number;
+  repetitions: number;
+  movement_s: number;
+  hold_s: number;
+  fingers: Finger[];
+  intent: "flex" | "emg";
+  emg?: { name: string; channels: number };
+}
+
+/** Active training's parameters, as the server checks them (docs/active.md). */
+export function checkActive(f: ActiveForm, flexionRad: number[] | null): Checked<ActiveBody> {
+  const errors: FieldErrors = {};
+  if (f.fingers.length === 0) errors.fingers = "choose at least one finger";
+  const target = checkPeak(errors, "target_deg", f.target_deg, peakLimit(f.fingers, flexionRad));
+  const reps = numberIn(errors, "repetitions", f.repetitions, LIMITS.repetitions.min, LIMITS.repetitions.max, "", true);
+  const movement = numberIn(errors, "movement_s", f.movement_s, 2, 10, "s");
+  const hold = numberIn(errors, "hold_s", f.hold_s || "0", 0, 60, "s");
+  const channels = f.intent === "emg" ? numberIn(errors, "emg_channels", f.emg_channels, 1, 16, "", true) : 1;
+  if (f.intent === "emg" && !f.emg_name.trim()) errors.emg_name = "the EMG stream's LSL name";
+  return result(errors, () => ({
+    mode: "active" as const,
+    target_rad: (target as number) / DEG_PER_RAD,
+    repetitions: reps,
+    movement_s: movement,
+    hold_s: hold,
+    fingers: FINGERS.filter((x) => f.fingers.includes(x)),
+    intent: f.intent,
+    ...(f.intent === "emg" ? { emg: { name: f.emg_name.trim(), channels } } : {}),
+  }));
+}
