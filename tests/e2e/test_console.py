@@ -20,9 +20,16 @@ FINGERS = ("thumb", "index", "middle", "ring", "little")
 
 
 def _start_passive(
-    page: Page, code: str, *, reps: int = 2, peak_deg: str = "40", station: int | None = None
+    page: Page,
+    code: str,
+    *,
+    reps: int = 2,
+    peak_deg: str = "40",
+    station: int | None = None,
+    hand: str | None = None,
 ) -> None:
-    """Start a passive session from the console (of ``station``, else the first listed)."""
+    """Start a passive session from the console (of ``station``, else the first listed),
+    with the hand model ``hand`` chosen (else the clinic's default)."""
     page.goto("/#/console" if station is None else f"/#/console/{station}")
     form = page.get_by_test_id("start-form")
     form.get_by_label("Patient", exact=True).select_option(label=code)
@@ -30,6 +37,8 @@ def _start_passive(
     form.get_by_label("Cycle period (s)").fill("4")
     form.get_by_label("Repetitions").fill(str(reps))
     expect(form.get_by_label("Controller")).to_have_value("pamdash")  # the default
+    if hand is not None:
+        form.get_by_label("Patient's hand").select_option(hand)
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
 
@@ -368,14 +377,8 @@ def test_the_hand_is_identified_first_then_shown_in_the_summary(
     page: Page, e2e_server: E2EServer
 ) -> None:
     log_in(page)
-    page.goto("/#/console")
-    form = page.get_by_test_id("start-form")
-    form.get_by_label("Patient", exact=True).select_option(label=e2e_server.patient_code)
-    form.get_by_label("Peak flexion (°)").fill("40")
-    form.get_by_label("Cycle period (s)").fill("4")
-    form.get_by_label("Repetitions").fill("1")
-    form.get_by_label("Patient's hand").select_option("identify")
-    form.get_by_test_id("start").click()
+    _start_passive(page, e2e_server.patient_code, reps=1, station=e2e_server.station_id,
+                   hand="identify")  # fmt: skip
     banner = page.get_by_test_id("identifying")
     expect(banner).to_contain_text(re.compile(r"Identifying the patient's hand .* \d+ % done"),
                                    timeout=20_000)  # fmt: skip
