@@ -485,6 +485,26 @@ def test_a_session_that_stored_nothing_still_reports(clinic: Clinic) -> None:
     assert [line.split(",")[12] for line in rows.splitlines()[1:]] == [""] * 5  # no reach
 
 
+def test_a_measurement_is_not_a_session_of_therapy(clinic: Clinic) -> None:
+    """An assessment or identification run measures the hand: not a session in the
+    progress report, its minutes or FHIR's Procedures."""
+    engine = clinic.engine
+    for mode in ("assessment", "identification"):
+        run = start_run(engine, mode, "open-loop", patient_id=clinic.patient,
+                        station_id=clinic.rig.station_id, settings={})  # fmt: skip
+        finish_run(engine, run, "completed", "the protocol ran to its end")
+        with Session(engine) as db, db.begin():
+            db.get_one(SessionRun, run).started_at = datetime(2025, 7, 2, 9, tzinfo=UTC)
+    july = {"start": "2025-07-01", "end": "2025-07-31"}
+    text = " ".join(
+        pdf_text(clinic.get(f"/patients/{clinic.patient}/report.pdf", **july).content).split()
+    )
+    assert "had 1 session" not in text and "had 2 sessions" not in text, text[:400]
+    data = check_bundle(clinic.get(f"/patients/{clinic.patient}/fhir", **july).text)
+    kinds = [e["resource"]["resourceType"] for e in data["entry"]]
+    assert "Procedure" not in kinds and "Encounter" not in kinds, kinds
+
+
 def test_the_fhir_systems_follow_the_installation_s_base() -> None:
     assert systems("urn:pamdash")["patient-code"] == "urn:pamdash:patient-code"
     assert systems("https://fhir.clinic.example/pamdash/")["codes"] == (

@@ -105,7 +105,7 @@ def report_window(
         first = db.scalar(
             select(func.min(SessionRun.started_at))
             .where(SessionRun.patient_id == patient_id)
-            .where(SessionRun.status != NOT_STARTED)
+            .where(SessionRun.status != NOT_STARTED, SessionRun.mode.in_(THERAPY_MODES))
         )
         start = min(end, first.astimezone(tz).date()) if first is not None else end
         start = max(start, end - longest) if end - _FIRST_DAY > longest else start
@@ -118,6 +118,13 @@ def report_window(
             f"{end.isoformat()} is {(end - start).days + 1}"
         )
     return Window(start, end, tz)
+
+
+THERAPY_MODES = ("passive", "mirror", "active")
+"""The modes that are therapy: the reports' sessions, minutes and adherence, and FHIR's
+Procedures. An identification or an assessment session measures the hand; what it found
+is reported as what it is (range-of-motion records, the resistance index), not as a
+session of therapy."""
 
 
 # -- records ---------------------------------------------------------------------------------
@@ -513,6 +520,7 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         select(SessionRun)
         .where(SessionRun.patient_id == patient.id)
         .where(SessionRun.status != NOT_STARTED)  # failed starts are not sessions
+        .where(SessionRun.mode.in_(THERAPY_MODES))  # nor are measurements
         .where(SessionRun.started_at >= start_at, SessionRun.started_at < end_at)
         .order_by(SessionRun.started_at, SessionRun.id)
         .options(selectinload(SessionRun.statistics))
