@@ -48,6 +48,7 @@ from fastapi import FastAPI
 from fastapi.routing import iter_route_contexts
 from fastapi.testclient import TestClient
 from sqlalchemy import Engine, func, select
+from sqlalchemy.orm import Session
 from starlette.routing import WebSocketRoute
 from starlette.testclient import WebSocketDenialResponse
 from starlette.websockets import WebSocketDisconnect
@@ -57,7 +58,7 @@ from backend.app import API_PREFIX, create_app
 from backend.scales.definitions import FUGL_MEYER_HAND, FUGL_MEYER_WRIST
 from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
-from backend.storage.models import AuditEntry, Base
+from backend.storage.models import AuditEntry, Base, RangeOfMotionRecord
 from tests.api_helpers import PASSWORD, prepare
 
 Role = Literal["anonymous", "admin", "own", "foreign"]
@@ -429,6 +430,17 @@ def retract(kind: str, record: dict[str, Any]) -> Build:
     return build
 
 
+def confirm_range(w: World, role: Role) -> Call:
+    """Confirm a range of motion of the patient's that waits for it (as a glove assessment
+    leaves one: entered here by the admin, its confirmation then taken back)."""
+    made = w.admin_post(f"{V}/patients/{w.patient}/range-of-motion", ROM)["id"]
+    with Session(w.engine) as db, db.begin():
+        record = db.get_one(RangeOfMotionRecord, made)
+        record.confirmed_at = None
+        record.confirmed_by_id = None
+    return Call(f"{V}/patients/{w.patient}/range-of-motion/{made}/confirm")
+
+
 def retract_scale(w: World, role: Role) -> Call:
     """Retract an ARAT of the patient's, entered by the admin for this call, with a reason."""
     made = w.admin_post(f"{V}/patients/{w.patient}/scales/arat", SCALES["arat"])["id"]
@@ -554,6 +566,8 @@ def matrix() -> list[Case]:
         patient_case(
             "DELETE", f"{p}/range-of-motion/{{record_id}}", retract("range-of-motion", ROM)
         ),
+        patient_case("POST", f"{p}/range-of-motion/{{record_id}}/confirm", confirm_range),
+        patient_case("GET", f"{p}/resistance"),
         patient_case("GET", f"{p}/scales"),
         *(patient_case("POST", f"{p}/scales/{name}", body(b)) for name, b in SCALES.items()),
         patient_case("DELETE", f"{p}/scales/{{record_id:int}}", retract_scale),
