@@ -217,7 +217,10 @@ RECORDING_COLUMNS: tuple[str, ...] = (
 MIN_RATE_HZ = 50.0
 MAX_RATE_HZ = 1000.0
 MAX_INTERVAL_RATIO = 3.0
-"""An interval longer than this many median intervals is a gap the replay cannot bridge."""
+"""An interval longer than this many median intervals, and than :data:`MAX_GAP_S`, is a
+gap the replay does not bridge. A shorter one (a real-time loop late by a few periods,
+the valves holding their last command meanwhile) is replayed as it happened: the command
+held over it, the plant stepped with as many sub-steps as its length needs."""
 MIN_DURATION_S = 60.0
 MAX_GAP_S = 0.1
 """Readings missing for longer than this are a NaN stretch the fit refuses; shorter gaps
@@ -344,11 +347,11 @@ def check_recording(rec: Recording) -> None:
         raise RecordingError(
             f"{src}: sampled at {rate:.3g} Hz; the fit needs {MIN_RATE_HZ:g}-{MAX_RATE_HZ:g} Hz"
         )
-    if dt.max() > MAX_INTERVAL_RATIO * median:
+    if dt.max() > max(MAX_INTERVAL_RATIO * median, MAX_GAP_S):
         k = int(np.argmax(dt))
         raise RecordingError(
             f"{src}: a gap of {dt[k]:.3g} s at t = {t[k]:g} s; the fit needs a sample every "
-            f"{median:.3g} s (at most {MAX_INTERVAL_RATIO:g} intervals apart)"
+            f"{median:.3g} s (at most {max(MAX_INTERVAL_RATIO * median, MAX_GAP_S):.3g} s apart)"
         )
     duration = float(t[-1] - t[0])
     if duration < MIN_DURATION_S:

@@ -32,6 +32,7 @@ from pamcore.identification import (
     RECORDING_COLUMNS,
     Recording,
     RecordingError,
+    check_recording,
     identification_commands,
     plant_toml,
     read_recording,
@@ -300,6 +301,17 @@ def test_short_nan_gaps_are_bridged(good: Recording, workdir: Path) -> None:
 
     rec = read_recording(_variant(good, workdir / "small-gap.csv", edit=edit))
     assert np.isnan(rec.channels["measured_rad"][5002, 1])
+
+
+@pytest.mark.slow
+def test_a_loop_late_by_a_few_periods_is_usable(good: Recording, workdir: Path) -> None:
+    # Four periods missing (a real-time loop 50 ms late once, the valves holding their
+    # command meanwhile): usable; a second missing (test_unusable_sample_rate) is not.
+    rows = np.r_[0:4000, 4004 : good.t_s.shape[0]]
+    channels = {k: v[rows] for k, v in good.channels.items()}
+    rec = read_recording(_write_csv(workdir / "late.csv", good.t_s[rows], channels))
+    check_recording(rec)
+    assert float(np.max(np.diff(rec.t_s))) == pytest.approx(0.05, abs=1e-6)
 
 
 @pytest.mark.slow
