@@ -27,7 +27,9 @@ def test_an_active_session_shows_its_biofeedback(page: Page, e2e_server: E2EServ
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
     feedback = page.get_by_test_id("active-feedback")
-    expect(feedback).to_be_visible(timeout=10_000)
+    # Its first sample: the first session of a fresh checkout's run also compiles the
+    # twin's kernels (numba's cache is empty), seconds on this machine.
+    expect(feedback).to_be_visible(timeout=45_000)
     expect(page.get_by_test_id("active-cue")).to_have_text("Close your hand")
     for finger in ("thumb", "index", "middle", "ring", "little"):
         expect(page.get_by_test_id(f"bar-{finger}")).to_contain_text("target 45°")
