@@ -228,6 +228,11 @@ are left out of the residuals (and the pressures bridged linearly for the mechan
 MIN_EXCITATION_A_KPA = 30.0
 MIN_EXCITATION_B_KPA = 10.0
 VENTED_AT_START_KPA = 5.0
+VENTED_WINDOW_S = 1.0
+"""A recording starts vented: over its first second (the protocol rests 2 s), each chamber's
+median reading is below :data:`VENTED_AT_START_KPA`. The median, not the largest reading: a
+vented chamber's sensor reads its ripple (standard deviation 2 kPa on the rig) clipped at 0,
+whose peaks pass 5 kPa now and then."""
 
 
 class RecordingError(PamcoreError, ValueError):
@@ -377,14 +382,15 @@ def check_recording(rec: Recording) -> None:
                     f"{src}: column {FINGERS[i]}_{name} is empty for {run * median:.3g} s from "
                     f"t = {t[start]:g} s; the fit bridges gaps of at most {MAX_GAP_S:g} s"
                 )
+    opening = t < t[0] + VENTED_WINDOW_S
     for name in ("pressure_a_kpa", "pressure_b_kpa"):
-        first = np.nan_to_num(rec.channels[name][:5]).max(axis=0)
+        first = np.nanmedian(rec.channels[name][opening], axis=0)
         if np.any(first > VENTED_AT_START_KPA):
-            i = int(np.argmax(first))
+            i = int(np.nanargmax(first))
             raise RecordingError(
-                f"{src}: column {FINGERS[i]}_{name} reads {first[i]:.3g} kPa at the start; "
-                f"a recording must start vented (below {VENTED_AT_START_KPA:g} kPa), as a "
-                "session does"
+                f"{src}: column {FINGERS[i]}_{name} reads {first[i]:.3g} kPa (median) over "
+                f"its first {VENTED_WINDOW_S:g} s; a recording must start vented (below "
+                f"{VENTED_AT_START_KPA:g} kPa), as a session does"
             )
 
 

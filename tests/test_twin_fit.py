@@ -315,6 +315,28 @@ def test_a_loop_late_by_a_few_periods_is_usable(good: Recording, workdir: Path) 
 
 
 @pytest.mark.slow
+def test_a_ripple_peak_while_vented_is_not_pressure(good: Recording, workdir: Path) -> None:
+    # A vented chamber's sensor reads its ripple clipped at 0: a 7 kPa peak in the first
+    # samples is not a pressurised chamber.
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["pressure_a_kpa"][1:4, 4] = 7.0
+
+    check_recording(read_recording(_variant(good, workdir / "ripple.csv", edit=edit)))
+
+
+@pytest.mark.slow
+def test_a_recording_that_starts_pressurised(
+    good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def edit(ch: dict[str, np.ndarray]) -> None:
+        ch["pressure_a_kpa"][:200, 4] = 40.0
+
+    path = _variant(good, workdir / "pressurised.csv", edit=edit)
+    _fails(path, workdir / "p.toml", capsys, "little_pressure_a_kpa", "40 kPa (median)",
+           "start vented")  # fmt: skip
+
+
+@pytest.mark.slow
 def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
                          ) -> None:  # fmt: skip
     def edit(ch: dict[str, np.ndarray]) -> None:
