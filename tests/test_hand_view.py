@@ -32,6 +32,7 @@ from websockets.sync.client import connect as ws_connect
 from websockets.sync.connection import Connection
 from websockets.typing import Subprotocol
 
+from backend.hand.guard import PROXY_HEADER, proxy_headers
 from backend.hand.kinematics import (
     DEFAULT_FINGER_LENGTHS_MM,
     JOINT_FRACTIONS,
@@ -277,7 +278,10 @@ def test_set_hand_rebuilds_what_a_browser_receives(scene: HandScene) -> None:
     geometry = hand_geometry(small)
 
     with ws_connect(
-        f"ws://127.0.0.1:{scene.port}", subprotocols=[VISER_SUBPROTOCOL], proxy=None
+        f"ws://127.0.0.1:{scene.port}",
+        subprotocols=[VISER_SUBPROTOCOL],
+        additional_headers=proxy_headers(),  # as the proxy connects (backend.hand.guard)
+        proxy=None,
     ) as ws:
         messages = _messages_until(ws, _replay_done)
     pose = finger_segment_poses(np.full(5, 0.3), small, "left")
@@ -306,6 +310,36 @@ def test_set_hand_rebuilds_what_a_browser_receives(scene: HandScene) -> None:
     for part in ("phalanges", "joints"):
         ghost = _created(messages, f"/hand/desired/{part}")
         assert ghost["props"]["opacity"] == pytest.approx(0.3)
+
+
+@pytest.mark.parametrize(
+    ("headers", "why"),
+    [
+        ({}, "nothing: any local process"),
+        ({PROXY_HEADER: "guessed"}, "a wrong secret"),
+        ({"Origin": "http://127.0.0.1:8000"}, "a page in a browser, the secret unknown"),
+        ({"Origin": "http://evil.example"}, "a page of another site"),
+    ],
+)
+def test_only_the_proxy_reaches_a_scene(
+    scene: HandScene, headers: dict[str, str], why: str
+) -> None:
+    url = f"ws://127.0.0.1:{scene.port}"
+    with pytest.raises(InvalidStatus) as refused:
+        ws_connect(url, subprotocols=[VISER_SUBPROTOCOL], additional_headers=headers,
+                   proxy=None, open_timeout=TIMEOUT_S)  # fmt: skip
+    assert refused.value.response.status_code == 403, why
+    page = httpx.get(f"http://127.0.0.1:{scene.port}/", headers=headers, trust_env=False)
+    assert page.status_code == 403, why
+    assert "through pamdash's API only" in page.text
+    # A page's Origin is refused even with the secret: the proxy sends none.
+    with_origin = {**proxy_headers(), "Origin": "http://127.0.0.1:8000"}
+    assert httpx.get(f"http://127.0.0.1:{scene.port}/", headers=with_origin,
+                     trust_env=False).status_code == 403  # fmt: skip
+    # With the secret alone, viser answers: its client page.
+    served = httpx.get(f"http://127.0.0.1:{scene.port}/", headers=proxy_headers(),
+                       trust_env=False)  # fmt: skip
+    assert served.status_code == 200 and "<html" in served.text[:1000].lower()
 
 
 @pytest.mark.parametrize(

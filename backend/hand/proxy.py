@@ -1,8 +1,10 @@
 """Authorised access to the stations' 3D hands: the API proxies each viser server.
 
 viser has no authentication, so its servers listen on loopback only
-(:class:`backend.hand.registry.HandViews`) and browsers reach them through these routes,
-which ask ``authorise`` first. With the router included under ``/api/v1``:
+(:class:`backend.hand.registry.HandViews`), answer only requests that carry this
+process's secret (:mod:`backend.hand.guard`), and browsers reach them through these
+routes, which ask ``authorise`` first and add the secret. With the router included
+under ``/api/v1``:
 
 - ``GET /api/v1/stations/{id}/view/`` (and anything below it) is forwarded to
   ``http://127.0.0.1:<port>/...``: viser's client, one self-contained ``index.html``.
@@ -55,6 +57,7 @@ from websockets.asyncio.client import ClientConnection, connect
 from websockets.exceptions import ConnectionClosed, InvalidHandshake
 from websockets.typing import Subprotocol
 
+from backend.hand.guard import proxy_headers
 from backend.hand.registry import HandViews
 from backend.hand.scene import HandScene
 
@@ -157,7 +160,7 @@ def hand_view_router(
         # viser's gzip of its 0.8 MB client reaches the browser still compressed.
         # The page itself comes plain, to add the style to (and is gzipped here).
         accepted = request.headers.get("accept-encoding", "identity")
-        headers = {"Accept-Encoding": "identity" if page else accepted}
+        headers = {"Accept-Encoding": "identity" if page else accepted, **proxy_headers()}
         try:
             async with httpx.AsyncClient(timeout=UPSTREAM_TIMEOUT_S, trust_env=False) as client:
                 upstream_request = client.build_request("GET", url, headers=headers)
@@ -214,6 +217,7 @@ def hand_view_router(
             upstream = await connect(
                 f"ws://{_loopback(scene.host)}:{scene.port}/",
                 subprotocols=offered or None,
+                additional_headers=proxy_headers(),
                 compression=None,  # viser turns it off: too slow for its traffic
                 proxy=None,  # loopback: never through a proxy from the environment
                 open_timeout=UPSTREAM_TIMEOUT_S,

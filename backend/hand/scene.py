@@ -21,6 +21,7 @@ import numpy as np
 import numpy.typing as npt
 import viser
 
+from backend.hand import guard
 from backend.hand.kinematics import (
     DEFAULT_FINGER_LENGTHS_MM,
     SEGMENT_TAPER,
@@ -111,6 +112,7 @@ class HandScene:
         self._stopped = False
         self._measured: _HandNodes | None = None
         self._ghost: _HandNodes | None = None
+        guard.install()  # only the API's proxy may connect (backend.hand.guard)
         self._server = viser.ViserServer(host=host, port=port, label=label, verbose=False)
         try:
             # Not control_layout="collapsible": viser 1.1 deprecates it (a warning). The
