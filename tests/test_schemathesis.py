@@ -1,7 +1,9 @@
 """The OpenAPI schema, fuzzed: schemathesis generates requests for each operation (its
 examples, coverage and fuzzing phases; valid and invalid data) and sends them to the real
-ASGI app, lifespan running, on a migrated SQLite database, logged in as the admin (a
-bearer token). No response may be a server error, and each must conform to the schema
+ASGI app, lifespan running, on a migrated SQLite database, logged in as each role in
+turn (the admin, then a therapist; a bearer token), one operation at a time and in
+sequences that chain what one call returns into the next (stateful). No response may
+be a server error, and each must conform to the schema
 where the schema documents it. Deterministic (a fixed seed, derandomised Hypothesis, no
 example database) and bounded (a few examples per operation). What it found, and the same
 kinds of value on PostgreSQL, are pinned at the end, on both databases.
@@ -15,12 +17,17 @@ as it does, and run it.
 
 from __future__ import annotations
 
+import sqlite3
 from collections.abc import Iterator
+from contextlib import closing
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, cast
 
+import hypothesis
 import pytest
 import schemathesis
+from fastapi import FastAPI
 from schemathesis.checks import not_a_server_error
 from schemathesis.core.result import Ok
 from schemathesis.pytest.lazy import get_all_tests
@@ -35,7 +42,7 @@ from schemathesis.specs.openapi.checks import (
 
 from backend.app import API_PREFIX, create_app
 from backend.settings import Settings
-from tests.api_helpers import api_rig, prepare
+from tests.api_helpers import PASSWORD, api_rig, prepare
 
 V = API_PREFIX
 EXCLUDED = {
@@ -94,11 +101,40 @@ def operations() -> list[str]:
     ]
 
 
-@pytest.fixture(scope="module")
-def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesis.BaseSchema]:
-    """The schema of the running app, and the admin's token in the headers of every case."""
-    data_dir = tmp_path_factory.mktemp("fuzzed")
-    settings, password, _ = prepare(f"sqlite:///{data_dir / 'pamdash.db'}", data_dir)
+ROLES = ("admin", "therapist")
+"""Every operation is fuzzed as each role: an admin may do everything; a therapist is
+refused what is the admin's (403) and others' patients, which must be as clean."""
+
+
+@dataclass
+class Fuzzed:
+    """A running app fuzzed as one role: its schema, and how to put its database back as
+    it was before the first case (each stateful scenario starts from there)."""
+
+    schema: schemathesis.BaseSchema
+    app: FastAPI
+    database: Path
+    snapshot: Path
+
+    def restore(self) -> None:
+        self.app.state.engine.dispose()
+        with (
+            closing(sqlite3.connect(self.snapshot)) as src,
+            closing(sqlite3.connect(self.database)) as dst,
+        ):
+            src.backup(dst)
+
+
+@pytest.fixture(scope="module", params=ROLES)
+def fuzzed(
+    request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory
+) -> Iterator[Fuzzed]:
+    """A running app (a database of its own per role), the role's token in the headers of
+    every case."""
+    role: str = request.param
+    data_dir = tmp_path_factory.mktemp(f"fuzzed-{role}")
+    database = data_dir / "pamdash.db"
+    settings, password, _ = prepare(f"sqlite:///{database}", data_dir)
     app = create_app(settings)
     try:
         # schemathesis' ASGI client starts the app's lifespan, which then runs for every
@@ -107,6 +143,18 @@ def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesi
             r = client.post(f"{V}/auth/token", json={"username": "admin", "password": password})
             assert r.status_code == 200, r.text
             token = r.json()["access_token"]
+            if role == "therapist":
+                r = client.post(f"{V}/users", headers={"Authorization": f"Bearer {token}"},
+                                json={"username": "fuzzer", "full_name": "Fuzz Er",
+                                      "role": "therapist", "password": PASSWORD})  # fmt: skip
+                assert r.status_code == 201, r.text
+                r = client.post(f"{V}/auth/token",
+                                json={"username": "fuzzer", "password": PASSWORD})  # fmt: skip
+                assert r.status_code == 200, r.text
+                token = r.json()["access_token"]
+        snapshot = data_dir / "before-fuzzing.db"
+        with closing(sqlite3.connect(database)) as src, closing(sqlite3.connect(snapshot)) as dst:
+            src.backup(dst)
         config = schemathesis.Config.from_dict(
             {
                 "seed": 20240611,
@@ -118,7 +166,13 @@ def api_schema(tmp_path_factory: pytest.TempPathFactory) -> Iterator[schemathesi
                 },
             }
         )
-        yield schemathesis.openapi.from_asgi(f"{V}/openapi.json", app, config=config)
+        schema = schemathesis.openapi.from_asgi(f"{V}/openapi.json", app, config=config)
+        yield Fuzzed(
+            schema.exclude(name=[f"{method} {path}" for method, path in EXCLUDED]),
+            app,
+            database,
+            snapshot,
+        )
     finally:
         asgi.shutdown_lifespans()
 
@@ -128,11 +182,11 @@ def call_and_validate(case: schemathesis.Case[Any]) -> None:
 
 
 @pytest.mark.parametrize("operation", operations())
-def test_operation(api_schema: schemathesis.BaseSchema, operation: str) -> None:
+def test_operation(fuzzed: Fuzzed, operation: str) -> None:
     method, path = operation.split(" ", 1)
     selected = list(
         get_all_tests(
-            schema=api_schema.include(method=method, path=path),
+            schema=fuzzed.schema.include(method=method, path=path),
             test_func=call_and_validate,
             settings=None,
             given_kwargs={},
@@ -145,15 +199,56 @@ def test_operation(api_schema: schemathesis.BaseSchema, operation: str) -> None:
     run()
 
 
-def test_the_fuzzed_operations_are_the_apps(api_schema: schemathesis.BaseSchema) -> None:
-    fuzzed = {
+STATEFUL = hypothesis.settings(
+    max_examples=30,
+    stateful_step_count=8,
+    derandomize=True,
+    database=None,
+    deadline=None,
+    suppress_health_check=list(hypothesis.HealthCheck),
+)
+"""Scenarios of up to 8 calls chained by the links schemathesis infers from the schema
+(a patient created, then read, changed, booked, reported...), 30 of them per role."""
+
+
+def test_sequences_of_calls(fuzzed: Fuzzed) -> None:
+    """Stateful: each call uses what an earlier one returned, so the cases reach real
+    records (not only 404s); the same checks on every response. Each scenario starts
+    from the same database, so that Hypothesis can replay one."""
+
+    reached: set[str] = set()
+
+    class Workflow(fuzzed.schema.as_state_machine()):  # type: ignore[misc]
+        def setup(self) -> None:
+            fuzzed.restore()
+
+        def after_call(self, response: schemathesis.Response, case: schemathesis.Case[Any]
+                       ) -> None:  # fmt: skip
+            if response.status_code < 300 and "{" in case.operation.path:
+                reached.add(case.operation.label)
+
+        def validate_response(
+            self,
+            response: schemathesis.Response,
+            case: schemathesis.Case[Any],
+            additional_checks: list[Any] | None = None,
+            **kwargs: Any,
+        ) -> None:
+            case.validate_response(response, checks=CHECKS)
+
+    Workflow.run(settings=STATEFUL)
+    # The links led somewhere: records made by one call were read or changed by another.
+    assert len(reached) >= 2, reached
+
+
+def test_the_fuzzed_operations_are_the_apps(fuzzed: Fuzzed) -> None:
+    found = {
         f"{op.method.upper()} {op.path}"
-        for result in api_schema.get_all_operations()
+        for result in fuzzed.schema.get_all_operations()
         if isinstance(result, Ok)
         for op in [result.ok()]
-        if (op.method.upper(), op.path) not in EXCLUDED
     }
-    assert fuzzed == set(operations())
+    assert found == set(operations())  # every operation but the EXCLUDED
 
 
 BIG = 2**63
