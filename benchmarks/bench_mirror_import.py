@@ -1,9 +1,9 @@
 """Importing a mirror-mode take: a 60 s, 200 Hz C3D of the paper's 16 markers.
 
 Writes the take first with ezc3d (a grasp every 2 s, 0.2 mm marker noise, a
-few occlusions short and long), then times :func:`hardware.sources.read_c3d` on
+few occlusions short and long), then times :func:`hardware.takes.read_c3d` on
 it (validation, ezc3d, gap filling, angles), from the file and from bytes, and
-:func:`~hardware.sources.check_c3d` alone. Goal: under 1 s.
+:func:`~hardware.takes.check_c3d` alone. Goal: under 1 s.
 
 Run: ``.venv/bin/python benchmarks/bench_mirror_import.py [--duration 60] [--rate 200]``.
 Figures go into ``docs/mirror.md`` ("Measured") by hand, with the machine and date.
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from hardware.sources import check_c3d, read_c3d
+from hardware.takes import check_c3d, read_c3d
 from pamcore.mirror import PAPER_MARKERS
 from tests.mirror_helpers import grasp_take_points, write_c3d
 

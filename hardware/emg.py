@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from hardware.sources import SourceError, lsl_to_perf_counter_s, open_lsl_inlet, resolve_lsl_stream
+from hardware.takes import SourceError, lsl_to_perf_counter_s, open_lsl_inlet, resolve_lsl_stream
 from pamcore.emg import EmgSettings, check_stream
 from pamcore.exceptions import ParameterError
 from pamcore.model import FloatArray
@@ -70,7 +70,7 @@ def find_emg_stream(spec: EmgSourceSpec) -> Any:
 
 class LslEmgSource:
     """An open EMG inlet: :meth:`pull` gives what arrived, timestamps on
-    ``time.perf_counter()``'s clock (as :class:`~hardware.sources.LslAngleSource`'s)."""
+    ``time.perf_counter()``'s clock (as :class:`~hardware.takes.LslAngleSource`'s)."""
 
     def __init__(self, spec: EmgSourceSpec, buffer_s: int = 10) -> None:
         info = find_emg_stream(spec)

@@ -3,7 +3,7 @@
 :class:`MirrorTrajectory` is a *live* trajectory (:attr:`Trajectory.live`): each
 period the loop asks it for the setpoint, and it
 
-1. pulls every sample that arrived from its :class:`~hardware.sources.AngleSource`
+1. pulls every sample that arrived from its :class:`~hardware.takes.AngleSource`
    (an LSL stream, a second glove), without blocking;
 2. smooths them with a filter of stated delay (:class:`~pamcore.mirror.LowPassFilter`);
    a finger reading NaN keeps its previous value;
@@ -32,7 +32,7 @@ from hardware.clock import Clock
 from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
 from hardware.errors import HardwareError
 from hardware.safety import Alarm
-from hardware.sources import AngleSource, GloveAngleSource, LslAngleSource
+from hardware.takes import AngleSource, GloveAngleSource, LslAngleSource
 from pamcore.exceptions import ParameterError, require_finite_in_range
 from pamcore.mirror import LowPassFilter, MirrorMapping
 from pamcore.model import FloatArray

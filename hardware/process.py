@@ -38,7 +38,7 @@ from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop, rea
 from hardware.mirror import MirrorSpec, MirrorTrajectory, open_source
 from hardware.protocol_run import Protocol, ProtocolRun
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
-from hardware.sources import AngleSource
+from hardware.takes import AngleSource
 from pamcore.controllers import Controller, ControllerSetup, make_controller
 from pamcore.exceptions import PamcoreError
 from pamcore.hand_model import HandModel, startup_schedule, with_hand_model

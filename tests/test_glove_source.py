@@ -18,7 +18,7 @@ from hardware.config import FaultSpec, SimulatedGloveConfig
 from hardware.driver import SupervisedCommand
 from hardware.drivers.simulated import SimulatedGlove
 from hardware.safety import SafetySupervisor
-from hardware.sources import AngleSource, GloveAngleSource, SourceError, TakeRecorder
+from hardware.takes import AngleSource, GloveAngleSource, SourceError, TakeRecorder
 from pamcore.mirror import MirrorMapping, OneEuroFilter, contralateral
 from pamcore.parameters import table2_arrays
 
@@ -89,17 +89,22 @@ def test_the_healthy_glove_is_read_and_never_commanded() -> None:
     source.close()
 
 
-def test_the_source_module_cannot_command_a_valve() -> None:
-    tree = ast.parse((Path(__file__).parents[1] / "hardware" / "sources.py").read_text())
-    imported = {
-        alias.name
-        for node in ast.walk(tree)
-        if isinstance(node, ast.ImportFrom | ast.Import)
-        for alias in node.names
-    } | {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
-    assert "hardware.safety" not in imported and "SupervisedCommand" not in imported
-    assert not any(isinstance(n, ast.Attribute) and n.attr in ("send", "command")
-                   for n in ast.walk(tree))  # fmt: skip
+def test_the_source_modules_cannot_command_a_valve() -> None:
+    modules = sorted((Path(__file__).parents[1] / "hardware" / "takes").glob("*.py"))
+    assert len(modules) > 1
+    for module in modules:
+        tree = ast.parse(module.read_text())
+        imported = {
+            alias.name
+            for node in ast.walk(tree)
+            if isinstance(node, ast.ImportFrom | ast.Import)
+            for alias in node.names
+        } | {node.module for node in ast.walk(tree) if isinstance(node, ast.ImportFrom)}
+        assert "hardware.safety" not in imported, module.name
+        assert "SupervisedCommand" not in imported, module.name
+        assert not any(
+            isinstance(n, ast.Attribute) and n.attr in ("send", "command") for n in ast.walk(tree)
+        ), module.name
 
 
 def test_healthy_glove_to_affected_desired_angles() -> None:

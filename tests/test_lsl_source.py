@@ -10,7 +10,7 @@ import numpy as np
 import pylsl  # type: ignore[import-untyped]
 import pytest
 
-from hardware.sources import AngleSource, LslAngleSource, Sample, SourceError, TakeRecorder
+from hardware.takes import AngleSource, LslAngleSource, Sample, SourceError, TakeRecorder
 from pamcore.mirror import PAPER_MARKERS, bending_angles_from_points
 from tests.mirror_helpers import finger_points, rotation, to_lab
 

@@ -16,7 +16,7 @@ from hardware.config import SimulatedGloveConfig
 from hardware.mirror import DropoutPolicy, LslSourceSpec, MirrorSpec, MirrorTrajectory
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyLimits
-from hardware.sources import Sample
+from hardware.takes import Sample
 from pamcore.controllers import DEFAULT_CONTROLLER, ControllerSetup
 from pamcore.mirror import MirrorMapping
 from pamcore.parameters import table2_arrays

@@ -20,7 +20,7 @@ import httpx2
 import numpy as np
 import pytest
 
-from hardware.sources import Take, write_angle_csv
+from hardware.takes import Take, write_angle_csv
 from tests.api_helpers import PASSWORD, ApiRig, api_rig
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]

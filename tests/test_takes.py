@@ -10,7 +10,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from hardware.sources import (
+from hardware.takes import (
     Take,
     TakeError,
     check_c3d,

@@ -7,7 +7,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from hardware.sources import MARKER_NOISE_WARN_MM
+from hardware.takes import MARKER_NOISE_WARN_MM
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 

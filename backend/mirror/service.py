@@ -2,7 +2,7 @@
 
 A take's angles are stored as a compressed ``.npz`` (``t_s``, ``angles_rad``); a
 file that does not import is refused with the importer's sentence
-(:class:`~hardware.sources.TakeError`) and nothing is stored.
+(:class:`~hardware.takes.TakeError`) and nothing is stored.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from sqlalchemy.orm import Session
 
 from backend.mirror.schemas import MarkerSetOut, TakeOut, TakePreview
 from backend.storage.models import MarkerSetRecord, TakeRecord, User
-from hardware.sources import Take, TakeError, read_angle_csv, read_c3d, read_marker_csv
+from hardware.takes import Take, TakeError, read_angle_csv, read_c3d, read_marker_csv
 from pamcore.exceptions import ParameterError
 from pamcore.mirror import PAPER_MARKERS, MarkerSet, MirrorMapping, contralateral, healthy_range
 from pamcore.model import FloatArray

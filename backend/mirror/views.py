@@ -24,7 +24,7 @@ from backend.mirror.schemas import (
 )
 from backend.storage.models import Station, TakeRecord
 from hardware.errors import HardwareError
-from hardware.sources import (
+from hardware.takes import (
     LSL_ANGLE_CHANNELS,
     LSL_MARKER_CHANNELS,
     MAX_TAKE_BYTES,

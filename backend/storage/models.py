@@ -373,7 +373,7 @@ class TakeRecord(Base):
     notes: Mapped[list[str]] = mapped_column(JSON)
     noise: Mapped[dict[str, Any] | None] = mapped_column(JSON, default=None)
     """``{"marker_mm": {marker: mm}, "angle_rad": {finger: rad}}``: the estimated marker
-    noise and what it does to the angles (``hardware.sources.noise_rms``); ``None`` for
+    noise and what it does to the angles (``hardware.takes.noise_rms``); ``None`` for
     angle takes and takes from before 0008."""
     payload: Mapped[bytes] = mapped_column(LargeBinary)
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
