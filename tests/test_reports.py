@@ -37,7 +37,7 @@ from reportlab.pdfbase import pdfmetrics  # type: ignore[import-untyped]
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
-from backend.reports import pdf
+from backend.reports import layout, pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
 from backend.reports.fhir import (
     ENCOUNTER_STATUS,
@@ -715,7 +715,7 @@ def test_adherence_and_trends_compare_like_with_like() -> None:
 
 def text_boxes(content: bytes) -> list[tuple[int, float, float, float, float, str]]:
     """Each run of text the PDF draws: page, x from, x to, baseline y, size (pt), text."""
-    pdf._register_fonts()
+    layout.register_fonts()
     boxes: list[tuple[int, float, float, float, float, str]] = []
     for n, page in enumerate(PdfReader(io.BytesIO(content)).pages):
 
@@ -724,7 +724,7 @@ def text_boxes(content: bytes) -> list[tuple[int, float, float, float, float, st
             text = text.strip()
             if not text:
                 return
-            face = pdf.BOLD if font and "Bold" in str(font.get("/BaseFont", "")) else pdf.FONT
+            face = layout.BOLD if font and "Bold" in str(font.get("/BaseFont", "")) else layout.FONT
             x, y, pt = tm[4] * cm[0] + cm[4], tm[5] * cm[3] + cm[5], size * cm[0]
             boxes.append((n, x, x + pdfmetrics.stringWidth(text, face, pt), y, pt, text))
 

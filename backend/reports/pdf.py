@@ -1,44 +1,32 @@
-"""The session report and the progress report as PDF (reportlab's platypus for layout,
-:mod:`backend.reports.charts` for the plots).
+"""The session report and the progress report as PDF, set with the layout kit
+(:mod:`backend.reports.layout`), plotted by :mod:`backend.reports.charts`, their numbers
+from :mod:`backend.reports.analytics` and their words from :mod:`backend.reports.summary`.
 
 Each call builds its own document and figures from plain records, so reports render in
-parallel threads. The text is set in DejaVu Sans (shipped with matplotlib, the same face as
-the charts), which covers every character a name or a message may hold; reportlab's
-built-in fonts cover Latin-1 only. Angles are degrees, as the headers say.
+parallel threads. Angles are degrees, as the headers say.
 """
 
 from __future__ import annotations
 
-import io
 import math
-import threading
 from collections.abc import Sequence
-from datetime import UTC, date, datetime, timedelta, tzinfo
-from pathlib import Path
+from datetime import UTC, tzinfo
 from typing import Any
-from xml.sax.saxutils import escape
 
-import matplotlib
 import numpy as np
-from reportlab.lib import colors  # type: ignore[import-untyped]
-from reportlab.lib.enums import TA_LEFT, TA_RIGHT  # type: ignore[import-untyped]
-from reportlab.lib.pagesizes import A4  # type: ignore[import-untyped]
-from reportlab.lib.styles import ParagraphStyle  # type: ignore[import-untyped]
 from reportlab.lib.units import mm  # type: ignore[import-untyped]
-from reportlab.lib.utils import ImageReader  # type: ignore[import-untyped]
-from reportlab.pdfbase import pdfmetrics  # type: ignore[import-untyped]
-from reportlab.pdfbase.ttfonts import TTFont  # type: ignore[import-untyped]
 from reportlab.platypus import (  # type: ignore[import-untyped]
     CondPageBreak,
-    Image,
     KeepTogether,
-    Paragraph,
-    SimpleDocTemplate,
-    Table,
-    TableStyle,
 )
 
 from backend.reports import charts
+from backend.reports.analytics import (
+    finger_trends,
+    pooled_statistics,
+    trend_sessions,
+    weekly_sessions,
+)
 from backend.reports.history import (
     STOPPED_EARLY,
     AngleSeries,
@@ -47,13 +35,23 @@ from backend.reports.history import (
     SessionRecord,
     TherapyHistory,
 )
+from backend.reports.layout import (
+    build_pdf,
+    data_table,
+    degrees_cell,
+    escaped,
+    facts_table,
+    image,
+    local_time,
+    para,
+    register_fonts,
+    tz_name,
+)
 from backend.reports.summary import (
     deg,
     duration,
-    finger_trends,
     progress_summary,
     session_summary,
-    trend_sessions,
 )
 from backend.scales.definitions import (
     ARAT_MAX,
@@ -72,193 +70,8 @@ from backend.sessions.service import (
 )
 from pamcore.parameters import FINGERS
 
-FONT = "DejaVuSans"
-BOLD = "DejaVuSans-Bold"
-_FACES = {
-    FONT: "DejaVuSans",
-    BOLD: "DejaVuSans-Bold",
-    "DejaVuSans-Oblique": "DejaVuSans-Oblique",
-    "DejaVuSans-BoldOblique": "DejaVuSans-BoldOblique",
-}
-_fonts_lock = threading.Lock()
-_fonts_ready = False
-
-PAGE_W, PAGE_H = A4
-MARGIN = 16 * mm
-FRAME_W = PAGE_W - 2 * MARGIN
 MAX_EVENT_ROWS = 200
 """Safety events listed in a progress report; the rest are counted."""
-NOT_A_DEVICE = "Research and clinical-trial software, not a certified medical device."
-
-
-def _register_fonts() -> None:
-    global _fonts_ready  # noqa: PLW0603 - once per process, under the lock
-    with _fonts_lock:
-        if _fonts_ready:
-            return
-        ttf = Path(matplotlib.get_data_path()) / "fonts" / "ttf"
-        for name, file in _FACES.items():
-            pdfmetrics.registerFont(TTFont(name, str(ttf / f"{file}.ttf")))
-        pdfmetrics.registerFontFamily(
-            FONT,
-            normal=FONT,
-            bold=BOLD,
-            italic="DejaVuSans-Oblique",
-            boldItalic="DejaVuSans-BoldOblique",
-        )
-        _fonts_ready = True
-
-
-_STYLES: dict[str, Any] = {
-    "title": ParagraphStyle("title", fontName=BOLD, fontSize=16, leading=20, spaceAfter=2),
-    "subtitle": ParagraphStyle(
-        "subtitle",
-        fontName=FONT,
-        fontSize=10,
-        leading=13,
-        textColor=colors.HexColor("#333333"),
-        spaceAfter=8,
-    ),
-    "h2": ParagraphStyle(
-        "h2", fontName=BOLD, fontSize=11.5, leading=14, spaceBefore=10, spaceAfter=4
-    ),
-    "body": ParagraphStyle(
-        "body", fontName=FONT, fontSize=9.5, leading=12.5, alignment=TA_LEFT, spaceAfter=4
-    ),
-    "note": ParagraphStyle(
-        "note",
-        fontName=FONT,
-        fontSize=7.5,
-        leading=9.5,
-        textColor=colors.HexColor("#444444"),
-        spaceAfter=4,
-    ),
-    "cell": ParagraphStyle("cell", fontName=FONT, fontSize=8, leading=9.5),
-    "head": ParagraphStyle("head", fontName=BOLD, fontSize=8, leading=9.5),
-    "head_right": ParagraphStyle(
-        "head_right", fontName=BOLD, fontSize=8, leading=9.5, alignment=TA_RIGHT
-    ),
-    "cell_right": ParagraphStyle(
-        "cell_right", fontName=FONT, fontSize=8, leading=9.5, alignment=TA_RIGHT
-    ),
-}
-
-
-def _p(text: str, style: str = "body") -> Paragraph:
-    return Paragraph(text, _STYLES[style])
-
-
-def _text(value: object) -> str:
-    """User or database text, safe inside a paragraph's markup."""
-    return escape(str(value))
-
-
-def _when(at: datetime | None, tz: tzinfo, fmt: str = "%d %b %Y %H:%M") -> str:
-    return "–" if at is None else at.astimezone(tz).strftime(fmt)
-
-
-def _tz_name(tz: tzinfo) -> str:
-    return str(tz)
-
-
-def _image(png: bytes, width: float = FRAME_W) -> Image:
-    w_px, h_px = ImageReader(io.BytesIO(png)).getSize()
-    return Image(io.BytesIO(png), width=width, height=width * h_px / w_px)
-
-
-_GRID = [
-    ("FONT", (0, 0), (-1, -1), FONT, 8),
-    ("FONT", (0, 0), (-1, 0), BOLD, 8),
-    ("LINEBELOW", (0, 0), (-1, 0), 0.8, colors.black),
-    ("LINEBELOW", (0, 1), (-1, -1), 0.25, colors.HexColor("#999999")),
-    ("VALIGN", (0, 0), (-1, -1), "TOP"),
-    ("TOPPADDING", (0, 0), (-1, -1), 2),
-    ("BOTTOMPADDING", (0, 0), (-1, -1), 2),
-    ("LEFTPADDING", (0, 0), (-1, -1), 3),
-    ("RIGHTPADDING", (0, 0), (-1, -1), 3),
-]
-
-
-CELL_PAD = 6.0 + 0.5
-"""A cell's left plus right padding (``_GRID``: 3 pt each side), pt, and half a point
-for rounding: a word exactly as wide as its column would still be split."""
-
-
-def _words_width(text: str, font: str, size: float) -> tuple[float, float]:
-    """The width of ``text``'s widest word and of the whole text on one line, pt."""
-    widest = max((pdfmetrics.stringWidth(w, font, size) for w in text.split()), default=0.0)
-    return widest, pdfmetrics.stringWidth(text, font, size)
-
-
-def column_widths(rows: Sequence[Sequence[str]], frame_w: float = FRAME_W) -> list[float]:
-    """Column widths from the content: each column at least its widest word (header in
-    bold), so no word breaks and no text runs into the next column; the room left is
-    shared in proportion to how much more each column would need to fit on one line.
-    The table never exceeds ``frame_w``, and fills it only when its text needs it."""
-    n = len(rows[0])
-    least = [0.0] * n
-    whole = [0.0] * n
-    for k, row in enumerate(rows):
-        font = BOLD if k == 0 else FONT
-        for i, text in enumerate(row):
-            word, line = _words_width(text, font, 8)
-            least[i] = max(least[i], word + CELL_PAD)
-            whole[i] = max(whole[i], line + CELL_PAD)
-    if sum(whole) <= frame_w:
-        return whole
-    spare = frame_w - sum(least)
-    if spare <= 0:  # more columns than the page holds: shrink them all alike
-        return [w * frame_w / sum(least) for w in least]
-    need = [w - m for w, m in zip(whole, least, strict=True)]
-    return [m + spare * d / sum(need) for m, d in zip(least, need, strict=True)]
-
-
-def _table(rows: Sequence[Sequence[str]], numeric_from: int = 1) -> Table:
-    """A table with a bold header row, repeated on each page, laid out from its content
-    (:func:`column_widths`); every cell wraps at word boundaries; columns from
-    ``numeric_from`` right-aligned."""
-    widths = column_widths(rows)
-
-    def cell(text: str, k: int, i: int) -> Paragraph:
-        style = ("head" if k == 0 else "cell") + ("_right" if i >= numeric_from else "")
-        return _p(_text(text), style)
-
-    cells = [[cell(text, k, i) for i, text in enumerate(row)] for k, row in enumerate(rows)]
-    table = Table(cells, colWidths=widths, repeatRows=1, hAlign="LEFT")
-    table.setStyle(TableStyle([*_GRID, ("VALIGN", (0, 0), (-1, 0), "BOTTOM")]))
-    return table
-
-
-def _facts(pairs: Sequence[tuple[str, str]], columns: int = 2) -> Table:
-    """Label-value pairs in ``columns`` side-by-side columns."""
-    cells: list[list[object]] = []
-    per_row = [pairs[i : i + columns] for i in range(0, len(pairs), columns)]
-    for chunk in per_row:
-        row: list[object] = []
-        for label, value in chunk:
-            row += [_p(f"<b>{_text(label)}</b>", "cell"), _p(_text(value), "cell")]
-        row += [""] * (2 * columns - len(row))
-        cells.append(row)
-    label_w, value_w = 30 * mm, FRAME_W / columns - 30 * mm
-    table = Table(cells, colWidths=[label_w, value_w] * columns, hAlign="LEFT")
-    table.setStyle(
-        TableStyle(
-            [
-                ("VALIGN", (0, 0), (-1, -1), "TOP"),
-                ("TOPPADDING", (0, 0), (-1, -1), 1.5),
-                ("BOTTOMPADDING", (0, 0), (-1, -1), 1.5),
-                ("LINEBELOW", (0, 0), (-1, -1), 0.25, colors.HexColor("#cccccc")),
-            ]
-        )
-    )
-    return table
-
-
-def _num(rad: float | None, decimals: int = 2) -> str:
-    """Degrees as a bare number for a table whose header carries the unit."""
-    if rad is None or not math.isfinite(rad):
-        return "–"
-    return f"{math.degrees(rad):.{decimals}f}"
 
 
 STATISTICS_HEADER = (
@@ -281,10 +94,10 @@ def statistics_rows(results: Sequence[FingerStatisticOut], moved: Sequence[str])
         rows.append(
             [
                 name,
-                _num(r.max_error_rad),
-                _num(r.mean_error_rad),
-                _num(r.rmse_rad),
-                _num(r.reached_flexion_rad),
+                degrees_cell(r.max_error_rad),
+                degrees_cell(r.mean_error_rad),
+                degrees_cell(r.rmse_rad),
+                degrees_cell(r.reached_flexion_rad),
                 str(r.repetitions),
                 f"{r.samples:,}",
             ]
@@ -296,7 +109,7 @@ def _events_table(
     events: Sequence[tuple[int | None, SafetyEventOut]], tz: tzinfo, limit: int = MAX_EVENT_ROWS
 ) -> list[Any]:
     if not events:
-        return [_p("No safety events.")]
+        return [para("No safety events.")]
     with_session = any(run is not None for run, _ in events)
     header: list[str] = [
         *(["Session"] if with_session else []),
@@ -312,7 +125,7 @@ def _events_table(
         rows.append(
             [
                 *([str(run)] if with_session else []),
-                _when(e.at, tz, "%d %b %H:%M:%S"),
+                local_time(e.at, tz, "%d %b %H:%M:%S"),
                 e.alarm,
                 e.priority,
                 e.finger or "–",
@@ -320,55 +133,12 @@ def _events_table(
                 e.message,
             ]
         )
-    out: list[Any] = [_table(rows, numeric_from=len(header))]
+    out: list[Any] = [data_table(rows, numeric_from=len(header))]
     if len(events) > limit:
         out.append(
-            _p(f"… and {len(events) - limit} more (all are in the session reports).", "note")
+            para(f"… and {len(events) - limit} more (all are in the session reports).", "note")
         )
     return out
-
-
-class _Pages:
-    """Header and footer of every page."""
-
-    def __init__(self, title: str, patient_code: str, generated: str) -> None:
-        self.title = title
-        self.patient_code = patient_code
-        self.generated = generated
-
-    def __call__(self, canvas: Any, doc: Any) -> None:
-        canvas.saveState()
-        canvas.setFont(FONT, 7.5)
-        canvas.setFillColor(colors.HexColor("#333333"))
-        top = PAGE_H - MARGIN + 6 * mm
-        canvas.drawString(MARGIN, top, f"pamdash · {self.title} · {self.patient_code}")
-        canvas.drawRightString(PAGE_W - MARGIN, top, f"generated {self.generated}")
-        canvas.setLineWidth(0.4)
-        canvas.line(MARGIN, top - 2, PAGE_W - MARGIN, top - 2)
-        canvas.drawString(MARGIN, MARGIN - 8 * mm, f"{NOT_A_DEVICE} Angles in degrees.")
-        canvas.drawRightString(PAGE_W - MARGIN, MARGIN - 8 * mm, f"page {doc.page}")
-        canvas.restoreState()
-
-
-def _build(story: list[Any], title: str, patient_code: str, tz: tzinfo) -> bytes:
-    _register_fonts()
-    buf = io.BytesIO()
-    generated = datetime.now(UTC).astimezone(tz).strftime("%d %b %Y %H:%M ") + _tz_name(tz)
-    doc = SimpleDocTemplate(
-        buf,
-        pagesize=A4,
-        leftMargin=MARGIN,
-        rightMargin=MARGIN,
-        topMargin=MARGIN,
-        bottomMargin=MARGIN,
-        title=f"pamdash {title} {patient_code}",
-        author="pamdash",
-        subject=title,
-        creator="pamdash",
-    )
-    pages = _Pages(title, patient_code, generated)
-    doc.build(story, onFirstPage=pages, onLaterPages=pages)
-    return buf.getvalue()
 
 
 def _settings_pairs(s: SessionRecord) -> list[tuple[str, str]]:
@@ -448,18 +218,18 @@ def _mirror_pairs(s: SessionRecord) -> list[tuple[str, str]]:
 
 def _session_charts(samples: AngleSeries | None, session: SessionRecord) -> list[Any]:
     if samples is None or len(samples) < 2:
-        return [_p("No samples were stored for this session, so there is nothing to plot.")]
+        return [para("No samples were stored for this session, so there is nothing to plot.")]
     desired, measured = samples.desired_rad, samples.measured_rad
     out: list[Any] = [
         KeepTogether(
             [
-                _p("Desired and measured angle per finger (degrees)", "h2"),
-                _p(
+                para("Desired and measured angle per finger (degrees)", "h2"),
+                para(
                     "Dashed: the planned (desired) angle; solid: the angle the flex sensor "
                     "measured. A long session shows its first and last minute.",
                     "note",
                 ),
-                _image(charts.tracking_chart(samples.t_s, desired, measured, session.fingers)),
+                image(charts.tracking_chart(samples.t_s, desired, measured, session.fingers)),
             ]
         )
     ]
@@ -471,8 +241,8 @@ def _session_charts(samples: AngleSeries | None, session: SessionRecord) -> list
         out.append(
             KeepTogether(
                 [
-                    _p("Tracking error over the session, cycle by cycle (RMS, degrees)", "h2"),
-                    _image(
+                    para("Tracking error over the session, cycle by cycle (RMS, degrees)", "h2"),
+                    image(
                         charts.error_over_session_chart(
                             samples.t_s, desired - measured, session.fingers, cycle
                         )
@@ -490,16 +260,16 @@ def session_report(
     tz: tzinfo = UTC,
 ) -> bytes:
     """The PDF of one session: facts, settings, Table 3 statistics, plots, safety events."""
-    _register_fonts()
+    register_fonts()
     status = session.status + (f": {session.end_reason}" if session.end_reason else "")
     facts = [
         ("Patient", patient.code),
         ("Affected side", patient.affected_side),
-        ("Date", _when(session.started_at, tz, "%A %d %B %Y")),
+        ("Date", local_time(session.started_at, tz, "%A %d %B %Y")),
         (
             "Time",
-            f"{_when(session.started_at, tz, '%H:%M')}–{_when(session.ended_at, tz, '%H:%M')}"
-            f" ({_tz_name(tz)})",
+            f"{local_time(session.started_at, tz, '%H:%M')}–"
+            f"{local_time(session.ended_at, tz, '%H:%M')} ({tz_name(tz)})",
         ),
         ("Duration", duration(session.duration_s)),
         ("Tracking", f"{duration(session.active_s)} (the time the statistics are over)"),
@@ -509,21 +279,21 @@ def session_report(
         ("Status", status),
     ]
     story: list[Any] = [
-        _p("Session report", "title"),
-        _p(f"Session {session.id} · patient {_text(patient.code)}", "subtitle"),
-        _facts(facts),
-        _p("Mode and settings", "h2"),
-        _facts(_settings_pairs(session)),
-        _p("Clinical record", "h2"),
+        para("Session report", "title"),
+        para(f"Session {session.id} · patient {escaped(patient.code)}", "subtitle"),
+        facts_table(facts),
+        para("Mode and settings", "h2"),
+        facts_table(_settings_pairs(session)),
+        para("Clinical record", "h2"),
         *_clinical_story(session),
-        _p("Summary", "h2"),
-        _p(_text(session_summary(session))),
-        _p("Tracking statistics per finger (degrees)", "h2"),
+        para("Summary", "h2"),
+        para(escaped(session_summary(session))),
+        para("Tracking statistics per finger (degrees)", "h2"),
     ]
     if session.statistics:
         story += [
-            _table(statistics_rows(session.statistics, session.fingers)),
-            _p(
+            data_table(statistics_rows(session.statistics, session.fingers)),
+            para(
                 "As the paper's Table 3: the largest, the mean and the root-mean-square "
                 "absolute difference between desired and measured angle over the session; "
                 "reached flexion is the largest measured angle. The CSV export gives the same "
@@ -532,14 +302,14 @@ def session_report(
             ),
         ]
     else:
-        story.append(_p("No statistics yet: they are computed when the session ends."))
+        story.append(para("No statistics yet: they are computed when the session ends."))
     story += _session_charts(samples, session)
     if session.active_repetitions:
         story += [
             CondPageBreak(40 * mm),
-            _p("Active training: assistance per repetition", "h2"),
-            _table(active_rows(session)),
-            _p(
+            para("Active training: assistance per repetition", "h2"),
+            data_table(active_rows(session)),
+            para(
                 "Assistance: the glove's share of the help a repetition could have, 0-100 %, "
                 "the mean over the fingers (docs/active.md); it falls when the patient "
                 "reaches the target and rises when they do not.",
@@ -548,10 +318,10 @@ def session_report(
         ]
     story += [
         CondPageBreak(40 * mm),
-        _p("Safety events", "h2"),
+        para("Safety events", "h2"),
         *_events_table([(None, e) for e in session.events], tz),
     ]
-    return _build(story, "Session report", patient.code, tz)
+    return build_pdf(story, "Session report", patient.code, tz)
 
 
 def _clinical_words(s: SessionRecord) -> str:
@@ -559,9 +329,9 @@ def _clinical_words(s: SessionRecord) -> str:
     ("" when neither)."""
     parts = []
     if s.status in STOPPED_EARLY and s.end_reason:
-        parts.append(f"Stopped because: {_text(s.end_reason)}.")
+        parts.append(f"Stopped because: {escaped(s.end_reason)}.")
     if s.clinical is not None and s.clinical.notes:
-        parts.append(_text(s.clinical.notes).replace("\n", "<br/>"))
+        parts.append(escaped(s.clinical.notes).replace("\n", "<br/>"))
     return " ".join(parts)
 
 
@@ -575,11 +345,11 @@ def _clinical_story(s: SessionRecord) -> list[Any]:
         pairs.append(("Stopped because", s.end_reason))
     if note is not None:
         pairs.append(("Recorded", f"by {note.recorded_by}"))
-    story: list[Any] = [_facts(pairs)] if pairs else []
+    story: list[Any] = [facts_table(pairs)] if pairs else []
     if note is not None and note.notes:
-        story.append(_p("<b>Notes.</b> " + _text(note.notes).replace("\n", "<br/>")))
+        story.append(para("<b>Notes.</b> " + escaped(note.notes).replace("\n", "<br/>")))
     if not story:
-        story.append(_p("Nothing was recorded: no notes, no pain score.", "note"))
+        story.append(para("Nothing was recorded: no notes, no pain score.", "note"))
     return story
 
 
@@ -597,7 +367,7 @@ def _active_progress_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]
     for s in history.sessions:
         reps = s.active_repetitions
         if reps:
-            rows.append([_when(s.started_at, tz, "%d %b %Y"), str(s.id), str(len(reps)),
+            rows.append([local_time(s.started_at, tz, "%d %b %Y"), str(s.id), str(len(reps)),
                          str(sum(r.success for r in reps)),
                          f"{100 * reps[0].assistance:.0f} % → {100 * reps[-1].assistance:.0f} %",
                          ])  # fmt: skip
@@ -605,72 +375,6 @@ def _active_progress_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]
 
 
 # -- the progress report ---------------------------------------------------------------------
-
-
-def _weeks(first: date, last: date) -> list[date]:
-    monday = first - timedelta(days=first.weekday())
-    weeks = []
-    while monday <= last:
-        weeks.append(monday)
-        monday += timedelta(days=7)
-    return weeks
-
-
-def _weekly(history: TherapyHistory) -> tuple[list[date], list[int], list[int], list[int]]:
-    tz = history.window.tz
-    weeks = _weeks(history.window.first_day, history.window.last_day)
-    index = {w: i for i, w in enumerate(weeks)}
-
-    def week_of(at: datetime) -> int | None:
-        day = at.astimezone(tz).date()
-        return index.get(day - timedelta(days=day.weekday()))
-
-    scheduled, held, completed = [0] * len(weeks), [0] * len(weeks), [0] * len(weeks)
-    for b in history.scheduled:
-        if (i := week_of(b.starts_at)) is not None:
-            scheduled[i] += 1
-    for s in history.sessions:
-        if (i := week_of(s.started_at)) is not None:
-            held[i] += 1
-            completed[i] += s.status == "completed"
-    return weeks, scheduled, held, completed
-
-
-def _pooled(sessions: Sequence[SessionRecord]) -> list[FingerStatisticOut]:
-    """Table 3 over many sessions, per finger: the largest max error, and the mean and RMS
-    error over all their samples (each session weighted by its samples)."""
-    pooled = []
-    for finger in FINGERS:
-        rs = [
-            r
-            for s in sessions
-            if finger in s.fingers
-            and (r := s.result(finger)) is not None
-            and r.samples > 0
-            and r.rmse_rad is not None
-            and r.mean_error_rad is not None
-        ]
-        n = sum(r.samples for r in rs)
-        if not n:
-            pooled.append(FingerStatisticOut(finger=finger, samples=0, max_error_rad=None,
-                                             mean_error_rad=None, rmse_rad=None,
-                                             reached_flexion_rad=None, repetitions=0))  # fmt: skip
-            continue
-        pooled.append(
-            FingerStatisticOut(
-                finger=finger,
-                samples=n,
-                max_error_rad=max(r.max_error_rad or 0.0 for r in rs),
-                mean_error_rad=sum((r.mean_error_rad or 0.0) * r.samples for r in rs) / n,
-                rmse_rad=math.sqrt(sum((r.rmse_rad or 0.0) ** 2 * r.samples for r in rs) / n),
-                reached_flexion_rad=max(
-                    (r.reached_flexion_rad for r in rs if r.reached_flexion_rad is not None),
-                    default=None,
-                ),
-                repetitions=sum(r.repetitions for r in rs),
-            )
-        )
-    return pooled
 
 
 def _trend_rows(sessions: Sequence[SessionRecord]) -> list[list[str]]:
@@ -690,11 +394,11 @@ def _trend_rows(sessions: Sequence[SessionRecord]) -> list[list[str]]:
         rows.append(
             [
                 t.finger,
-                _num(t.early_reached_rad, 1),
-                _num(t.late_reached_rad, 1),
+                degrees_cell(t.early_reached_rad, 1),
+                degrees_cell(t.late_reached_rad, 1),
                 "–" if rc is None else f"{math.degrees(rc):+.1f}",
-                _num(t.early_rmse_rad),
-                _num(t.late_rmse_rad),
+                degrees_cell(t.early_rmse_rad),
+                degrees_cell(t.late_rmse_rad),
                 "–" if ec is None else f"{math.degrees(ec):+.2f}",
             ]
         )
@@ -722,14 +426,14 @@ def _session_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
         rows.append(
             [
                 str(s.id),
-                _when(s.started_at, tz),
+                local_time(s.started_at, tz),
                 s.mode,
                 s.status,
                 duration(s.duration_s),
                 duration(s.active_s),
                 f"{s.repetitions}{planned}",
-                _num(s.mean_reached_rad, 1),
-                _num(s.mean_rmse_rad),
+                degrees_cell(s.mean_reached_rad, 1),
+                degrees_cell(s.mean_rmse_rad),
                 "" if s.clinical is None else s.clinical.pain_text.removesuffix(" (0–10)"),
                 str(len(s.events)),
             ]
@@ -755,8 +459,8 @@ def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> li
     story: list[Any] = [
         KeepTogether(
             [
-                _p(f"Flexion reached per finger, session by session{of_mode} (degrees)", "h2"),
-                _image(
+                para(f"Flexion reached per finger, session by session{of_mode} (degrees)", "h2"),
+                image(
                     charts.per_finger_trend_chart(
                         when, series("reached_flexion_rad"), "reached flexion (°)"
                     )
@@ -765,10 +469,10 @@ def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> li
         ),
         KeepTogether(
             [
-                _p(
+                para(
                     f"Tracking error (RMSE) per finger, session by session{of_mode} (degrees)", "h2"
                 ),
-                _image(
+                image(
                     charts.per_finger_trend_chart(
                         when, series("rmse_rad"), "RMSE (°)", height_in=2.4
                     )
@@ -779,13 +483,13 @@ def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> li
     if k:
         story += [
             CondPageBreak(45 * mm),
-            _p(
+            para(
                 f"Change per finger{of_mode}: mean of the first {k} against the last {k} sessions"
                 if k > 1
                 else f"Change per finger{of_mode}: first against last session",
                 "h2",
             ),
-            _table(_trend_rows(ended)),
+            data_table(_trend_rows(ended)),
         ]
     return story
 
@@ -794,14 +498,14 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
     """The PDF of a patient's progress over ``history.window``: summary, adherence,
     reached flexion and tracking error per finger over time, Table 3 over the window, the
     latest session's desired and measured angles, assessments and safety events."""
-    _register_fonts()
+    register_fonts()
     w, tz, a = history.window, history.window.tz, history.adherence
     patient = history.patient
-    period = f"{w.first_day:%d %b %Y} – {w.last_day:%d %b %Y} ({_tz_name(tz)})"
+    period = f"{w.first_day:%d %b %Y} – {w.last_day:%d %b %Y} ({tz_name(tz)})"
     story: list[Any] = [
-        _p("Progress report", "title"),
-        _p(f"Patient {_text(patient.code)} · {_text(period)}", "subtitle"),
-        _facts(
+        para("Progress report", "title"),
+        para(f"Patient {escaped(patient.code)} · {escaped(period)}", "subtitle"),
+        facts_table(
             [
                 ("Patient", patient.code),
                 ("Affected side", patient.affected_side),
@@ -809,9 +513,9 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
                 ("Therapists", ", ".join(patient.therapists) or "–"),
             ]
         ),
-        _p("Summary", "h2"),
-        *[_p(_text(text)) for text in progress_summary(history)],
-        _p("Adherence", "h2"),
+        para("Summary", "h2"),
+        *[para(escaped(text)) for text in progress_summary(history)],
+        para("Adherence", "h2"),
     ]
     share = a.held_share
     adherence = [
@@ -831,20 +535,20 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             f"{a.repetitions} / {a.planned_repetitions}",
         ],
     ]
-    story.append(_table(adherence))
+    story.append(data_table(adherence))
     if history.sessions or history.scheduled:
         story.append(
             KeepTogether(
                 [
-                    _p("Sessions per week", "h2"),
-                    _image(charts.adherence_chart(*_weekly(history))),
+                    para("Sessions per week", "h2"),
+                    image(charts.adherence_chart(*weekly_sessions(history))),
                 ]
             )
         )
     ended = history.ended_sessions
     if not history.sessions:
         story.append(
-            _p(
+            para(
                 "There are no sessions in this period, so there is nothing to chart: "
                 "choose another period, or see the assessments below."
             )
@@ -855,9 +559,9 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             story += _mode_trends([s for s in ended if s.mode == mode], of_mode, tz)
         story += [
             CondPageBreak(45 * mm),
-            _p("Tracking statistics per finger over the period (degrees)", "h2"),
-            _table(statistics_rows(_pooled(ended), FINGERS)),
-            _p(
+            para("Tracking statistics per finger over the period (degrees)", "h2"),
+            data_table(statistics_rows(pooled_statistics(ended), FINGERS)),
+            para(
                 "Table 3's measures over every sample of the period's sessions: the largest "
                 "error, and the mean and RMS error weighted by each session's samples.",
                 "note",
@@ -866,9 +570,9 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
     if history.sessions:
         story += [
             CondPageBreak(40 * mm),
-            _p("Sessions", "h2"),
-            _table(_session_rows(history, tz), numeric_from=4),
-            _p(
+            para("Sessions", "h2"),
+            data_table(_session_rows(history, tz), numeric_from=4),
+            para(
                 "Duration: from start to end; tracking: the time the glove was moving the "
                 "fingers, which the statistics are over. Reached and RMSE: the mean over the "
                 "fingers the session moved. Pain: before → after, as the patient rated it "
@@ -881,18 +585,18 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         # Paragraphs, not a table: a table's row cannot break across pages, a long note can.
         story += [
             CondPageBreak(40 * mm),
-            _p("The therapists' notes, and why sessions were stopped", "h2"),
+            para("The therapists' notes, and why sessions were stopped", "h2"),
             *(
-                _p(f"<b>Session {s.id}, {_when(s.started_at, tz)}.</b> {_clinical_words(s)}")
+                para(f"<b>Session {s.id}, {local_time(s.started_at, tz)}.</b> {_clinical_words(s)}")
                 for s in recorded
             ),
         ]
     if any(s.active_repetitions for s in history.sessions):
         story += [
             CondPageBreak(40 * mm),
-            _p("Active training", "h2"),
-            _table(_active_progress_rows(history, tz), numeric_from=2),
-            _p(
+            para("Active training", "h2"),
+            data_table(_active_progress_rows(history, tz), numeric_from=2),
+            para(
                 "Reached: repetitions in which every finger reached the target by the "
                 "deadline. Assistance: the mean level over the fingers in the first and the "
                 "last repetition of the session; lower is more of the movement done by the "
@@ -905,13 +609,13 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         story.append(
             KeepTogether(
                 [
-                    _p(
-                        f"Latest session ({latest.id}, {_when(latest.started_at, tz)}): "
+                    para(
+                        f"Latest session ({latest.id}, {local_time(latest.started_at, tz)}): "
                         "desired and measured angle (degrees)",
                         "h2",
                     ),
-                    _p("Dashed: desired; solid: measured.", "note"),
-                    _image(
+                    para("Dashed: desired; solid: measured.", "note"),
+                    image(
                         charts.tracking_chart(
                             latest_samples.t_s,
                             latest_samples.desired_rad,
@@ -927,23 +631,23 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
         for r in history.ranges:
             rows.append(
                 [
-                    _when(r.measured_at, tz),
+                    local_time(r.measured_at, tz),
                     r.source,
                     *(
-                        f"{_num(fl, 0)} / {_num(ex, 0)}"
+                        f"{degrees_cell(fl, 0)} / {degrees_cell(ex, 0)}"
                         for fl, ex in zip(r.flexion_rad, r.extension_rad, strict=False)
                     ),
                 ]
             )
         story += [
             CondPageBreak(40 * mm),
-            _p("Range of motion assessments in the period (degrees)", "h2"),
-            _table(rows, numeric_from=2),
+            para("Range of motion assessments in the period (degrees)", "h2"),
+            data_table(rows, numeric_from=2),
         ]
     story += _scales_story(history, tz)
     events = [(s.id, e) for s in history.sessions for e in s.events]
-    story += [CondPageBreak(40 * mm), _p("Safety events", "h2"), *_events_table(events, tz)]
-    return _build(story, "Progress report", patient.code, tz)
+    story += [CondPageBreak(40 * mm), para("Safety events", "h2"), *_events_table(events, tz)]
+    return build_pdf(story, "Progress report", patient.code, tz)
 
 
 def _change(values: Sequence[float], unit: str) -> str:
@@ -973,7 +677,7 @@ def _scale_section(
         for row in zip(*(v for _, v in values), strict=True)
     ]
     rows = [["Assessed", "Notes", *header]] + [
-        [_when(e.assessed_at, tz), e.notes or "", *row]
+        [local_time(e.assessed_at, tz), e.notes or "", *row]
         for e, row in zip(entries, shown, strict=True)
     ]
     chart = charts.score_trend_chart(
@@ -981,9 +685,9 @@ def _scale_section(
     )
     return [
         CondPageBreak(60 * mm),
-        KeepTogether([_p(_text(SCALE_TITLES[name]), "h2"), _image(chart)]),
-        _table(rows, numeric_from=2),
-        *([_p(_text(note), "note")] if note else []),
+        KeepTogether([para(escaped(SCALE_TITLES[name]), "h2"), image(chart)]),
+        data_table(rows, numeric_from=2),
+        *([para(escaped(note), "note")] if note else []),
     ]
 
 

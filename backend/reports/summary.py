@@ -1,4 +1,5 @@
-"""The reports' short summaries in plain language, and the numbers behind them.
+"""The reports' short summaries in plain language (the numbers behind them are
+:mod:`backend.reports.analytics`'s).
 
 Careful wording on purpose: the flexion a session *reached* is the angle the glove moved
 the finger to, not the patient's own (active) range of motion, and a change over a few
@@ -9,8 +10,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
 
+from backend.reports.analytics import finger_trends, mean_known, trend_sessions
 from backend.reports.history import SessionRecord, TherapyHistory
 from pamcore.parameters import FINGERS
 
@@ -19,9 +20,6 @@ SAME_FLEXION_DEG = 2.0
 repeatability on a refitted glove is of this order)."""
 SAME_ERROR_DEG = 0.5
 """A change of tracking error (RMSE) smaller than this is "about the same"."""
-TREND_SESSIONS = 3
-"""Trends compare the mean of the first sessions with the mean of the last ones (at most
-this many each), so that one unusual session does not make a trend."""
 
 
 def deg(rad: float | None, decimals: int = 1) -> str:
@@ -143,63 +141,6 @@ def active_phrase(s: SessionRecord) -> str:
     )
 
 
-@dataclass(frozen=True)
-class FingerTrend:
-    """One finger's reached flexion and RMSE, early sessions against late ones, rad."""
-
-    finger: str
-    early_reached_rad: float | None
-    late_reached_rad: float | None
-    early_rmse_rad: float | None
-    late_rmse_rad: float | None
-
-    @property
-    def reached_change_rad(self) -> float | None:
-        if self.early_reached_rad is None or self.late_reached_rad is None:
-            return None
-        return self.late_reached_rad - self.early_reached_rad
-
-    @property
-    def rmse_change_rad(self) -> float | None:
-        if self.early_rmse_rad is None or self.late_rmse_rad is None:
-            return None
-        return self.late_rmse_rad - self.early_rmse_rad
-
-
-def _mean(values: Sequence[float | None]) -> float | None:
-    known = [v for v in values if v is not None and math.isfinite(v)]
-    return sum(known) / len(known) if known else None
-
-
-def trend_sessions(n: int) -> int:
-    """How many sessions at each end a trend averages over (0: no trend)."""
-    return 0 if n < 2 else min(TREND_SESSIONS, n // 2)
-
-
-def finger_trends(sessions: Sequence[SessionRecord]) -> list[FingerTrend]:
-    """Per finger, the mean over the first and over the last :func:`trend_sessions`
-    sessions that moved it."""
-    trends = []
-    for finger in FINGERS:
-        moved = [s for s in sessions if finger in s.fingers and s.result(finger) is not None]
-        k = trend_sessions(len(moved))
-        early, late = moved[:k], moved[len(moved) - k :] if k else []
-
-        def mean_of(group: list[SessionRecord], attr: str, finger: str = finger) -> float | None:
-            return _mean([getattr(s.result(finger), attr) for s in group])
-
-        trends.append(
-            FingerTrend(
-                finger,
-                mean_of(early, "reached_flexion_rad"),
-                mean_of(late, "reached_flexion_rad"),
-                mean_of(early, "rmse_rad"),
-                mean_of(late, "rmse_rad"),
-            )
-        )
-    return trends
-
-
 def _change(change_deg: float, same: float, up: str, down: str, flat: str) -> str:
     if abs(change_deg) < same:
         return flat
@@ -221,8 +162,8 @@ def _trend_paragraphs(sessions: Sequence[SessionRecord], of_mode: str) -> list[s
     changes = [math.degrees(t.reached_change_rad or 0.0) for t in trends]
     if changes:
         mean_change = sum(changes) / len(changes)
-        early = _mean([t.early_reached_rad for t in trends])
-        late = _mean([t.late_reached_rad for t in trends])
+        early = mean_known([t.early_reached_rad for t in trends])
+        late = mean_known([t.late_reached_rad for t in trends])
         most = max(trends, key=lambda t: abs(t.reached_change_rad or 0.0))
         compared = "the first and the last session"
         if k > 1:
@@ -236,8 +177,8 @@ def _trend_paragraphs(sessions: Sequence[SessionRecord], of_mode: str) -> list[s
         if abs(most_change) >= SAME_FLEXION_DEG and len(trends) > 1:
             text += f"; the {most.finger} changed most ({most_change:+.1f}°)"
         paragraphs.append(_sentence(text + "."))
-    early_e = _mean([t.early_rmse_rad for t in trends])
-    late_e = _mean([t.late_rmse_rad for t in trends])
+    early_e = mean_known([t.early_rmse_rad for t in trends])
+    late_e = mean_known([t.late_rmse_rad for t in trends])
     if early_e is not None and late_e is not None:
         change = math.degrees(late_e - early_e)
         how = _change(
