@@ -10,7 +10,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from datetime import date, datetime, timedelta
 
-from backend.reports.history import SessionRecord, TherapyHistory
+from backend.reports.history import SessionRecord, TherapyHistory, mean_known
 from backend.sessions.schemas import FingerStatisticOut
 from pamcore.parameters import FINGERS
 
@@ -40,12 +40,6 @@ class FingerTrend:
         if self.early_rmse_rad is None or self.late_rmse_rad is None:
             return None
         return self.late_rmse_rad - self.early_rmse_rad
-
-
-def mean_known(values: Sequence[float | None]) -> float | None:
-    """The mean of the known (not None, finite) values; None when there is none."""
-    known = [v for v in values if v is not None and math.isfinite(v)]
-    return sum(known) / len(known) if known else None
 
 
 def trend_sessions(n: int) -> int:

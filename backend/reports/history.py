@@ -263,14 +263,15 @@ class SessionRecord:
 
     @property
     def mean_rmse_rad(self) -> float | None:
-        return _mean(r.rmse_rad for r in self.exercised)
+        return mean_known(r.rmse_rad for r in self.exercised)
 
     @property
     def mean_reached_rad(self) -> float | None:
-        return _mean(r.reached_flexion_rad for r in self.exercised)
+        return mean_known(r.reached_flexion_rad for r in self.exercised)
 
 
-def _mean(values: Iterable[float | None]) -> float | None:
+def mean_known(values: Iterable[float | None]) -> float | None:
+    """The mean of the known (not None, finite) values; None when there is none."""
     known = [v for v in values if v is not None and math.isfinite(v)]
     return sum(known) / len(known) if known else None
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from backend.reports.analytics import finger_trends, mean_known, trend_sessions
-from backend.reports.history import SessionRecord, TherapyHistory
+from backend.reports.analytics import finger_trends, trend_sessions
+from backend.reports.history import SessionRecord, TherapyHistory, mean_known
 from pamcore.parameters import FINGERS
 
 SAME_FLEXION_DEG = 2.0
