@@ -145,6 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     robust.add_argument("--plant", type=Path, default=None, help="base plant TOML file")
     robust.add_argument("--json", action="store_true", help="print one JSON object")
+    robust.add_argument("--hand-model", choices=["identify", "nominal"], default="identify",
+                        help="identify each hand first, as a session does (default), or "
+                        "start from the nominal model")  # fmt: skip
     _add_set(robust)
 
     sweep = bench_cmds.add_parser("sweep", help="quasi-static pressure sweeps: range reached "
@@ -325,14 +328,16 @@ def _robustness(args: argparse.Namespace) -> int:
         def advance(_done: int, _total: int) -> None:
             bar.update(1)
 
-        result = robustness(name, args.plants, args.seed, base, advance, overrides)
+        result = robustness(name, args.plants, args.seed, base, advance, overrides,
+                            args.hand_model)  # fmt: skip
     if args.json:
         print(json.dumps(result))
         return 0
     changed = "".join(f", {k}={v:g}" for k, v in overrides.items())
     print(
         f"{name}{changed} on {args.plants} plants (seed {args.seed}), passive protocol "
-        f"{result['duration_s']:g} s, stable window the last {result['stable_window_s']:g} s"
+        f"{result['duration_s']:g} s, stable window the last {result['stable_window_s']:g} s, "
+        f"hand model {args.hand_model}"
     )
     print(f"{'finger':<8}{'rmse p50':>10}{'rmse p95':>10}{'ringing':>9}{'overshoot':>11}")
     fingers = result["fingers"]

@@ -15,9 +15,11 @@ independently, log-uniformly (uniformly for ranges that include zero):
 The finger's inertia scales with the cube of its length (mass with length, inertia with
 mass times length squared).
 Every controller runs the passive protocol on every plant and on the unvaried base
-plant (the nominal); a finger *rings* when its stable-window error above 1 Hz exceeds
-0.03 rad RMS or its chamber-A command above 1 Hz exceeds 10 kPa RMS (the twin's
-no-limit-cycle criterion).
+plant (the nominal), started as a session starts it: pamdash's controller first
+identifies the hand (``hand_model="identify"``, :func:`pamcore.tracking.identified_hand`),
+unless asked to start from its nominal model (``"nominal"``). A finger *rings* when its
+stable-window error above 1 Hz exceeds 0.03 rad RMS or its chamber-A command above 1 Hz
+exceeds 10 kPa RMS (the twin's no-limit-cycle criterion).
 """
 
 from __future__ import annotations
@@ -33,7 +35,7 @@ from pamcore.metrics import high_passed_rms
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant_config import PlantConfig
-from pamcore.tracking import TrackingExperiment
+from pamcore.tracking import HandModelChoice, TrackingExperiment
 
 REFERENCE_FINGER_LENGTH_MM = 78.5
 FINGER_LENGTH_MM = (62.0, 95.0)
@@ -89,7 +91,11 @@ class PlantOutcome:
 
 
 def run_on_plant(
-    controller: str, plant: PlantConfig, seed: int, settings: Mapping[str, float] | None = None
+    controller: str,
+    plant: PlantConfig,
+    seed: int,
+    settings: Mapping[str, float] | None = None,
+    hand_model: HandModelChoice = "identify",
 ) -> PlantOutcome:
     """The passive protocol on one plant: stable RMSE, ringing, overshoot past the prescription.
 
@@ -102,8 +108,9 @@ def run_on_plant(
     trajectory's peak or below its rest, over the whole run (0 if never).
     """
     run = TrackingExperiment(
-        controller, plant, "passive", DURATION_S, DT_S, seed=seed, settings=settings or {}
-    ).run()
+        controller, plant, "passive", DURATION_S, DT_S, seed=seed, settings=settings or {},
+        hand_model=hand_model,
+    ).run()  # fmt: skip
     stable = run.t_s > run.t_s[-1] - STABLE_S
     err = (run.desired_rad - run.measured_rad)[stable]
     true_err = (run.desired_rad - run.true_angle_rad)[stable]
@@ -124,9 +131,11 @@ def robustness(
     base: PlantConfig | None = None,
     progress: Callable[[int, int], None] | None = None,
     settings: Mapping[str, float] | None = None,
+    hand_model: HandModelChoice = "identify",
 ) -> dict[str, object]:
     """The family's figures per finger (the ``bench robustness --json`` format), the
-    controller's ``settings`` overridden by name on every plant (``--set``).
+    controller's ``settings`` overridden by name on every plant (``--set``), each run
+    started from ``hand_model`` (module docstring).
 
     Raises:
         ParameterError: if ``plants`` < 1.
@@ -135,10 +144,11 @@ def robustness(
         raise ParameterError("plants", f"must be at least 1, got {plants}")
     rng = np.random.default_rng(seed)
     twin = base or PlantConfig.paper_twin()
-    nominal = run_on_plant(controller, twin, seed, settings)
+    nominal = run_on_plant(controller, twin, seed, settings, hand_model)
     outcomes = []
     for k in range(plants):
-        outcomes.append(run_on_plant(controller, varied_plant(twin, rng), seed + k, settings))
+        plant = varied_plant(twin, rng)
+        outcomes.append(run_on_plant(controller, plant, seed + k, settings, hand_model))
         if progress is not None:
             progress(k + 1, plants)
     rmse = np.array([o.rmse_rad for o in outcomes])
@@ -149,6 +159,7 @@ def robustness(
         "plants": plants,
         "seed": seed,
         "settings": dict(settings or {}),
+        "hand_model": hand_model,
         "duration_s": DURATION_S,
         "stable_window_s": STABLE_S,
         "fingers": {

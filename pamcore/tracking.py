@@ -4,12 +4,21 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
 from pamcore.calibration import calibrate_finger_load, identify_hysteresis
 from pamcore.controllers import Controller, ControllerSetup, make_controller
 from pamcore.exceptions import ParameterError
+from pamcore.hand_model import (
+    HAND_MODEL_CONTROLLERS,
+    TARGET_FRACTION,
+    HandModel,
+    fit_hand_model,
+    startup_schedule,
+    with_hand_model,
+)
 from pamcore.metrics import WINDOW_S, FingerStatistics
 from pamcore.model import FloatArray
 from pamcore.plant import DigitalTwin, pam_model
@@ -86,12 +95,39 @@ def identified_hysteresis(plant: PlantConfig, seed: int = 0) -> FloatArray:
     )
 
 
+def identified_hand(
+    plant: PlantConfig, setup: ControllerSetup, peak_rad: FloatArray, dt_s: float, seed: int = 0
+) -> HandModel:
+    """The start-up identification a session runs before tracking (``pamcore.hand_model``),
+    on a twin of ``plant``: its protocol to half of ``peak_rad`` ``(5,)``, open loop (its
+    small commands are what the supervisor passes unchanged), and the fit."""
+    bias = setup.limits.bias_kpa
+    schedule = startup_schedule(
+        setup.model, TARGET_FRACTION * np.asarray(peak_rad), dt_s, bias, setup.hysteresis_n_m
+    )
+    twin = DigitalTwin(plant, seed)
+    measured = np.empty_like(schedule.command_a_kpa)
+    for k in range(schedule.t_s.shape[0]):
+        twin.step(schedule.command_a_kpa[k], schedule.command_b_kpa[k], dt_s)
+        measured[k], _ = twin.measure()
+    return fit_hand_model(
+        setup.model, schedule, measured, schedule.command_a_kpa, schedule.command_b_kpa, bias
+    )
+
+
+HandModelChoice = Literal["nominal", "identify"]
+
+
 @dataclass(frozen=True)
 class TrackingExperiment:
     """One run's inputs; :meth:`run` gives the run.
 
     ``settings`` overrides some of the controller's documented settings by name
     (``--set NAME=VALUE``; :func:`pamcore.controllers.controller_settings`).
+    ``hand_model="identify"`` runs a session's start-up identification on the plant
+    first (:func:`identified_hand`, to the trajectory's peak) for the controllers whose
+    feed-forward uses one (pamdash's), as a session does by default; ``"nominal"`` (the
+    default here) starts from the nominal model, as ``bench tracking`` does.
     """
 
     controller: str
@@ -102,6 +138,7 @@ class TrackingExperiment:
     nodes: int = 10
     seed: int = 0
     settings: Mapping[str, float] = field(default_factory=dict)
+    hand_model: HandModelChoice = "nominal"
 
     def build(self) -> tuple[Controller, Trajectory]:
         """The controller, set up as the bench sets it up, and the trajectory."""
@@ -113,6 +150,12 @@ class TrackingExperiment:
             seed=self.seed,
             hysteresis_n_m=identified_hysteresis(self.plant, self.seed),
         )
+        bounds = traj.bounds()
+        if self.hand_model == "identify" and self.controller in HAND_MODEL_CONTROLLERS:
+            if bounds is None:
+                raise ParameterError("hand_model", f"{self.trajectory} has no peak to identify to")
+            hand = identified_hand(self.plant, setup, bounds[0], self.dt_s, self.seed)
+            setup = with_hand_model(setup, hand)
         return make_controller(self.controller, setup, self.settings), traj
 
     def run(self) -> TrackingRun:

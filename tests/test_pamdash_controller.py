@@ -25,7 +25,7 @@ from pamcore.exceptions import ParameterError
 from pamcore.metrics import high_passed_rms
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant_config import PlantConfig
-from pamcore.robustness import robustness
+from pamcore.robustness import robustness, run_on_plant
 from pamcore.simulation import TrackingRun, simulate
 from pamcore.tracking import TrackingExperiment
 from pamcore.trajectories import PassiveTrajectory
@@ -154,11 +154,30 @@ def test_robust_on_a_family_of_hands_it_was_not_tuned_on() -> None:
     """A small seeded family (the full 200-plant figures are the benchmark's, docs/results.md):
     no finger rings on any plant."""
     result = robustness("pamdash", 6, seed=3)
+    assert result["hand_model"] == "identify"  # as a session starts
     fingers = result["fingers"]
     assert isinstance(fingers, dict)
     for name in FINGERS:
         assert fingers[name]["limit_cycle_fraction"] == 0.0
         assert fingers[name]["max_overshoot_rad"] <= 0.05
+
+
+def test_identifying_the_hand_first_makes_a_stiff_thumb_track_as_the_twins() -> None:
+    """The thumb 2.8 times as stiff as the twin's (the robustness family's worst): from
+    the nominal model the feed-forward falls short by the difference, and the error grows
+    with it; after the start-up identification a session runs, it tracks as on the twin."""
+    twin = PlantConfig.paper_twin()
+    thumb = twin.fingers[0]
+    stiff = thumb.model_copy(update={
+        "finger_flexion_stiffness_n_m_rad": 2.8 * thumb.finger_flexion_stiffness_n_m_rad,
+        "finger_extension_stiffness_n_m_rad": 2.8 * thumb.finger_extension_stiffness_n_m_rad,
+    })  # fmt: skip
+    plant = PlantConfig(twin.rig, (stiff, *twin.fingers[1:]), "stiff thumb")
+    on_twin = run_on_plant("pamdash", twin, seed=0).rmse_rad[0]
+    nominal = run_on_plant("pamdash", plant, seed=0, hand_model="nominal").rmse_rad[0]
+    identified = run_on_plant("pamdash", plant, seed=0, hand_model="identify").rmse_rad[0]
+    assert nominal > 2.0 * on_twin
+    assert identified <= 1.2 * on_twin
 
 
 def test_robustness_refuses_an_empty_family() -> None:
