@@ -37,6 +37,7 @@ from reportlab.pdfbase import pdfmetrics  # type: ignore[import-untyped]
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
+from backend.patients.schemas import ResistanceOut
 from backend.reports import layout, pdf
 from backend.reports.exports import SAMPLE_COLUMNS, STATISTIC_COLUMNS, sample_json
 from backend.reports.fhir import (
@@ -68,6 +69,7 @@ from backend.storage.models import (
     FingerStatistic,
     Patient,
     RangeOfMotionRecord,
+    ResistanceRecord,
     SessionRun,
 )
 from backend.storage.recorder import finish_run, load_samples, start_run
@@ -198,8 +200,9 @@ def references(value: Any) -> Iterator[str]:
             yield from references(item)
 
 
-UCUM_CODES = {"deg", "{score}", "{blocks}"}
-"""Angles in degrees; the clinical scales' points and blocks (UCUM annotations)."""
+UCUM_CODES = {"deg", "{score}", "{blocks}", "N.m/rad", "N.m.s/rad"}
+"""Angles in degrees; the clinical scales' points and blocks (UCUM annotations); the
+resistance index's static and velocity-dependent parts."""
 
 
 def check_bundle(text: str, bundle_type: str = "collection") -> dict[str, Any]:
@@ -505,6 +508,64 @@ def test_a_measurement_is_not_a_session_of_therapy(clinic: Clinic) -> None:
     assert "Procedure" not in kinds and "Encounter" not in kinds, kinds
 
 
+def test_the_resistance_index_is_in_the_progress_report_and_fhir(clinic: Clinic) -> None:
+    """Resistance indices of an assessment session, stored as its rows directly (running
+    the assessment on the twin would take a minute and is tested in
+    ``tests/test_assessment_api.py``): the window's, not one from before, each finger's
+    first and newest in the PDF, every one an Observation with its units in FHIR."""
+    engine = clinic.engine
+    run = start_run(engine, "assessment", "open-loop", patient_id=clinic.patient,
+                    station_id=clinic.rig.station_id, settings={})  # fmt: skip
+    finish_run(engine, run, "completed", "the protocol ran to its end")
+    measured = [  # finger, day in August 2025, stiffness, velocity part, slow, fast speed
+        ("index", 4, 0.0016, 0.0485, 0.21, 0.98),
+        ("thumb", 10, 0.0127, 0.0325, 0.19, 0.74),
+        ("index", 20, 0.0021, 0.0531, 0.20, 0.97),
+    ]
+    with Session(engine) as db, db.begin():
+        db.get_one(SessionRun, run).started_at = datetime(2025, 8, 4, 9, tzinfo=UTC)
+        for finger, day, k, c, slow, fast in [*measured, ("middle", -20, 0.9, 0.9, 0.2, 1.0)]:
+            at = datetime(2025, 8, 1, 9, tzinfo=UTC) + timedelta(days=day - 1)
+            db.add(ResistanceRecord(patient_id=clinic.patient, run_id=run, finger=finger,
+                                    measured_at=at, stiffness_n_m_rad=k, velocity_n_m_s_rad=c,
+                                    slow_kpa=14.7, fast_kpa=63.6, slow_rad_s=slow,
+                                    fast_rad_s=fast))  # fmt: skip
+    august = {"start": "2025-08-01", "end": "2025-08-31", "tz": "Europe/Berlin"}
+    r = clinic.get(f"/patients/{clinic.patient}/report.pdf", **august)
+    assert r.status_code == 200, r.text
+    text = " ".join(pdf_text(r.content).split())
+    assert "Resistance index (glove; not a Modified Ashworth score)" in text
+    assert "thumb only 10 Aug 2025 11:00 0.0127 0.0325 0.19 / 0.74" in text, text
+    assert "index first 04 Aug 2025 11:00 0.0016 0.0485 0.21 / 0.98" in text
+    assert "index newest 20 Aug 2025 11:00 0.0021 0.0531 0.20 / 0.97" in text
+    assert "middle" not in text.split("Resistance index (glove")[1]  # July's: not in August
+    assert text.index("thumb only") < text.index("index first")  # in FINGERS order
+
+    data = check_bundle(clinic.get(f"/patients/{clinic.patient}/fhir", **august).text)
+    index = [e["resource"] for e in data["entry"] if e["resource"].get("code", {})
+             .get("coding", [{}])[0].get("code") == "glove-resistance-index"]  # fmt: skip
+    assert len(index) == len(measured)
+    for o, (finger, day, k, c, slow, fast) in zip(index, measured, strict=True):
+        assert o["category"][0]["coding"][0]["code"] == "exam"
+        assert "not a Modified Ashworth score" in o["code"]["text"]
+        assert "not a Modified Ashworth score" in o["code"]["coding"][0]["display"]
+        assert o["bodySite"]["coding"][0]["code"] == FINGER_SITES[finger][0]
+        assert o["effectiveDateTime"] == f"2025-08-{day:02d}T09:00:00Z"
+        static, velocity = (c["valueQuantity"] for c in o["component"])
+        assert (static["value"], static["code"], static["unit"]) == (k, "N.m/rad", "N·m/rad")
+        assert (velocity["value"], velocity["code"]) == (c, "N.m.s/rad")
+        assert o["method"]["text"] == (
+            f"glove-resistance (assessment session {run}): extended at {slow:.2f} and "
+            f"{fast:.2f} rad/s, taking 14.7 and 63.6 kPa of chamber A beyond the glove alone"
+        )
+    kinds = {e["resource"]["resourceType"] for e in data["entry"]}
+    assert "Procedure" not in kinds  # the assessment session is a measurement
+    check_bundle(
+        clinic.get(f"/patients/{clinic.patient}/fhir", type="transaction", **august).text,
+        "transaction",
+    )
+
+
 def test_the_fhir_systems_follow_the_installation_s_base() -> None:
     assert systems("urn:pamdash")["patient-code"] == "urn:pamdash:patient-code"
     assert systems("https://fhir.clinic.example/pamdash/")["codes"] == (
@@ -794,3 +855,33 @@ def test_pdf_tables_are_laid_out_from_their_content() -> None:
     assert "mirror completed 53 s 45 s" in " ".join(" ".join(runs).split())
     _whole_words(runs, ["Session", "Time", "Alarm", "Priority", "Finger", "Latched"])
     _whole_words(runs, ["Measured", "Source"])
+    assert "Resistance index" not in " ".join(runs)  # none measured: no section
+
+
+def test_the_resistance_section_is_laid_out_from_its_content() -> None:
+    """Five fingers, each measured twice (the ring once): no column prints over the next,
+    no header breaks inside a word, the first and the newest of each finger."""
+    patient = PatientRecord(1, "P-0001", "left", ())
+    window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
+
+    def index(k: int, finger: str, day: int) -> ResistanceOut:
+        return ResistanceOut(id=k, run_id=9, finger=finger, measured_at=datetime(
+            2027, 1, day, 10, tzinfo=UTC), method="glove-resistance", stiffness_n_m_rad=
+            -0.0004 + 0.001 * k, velocity_n_m_s_rad=0.0485 + 0.001 * k, slow_kpa=14.7,
+            fast_kpa=63.6, slow_rad_s=0.21, fast_rad_s=0.98)  # fmt: skip
+
+    measured = [index(k, f, 5) for k, f in enumerate(FINGERS)]
+    measured += [index(10 + k, f, 12) for k, f in enumerate(FINGERS) if f != "ring"]
+    history = TherapyHistory(patient, window, (), (), (), resistance=tuple(measured))
+    runs = assert_no_overprint(pdf.progress_report(history))
+    _whole_words(runs, pdf.RESISTANCE_HEADER)
+    flat = " ".join(" ".join(runs).split())
+    assert "Resistance index (glove; not a Modified Ashworth score)" in flat
+    assert "ring only 05 Jan 2027 10:00 0.0026 0.0515" in flat
+    assert "little first 05 Jan 2027 10:00 0.0036 0.0525 0.21 / 0.98" in flat
+    assert "little newest 12 Jan 2027 10:00 0.0136 0.0625" in flat
+    assert "thumb first 05 Jan 2027 10:00 -0.0004" in flat
+    rows = pdf.resistance_rows(history, UTC)
+    assert [r[:2] for r in rows[1:]] == [
+        [f, which] for f in FINGERS for which in (("only",) if f == "ring" else ("first", "newest"))
+    ]

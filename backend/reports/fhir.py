@@ -17,7 +17,9 @@ we fill, are the same in R4 (4.0.1) and R4B, which is what makes the export an R
   (max, mean, RMS as components), degrees in UCUM (``deg``), the finger as a SNOMED CT
   body site; per session, the patient's pain before and after (LOINC 72514-3, 0-10)
   when the therapist recorded it; and per range-of-motion assessment and finger, flexion
-  and extension; the therapist's notes are a second ``Procedure.note``;
+  and extension; per resistance index a glove assessment measured (a finger's), its static
+  and velocity-dependent parts (N·m/rad, N·m·s/rad; not a Modified Ashworth score); the
+  therapist's notes are a second ``Procedure.note``;
 * **Observations** (category ``survey``) per clinical scale entered: the Fugl-Meyer wrist
   and hand total with its part sums and items as components, the ARAT total, the Box and
   Block blocks of each hand, and per graded finger the Modified Ashworth grade;
@@ -63,6 +65,7 @@ V3_OBSERVATION_VALUE = "http://terminology.hl7.org/CodeSystem/v3-ObservationValu
 V3_ACT_CODE = "http://terminology.hl7.org/CodeSystem/v3-ActCode"
 AMBULATORY = ("AMB", "ambulatory")
 SURVEY = {"system": OBSERVATION_CATEGORY, "code": "survey", "display": "Survey"}
+EXAM = {"system": OBSERVATION_CATEGORY, "code": "exam", "display": "Exam"}
 RANGE_OF_JOINT_MOVEMENT = ("364564000", "Range of joint movement (observable entity)")
 PAIN_NRS = ("72514-3", "Pain severity - 0-10 verbal numeric rating [Score] - Reported")
 
@@ -91,6 +94,11 @@ LOCAL_CODES: dict[str, str] = {
     "finger-range-of-motion": "Range of motion of a finger (assessment)",
     "flexion": "Flexion",
     "extension": "Extension",
+    "glove-resistance-index": "Resistance index of a finger measured by a soft robotic glove "
+    "(static and velocity-dependent parts); not a Modified Ashworth score",
+    "resistance-static": "Static part of the resistance index: the finger's stiffness",
+    "resistance-velocity": "Velocity-dependent part of the resistance index: resistance "
+    "growing with the stretch's speed (a spasticity indicator)",
     "soft-robotic-glove": "Soft robotic glove with pneumatic finger actuators",
     "fugl-meyer-wrist-hand": "Fugl-Meyer assessment, upper extremity: wrist and hand parts, "
     "12 items each 0-2, total 0-24",
@@ -146,12 +154,17 @@ def _degrees(rad: float) -> dict[str, Any]:
     return {"value": round(math.degrees(rad), 2), "unit": "°", "system": UCUM, "code": "deg"}
 
 
+def _ucum(value: float, unit: str, code: str) -> dict[str, Any]:
+    """A Quantity in UCUM ``code``, shown as ``unit``."""
+    return {"value": value, "unit": unit, "system": UCUM, "code": code}
+
+
 def _score(value: int) -> dict[str, Any]:
-    return {"value": value, "unit": "score", "system": UCUM, "code": "{score}"}
+    return _ucum(value, "score", "{score}")
 
 
 def _blocks(value: int) -> dict[str, Any]:
-    return {"value": value, "unit": "blocks", "system": UCUM, "code": "{blocks}"}
+    return _ucum(value, "blocks", "{blocks}")
 
 
 def _instant(at: datetime) -> str:
@@ -427,31 +440,27 @@ class _Builder:
                     },
                 )
 
+    def patient_observation(self, key: str, resource: dict[str, Any]) -> None:
+        """An Observation of the patient outside a session, identified by the patient's
+        code and ``key``."""
+        code = self.history.patient.code
+        self.add(
+            f"observation/{code}/{key}",
+            {"identifier": self.identifier("observation", f"{code}-{key}"), **resource},
+        )
+
     def assessments(self, patient: str) -> None:
         for k, r in enumerate(self.history.ranges):
             for finger, flexion, extension in zip(
                 FINGER_SITES, r.flexion_rad, r.extension_rad, strict=False
             ):
                 key = f"range-of-motion-{r.measured_at.astimezone(UTC):%Y%m%dT%H%M%S}-{k}-{finger}"
-                self.add(
-                    f"observation/{self.history.patient.code}/{key}",
+                self.patient_observation(
+                    key,
                     {
                         "resourceType": "Observation",
-                        "identifier": self.identifier(
-                            "observation", f"{self.history.patient.code}-{key}"
-                        ),
                         "status": "final",
-                        "category": [
-                            {
-                                "coding": [
-                                    {
-                                        "system": OBSERVATION_CATEGORY,
-                                        "code": "exam",
-                                        "display": "Exam",
-                                    }
-                                ]
-                            }
-                        ],
+                        "category": [{"coding": [EXAM]}],
                         "code": {
                             "coding": [
                                 _coding(SNOMED, RANGE_OF_JOINT_MOVEMENT),
@@ -476,6 +485,48 @@ class _Builder:
                     },
                 )
 
+    def resistance_observations(self, patient: str) -> None:
+        """An Observation per resistance index a glove assessment measured (a finger's,
+        ``docs/assessments.md``): category ``exam``, its static and velocity-dependent
+        parts as components. The assessment session is a measurement, not a Procedure of
+        the Bundle, so its id is named in ``method.text`` rather than referred to."""
+        for r in self.history.resistance:
+            session = "" if r.run_id is None else f" (assessment session {r.run_id})"
+            self.patient_observation(
+                f"resistance-{r.id}",
+                {
+                    "resourceType": "Observation",
+                    "status": "final",
+                    "category": [{"coding": [EXAM]}],
+                    "code": self._code(
+                        "glove-resistance-index",
+                        f"Resistance index, {r.finger} (glove; not a Modified Ashworth score)",
+                    ),
+                    "subject": {"reference": patient},
+                    "effectiveDateTime": _instant(r.measured_at),
+                    "bodySite": self.finger_site(r.finger),
+                    "method": {
+                        "text": f"{r.method}{session}: extended at {r.slow_rad_s:.2f} and "
+                        f"{r.fast_rad_s:.2f} rad/s, taking {r.slow_kpa:.1f} and "
+                        f"{r.fast_kpa:.1f} kPa of chamber A beyond the glove alone"
+                    },
+                    "component": [
+                        {
+                            "code": {"coding": [self.local("resistance-static")]},
+                            "valueQuantity": _ucum(
+                                round(r.stiffness_n_m_rad, 5), "N·m/rad", "N.m/rad"
+                            ),
+                        },
+                        {
+                            "code": {"coding": [self.local("resistance-velocity")]},
+                            "valueQuantity": _ucum(
+                                round(r.velocity_n_m_s_rad, 5), "N·m·s/rad", "N.m.s/rad"
+                            ),
+                        },
+                    ],
+                },
+            )
+
     def scale_observations(self, patient: str) -> None:
         """An Observation per clinical scale entered (per finger for the Modified
         Ashworth): category ``survey``, the scores as pamdash stores them."""
@@ -492,17 +543,7 @@ class _Builder:
             if r.notes:
                 common["note"] = [{"text": r.notes}]
             for suffix, resource in self._scale_resources(r, hand):
-                key = f"scale-{r.id}{suffix}"
-                self.add(
-                    f"observation/{self.history.patient.code}/{key}",
-                    {
-                        **common,
-                        "identifier": self.identifier(
-                            "observation", f"{self.history.patient.code}-{key}"
-                        ),
-                        **resource,
-                    },
-                )
+                self.patient_observation(f"scale-{r.id}{suffix}", {**common, **resource})
 
     def _scale_resources(
         self, r: ScaleRecord, hand: dict[str, Any]
@@ -571,6 +612,7 @@ class _Builder:
             self.session_observations(s, patient, procedure, device, encounter)
             self.pain_observations(s, patient, procedure, encounter)
         self.assessments(patient)
+        self.resistance_observations(patient)
         self.scale_observations(patient)
         return Bundle.model_validate(
             {

@@ -21,6 +21,7 @@ import numpy as np
 from sqlalchemy import Engine, func, select
 from sqlalchemy.orm import Session, selectinload
 
+from backend.patients.schemas import ResistanceOut
 from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
 from backend.storage.codec import SampleBlock, decode
 from backend.storage.models import (
@@ -29,6 +30,7 @@ from backend.storage.models import (
     ClinicalScaleRecord,
     Patient,
     RangeOfMotionRecord,
+    ResistanceRecord,
     SafetyEventRecord,
     SampleChunk,
     SessionRun,
@@ -358,7 +360,7 @@ class Adherence:
 @dataclass(frozen=True)
 class TherapyHistory:
     """A patient's therapy in a window: sessions oldest first, assessments, bookings,
-    clinical scales (oldest first)."""
+    clinical scales and resistance indices (oldest first)."""
 
     patient: PatientRecord
     window: Window
@@ -366,10 +368,17 @@ class TherapyHistory:
     ranges: tuple[RangeRecord, ...]
     bookings: tuple[BookingRecord, ...]
     scales: tuple[ScaleRecord, ...] = ()
+    resistance: tuple[ResistanceOut, ...] = ()
+    """Each finger's resistance index from the glove assessments (``docs/assessments.md``):
+    not a Modified Ashworth score."""
 
     def scale(self, name: str) -> tuple[ScaleRecord, ...]:
         """The entries of one scale (``backend.scales.definitions.ScaleName``)."""
         return tuple(s for s in self.scales if s.scale == name)
+
+    def resistance_of(self, finger: str) -> tuple[ResistanceOut, ...]:
+        """One finger's resistance indices in the window, oldest first."""
+        return tuple(r for r in self.resistance if r.finger == finger)
 
     @property
     def scheduled(self) -> tuple[BookingRecord, ...]:
@@ -547,6 +556,13 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         .where(ClinicalScaleRecord.assessed_at < end_at)
         .order_by(ClinicalScaleRecord.assessed_at, ClinicalScaleRecord.id)
     )
+    resistance = db.scalars(
+        select(ResistanceRecord)
+        .where(ResistanceRecord.patient_id == patient.id)
+        .where(ResistanceRecord.measured_at >= start_at)
+        .where(ResistanceRecord.measured_at < end_at)
+        .order_by(ResistanceRecord.measured_at, ResistanceRecord.id)
+    )
     return TherapyHistory(
         patient=patient_record(patient),
         window=window,
@@ -559,6 +575,7 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         scales=tuple(
             ScaleRecord(s.id, s.scale, s.assessed_at, dict(s.scores), s.notes) for s in scales
         ),
+        resistance=tuple(ResistanceOut.model_validate(r, from_attributes=True) for r in resistance),
     )
 
 

@@ -497,7 +497,8 @@ def _mode_trends(ended: Sequence[SessionRecord], of_mode: str, tz: tzinfo) -> li
 def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None = None) -> bytes:
     """The PDF of a patient's progress over ``history.window``: summary, adherence,
     reached flexion and tracking error per finger over time, Table 3 over the window, the
-    latest session's desired and measured angles, assessments and safety events."""
+    latest session's desired and measured angles, the range-of-motion assessments, the
+    resistance index, the clinical scales and safety events."""
     register_fonts()
     w, tz, a = history.window, history.window.tz, history.adherence
     patient = history.patient
@@ -644,10 +645,61 @@ def progress_report(history: TherapyHistory, latest_samples: AngleSeries | None 
             para("Range of motion assessments in the period (degrees)", "h2"),
             data_table(rows, numeric_from=2),
         ]
+    story += _resistance_story(history, tz)
     story += _scales_story(history, tz)
     events = [(s.id, e) for s in history.sessions for e in s.events]
     story += [CondPageBreak(40 * mm), para("Safety events", "h2"), *_events_table(events, tz)]
     return build_pdf(story, "Progress report", patient.code, tz)
+
+
+RESISTANCE_HEADER = (
+    "Finger",
+    "",
+    "Measured",
+    "Static part (N·m/rad)",
+    "Velocity part (N·m·s/rad)",
+    "Speed slow / fast (rad/s)",
+)
+
+
+def resistance_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
+    """Per finger measured in the period, its first and its newest resistance index (one
+    row when it was measured once)."""
+    rows = [list(RESISTANCE_HEADER)]
+    for finger in FINGERS:
+        measured = history.resistance_of(finger)
+        if not measured:
+            continue
+        once = len(measured) == 1
+        shown = {"only": measured[0]} if once else {"first": measured[0], "newest": measured[-1]}
+        for which, r in shown.items():
+            rows.append([finger, which, local_time(r.measured_at, tz),
+                         f"{r.stiffness_n_m_rad:.4f}", f"{r.velocity_n_m_s_rad:.4f}",
+                         f"{r.slow_rad_s:.2f} / {r.fast_rad_s:.2f}"])  # fmt: skip
+    return rows
+
+
+def _resistance_story(history: TherapyHistory, tz: tzinfo) -> list[Any]:
+    """The resistance index the glove assessments measured in the period; nothing when
+    none did."""
+    if not history.resistance:
+        return []
+    return [
+        CondPageBreak(40 * mm),
+        para("Resistance index (glove; not a Modified Ashworth score)", "h2"),
+        data_table(resistance_rows(history, tz), numeric_from=3),
+        para(
+            "What the glove needed to extend each finger at a slow and a fast speed (as "
+            "measured), split into a static part (the finger's stiffness) and a "
+            "velocity-dependent part (the spasticity indicator: it holds the damping every "
+            "hand has, so what spasticity adds shows as its rise from one assessment to "
+            "another, not as its value); the first and the newest of each finger in the "
+            "period. A "
+            "measured torque decomposition, not a clinician's grading: not a Modified "
+            "Ashworth or Tardieu score, nor validated against either (docs/assessments.md).",
+            "note",
+        ),
+    ]
 
 
 def _change(values: Sequence[float], unit: str) -> str:
@@ -741,4 +793,4 @@ def _scales_story(history: TherapyHistory, tz: tzinfo) -> list[Any]:
     return story
 
 
-__all__ = ["progress_report", "session_report", "statistics_rows"]
+__all__ = ["progress_report", "resistance_rows", "session_report", "statistics_rows"]
