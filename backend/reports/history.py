@@ -15,11 +15,11 @@ import statistics
 from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, date, datetime, time, timedelta, tzinfo
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
-from sqlalchemy import Engine, func, select
-from sqlalchemy.orm import Session, selectinload
+from sqlalchemy import Engine, Select, func, select
+from sqlalchemy.orm import InstrumentedAttribute, Session, selectinload
 
 from backend.patients.schemas import ResistanceOut
 from backend.sessions.schemas import FingerStatisticOut, SafetyEventOut
@@ -523,6 +523,21 @@ def session_record(db: Session, run: SessionRun) -> SessionRecord:
     return record
 
 
+_Dated = TypeVar("_Dated", RangeOfMotionRecord, ClinicalScaleRecord, ResistanceRecord)
+
+
+def _dated(
+    model: type[_Dated], at: InstrumentedAttribute[datetime], patient: Patient, window: Window
+) -> Select[_Dated]:
+    """The patient's ``model`` rows whose ``at`` is in ``window``, oldest first."""
+    return (
+        select(model)
+        .where(model.patient_id == patient.id)
+        .where(at >= window.start_at, at < window.end_at)
+        .order_by(at, model.id)
+    )
+
+
 def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHistory:
     """Everything the progress report and the exports show for ``patient`` in ``window``."""
     start_at, end_at = window.start_at, window.end_at
@@ -542,27 +557,14 @@ def therapy_history(db: Session, patient: Patient, window: Window) -> TherapyHis
         .order_by(Booking.starts_at, Booking.id)
     ).all()
     ranges = db.scalars(
-        select(RangeOfMotionRecord)
-        .where(RangeOfMotionRecord.patient_id == patient.id)
-        .where(RangeOfMotionRecord.measured_at >= start_at)
-        .where(RangeOfMotionRecord.measured_at < end_at)
-        .where(RangeOfMotionRecord.confirmed_at.is_not(None))  # a measurement nobody confirmed
-        .order_by(RangeOfMotionRecord.measured_at)
+        _dated(RangeOfMotionRecord, RangeOfMotionRecord.measured_at, patient, window).where(
+            RangeOfMotionRecord.confirmed_at.is_not(None)  # a measurement nobody confirmed
+        )
     )
     scales = db.scalars(
-        select(ClinicalScaleRecord)
-        .where(ClinicalScaleRecord.patient_id == patient.id)
-        .where(ClinicalScaleRecord.assessed_at >= start_at)
-        .where(ClinicalScaleRecord.assessed_at < end_at)
-        .order_by(ClinicalScaleRecord.assessed_at, ClinicalScaleRecord.id)
+        _dated(ClinicalScaleRecord, ClinicalScaleRecord.assessed_at, patient, window)
     )
-    resistance = db.scalars(
-        select(ResistanceRecord)
-        .where(ResistanceRecord.patient_id == patient.id)
-        .where(ResistanceRecord.measured_at >= start_at)
-        .where(ResistanceRecord.measured_at < end_at)
-        .order_by(ResistanceRecord.measured_at, ResistanceRecord.id)
-    )
+    resistance = db.scalars(_dated(ResistanceRecord, ResistanceRecord.measured_at, patient, window))
     return TherapyHistory(
         patient=patient_record(patient),
         window=window,
