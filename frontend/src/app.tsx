@@ -5,7 +5,7 @@ import { useStore } from "./lib/store";
 import { href, useRoute } from "./lib/router";
 import { AccountsPage } from "./pages/Accounts";
 import { AuditLogPage } from "./pages/AuditLog";
-import { ConsolePage } from "./pages/Console";
+import { ConsolePage } from "./pages/console/ConsolePage";
 import { LoginPage } from "./pages/Login";
 import { PatientPage } from "./pages/Patient";
 import { PatientsPage } from "./pages/Patients";

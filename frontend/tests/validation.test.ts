@@ -17,7 +17,7 @@ import {
   localDateTime,
 } from "../src/lib/validation";
 import { parseDecimal, parseInteger } from "../src/lib/numbers";
-import { DEFAULT_MIRROR, MIRROR_LIMITS, mirrorParameters } from "../src/components/MirrorFields";
+import { DEFAULT_MIRROR, MIRROR_LIMITS, mirrorParameters, SOURCE_KINDS, TAKE_FORMATS } from "../src/components/mirror/form";
 
 type Props = Record<string, Record<string, unknown>>;
 const props = (name: string): Props =>
@@ -180,31 +180,33 @@ describe("the other forms", () => {
     const r = checkController({ name: "magic", nodes: "1", seed: "-1" });
     expect(!r.ok && Object.keys(r.errors).sort()).toEqual(["name", "nodes", "seed"]);
   });
-  it("mirror, as the server's schema has it", () => {
-    const text = mirrorParameters({ ...DEFAULT_MIRROR, kind: "text", text: " " }, null);
-    expect(text.ok).toBe(false);
-    expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "text", text: "camera" }, null)).toEqual({
-      ok: true,
-      value: { mode: "mirror", source: "camera" },
-    });
-    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: false, takesPath: true, sourcesPath: true };
-    const take = mirrorParameters({ ...DEFAULT_MIRROR, kind: "take", takeId: "7" }, { ...caps, kinds: [...caps.kinds] });
-    expect(take.ok && take.value).toEqual({ mode: "mirror", source: { kind: "take", take_id: 7 } });
-    const lsl = mirrorParameters({ ...DEFAULT_MIRROR, kind: "lsl", lslName: "HealthyHand", duration_s: "60" }, { ...caps, kinds: [...caps.kinds] });
-    expect(lsl.ok && lsl.value).toEqual({ mode: "mirror", source: { kind: "lsl", name: "HealthyHand" }, duration_s: 60 });
-    expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "x" }, null).ok).toBe(false);
+  it("mirror: the sources and take formats are the server's", () => {
+    const source = props("MirrorParameters").source as { discriminator: { mapping: Record<string, string> } };
+    expect([...SOURCE_KINDS].sort()).toEqual(Object.keys(source.discriminator.mapping).sort());
+    const upload = props("Body_upload_take_api_v1_patients__patient_id__takes_post").format as { anyOf: { enum?: string[] }[] };
+    const formats = upload.anyOf.flatMap((a) => a.enum ?? []);
+    expect(TAKE_FORMATS.map((f) => f.value).filter(Boolean).sort()).toEqual([...formats].sort());
+  });
+  it("mirror parameters, checked before sending", () => {
+    const take = mirrorParameters({ ...DEFAULT_MIRROR, kind: "take", takeId: "7" });
+    expect(take.ok && take.value).toEqual({ mode: "mirror", source: { kind: "take", take_id: 7 }, cutoff_hz: 4 });
+    expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "take", takeId: "" }).ok).toBe(false);
+    const lsl = mirrorParameters({ ...DEFAULT_MIRROR, kind: "lsl", lslName: "HealthyHand", duration_s: "60" });
+    expect(lsl.ok && lsl.value).toEqual({ mode: "mirror", source: { kind: "lsl", name: "HealthyHand" }, duration_s: 60, cutoff_hz: 4 });
+    expect(mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "x" }).ok).toBe(false);
+    const late = mirrorParameters({ ...DEFAULT_MIRROR, kind: "glove", stationId: "2", duration_s: "4000" });
+    expect(!late.ok && Object.keys(late.errors)).toEqual(["duration_s"]);
   });
   it("mirror settings: smoothing and the healthy hand's flexion, within the server's limits", () => {
     const m = props("MirrorParameters");
     expect(MIRROR_LIMITS.cutoffHz).toEqual({ min: m.cutoff_hz?.minimum, max: m.cutoff_hz?.maximum });
-    const caps = { kinds: ["take", "lsl", "glove"] as const, hasDuration: true, hasSettings: true, takesPath: true, sourcesPath: true };
     const live = { ...DEFAULT_MIRROR, kind: "lsl" as const, lslName: "HealthyHand", cutoff_hz: "2", healthy_flexion_deg: "90" };
-    const ok = mirrorParameters(live, { ...caps, kinds: [...caps.kinds] });
+    const ok = mirrorParameters(live);
     expect(ok.ok && ok.value.cutoff_hz).toBe(2);
     expect(ok.ok && (ok.value.healthy_flexion_rad as number[])[4]).toBeCloseTo(Math.PI / 2, 12);
-    const bad = mirrorParameters({ ...live, cutoff_hz: "20", healthy_flexion_deg: "250" }, { ...caps, kinds: [...caps.kinds] });
+    const bad = mirrorParameters({ ...live, cutoff_hz: "20", healthy_flexion_deg: "250" });
     expect(!bad.ok && Object.keys(bad.errors).sort()).toEqual(["cutoff_hz", "healthy_flexion_deg"]);
-    const take = mirrorParameters({ ...live, kind: "take", takeId: "3" }, { ...caps, kinds: [...caps.kinds] });
+    const take = mirrorParameters({ ...live, kind: "take", takeId: "3" });
     expect(take.ok && "healthy_flexion_rad" in take.value).toBe(false); // a take has its own range
   });
   it("range of motion in degrees → rad, with its method and time", () => {

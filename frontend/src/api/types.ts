@@ -20,3 +20,9 @@ export type SafetyEvent = S["SafetyEventOut"];
 export type RunStatus = Session["status"];
 
 export const LIVE_STATUSES: readonly string[] = ["running", "paused", "faulted"];
+export type MirrorParameters = S["MirrorParameters"];
+export type MirrorSource = MirrorParameters["source"];
+export type Take = S["TakeOut"];
+export type TakeUpload = S["Body_upload_take_api_v1_patients__patient_id__takes_post"];
+export type LslStream = S["LslStreamOut"];
+export type MarkerSet = S["MarkerSetOut"];
