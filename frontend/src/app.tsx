@@ -9,7 +9,7 @@ import { ConsolePage } from "./pages/console/ConsolePage";
 import { LoginPage } from "./pages/Login";
 import { PatientPage } from "./pages/Patient";
 import { PatientsPage } from "./pages/Patients";
-import { SchedulePage } from "./pages/Schedule";
+import { SchedulePage } from "./pages/schedule/SchedulePage";
 import { BenchPage } from "./pages/Bench";
 import { SessionSummaryPage } from "./pages/SessionSummary";
 import { auth, formatDuration, idleWarning, logout, restore, stayLoggedIn } from "./state/auth";

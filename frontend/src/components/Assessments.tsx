@@ -6,7 +6,9 @@ import type { components } from "../api/schema";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { formatDateTime } from "../lib/time";
 import { formatNumber } from "../lib/units";
+import { useStationList } from "../lib/entities";
 import { useAsync } from "../lib/useAsync";
+import { EntityPicker, stationName } from "./EntityPicker";
 import { RangeHistory } from "./RangeHistory";
 
 type Test = NonNullable<components["schemas"]["AssessmentParameters"]["tests"]>[number];
@@ -38,7 +40,7 @@ export function AssessmentCard({
   ranges: MeasuredRange[];
   onChange: () => void;
 }) {
-  const stations = useAsync(() => unwrap(api.GET("/api/v1/stations")), []);
+  const stations = useStationList();
   const resistance = useAsync(
     () =>
       unwrap(api.GET("/api/v1/patients/{patient_id}/resistance", { params: { path: { patient_id: patient.id } } })),
@@ -130,19 +132,15 @@ export function AssessmentCard({
             {t.label}
           </label>
         ))}
-        <label>
-          Station{" "}
-          <select
-            value={station ?? ""}
-            onChange={(e) => setStationId(Number((e.target as HTMLSelectElement).value))}
-          >
-            {(stations.data ?? []).map((s) => (
-              <option key={s.id} value={s.id} disabled={!s.active}>
-                {s.name}
-              </option>
-            ))}
-          </select>
-        </label>
+        <EntityPicker
+          id="assess-station"
+          label="Station"
+          value={station === null ? "" : String(station)}
+          onChange={(v) => setStationId(Number(v))}
+          options={stations.data}
+          name={stationName}
+          disabled={(s) => !s.active}
+        />
         <button type="button" class="primary" onClick={() => void start()}>
           Start the assessment
         </button>

@@ -1,8 +1,8 @@
 import { useState } from "preact/hooks";
-import { api, errorInfo, unwrap } from "../api/client";
-import { splitFieldErrors } from "../lib/errors";
+import { api, unwrap } from "../api/client";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
-import { checkCalibration, type FieldErrors } from "../lib/validation";
+import { useSubmit } from "../lib/useSubmit";
+import { checkCalibration } from "../lib/validation";
 import { FormMessage, TextField } from "./Field";
 
 /**
@@ -13,39 +13,28 @@ export function CalibrationForm({ patientId, onDone }: { patientId: number; onDo
   const [straight, setStraight] = useState(FINGERS.map(() => ""));
   const [bent, setBent] = useState(FINGERS.map(() => ""));
   const [deg, setDeg] = useState(FINGERS.map(() => "90"));
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
+  const form = useSubmit({
+    // fingers.2.… → that finger's bent reading (the line through both points).
+    field: (p) => {
+      const m = /^fingers\.(\d)/.exec(p);
+      return m ? `raw_bent.${m[1]}` : null;
+    },
+  });
+  const { errors } = form;
 
   const submit = async (e: Event) => {
     e.preventDefault();
-    setMessage("");
-    setRest([]);
     const checked = checkCalibration({ raw_straight: straight, raw_bent: bent, bent_deg: deg });
-    if (!checked.ok) {
-      setErrors(checked.errors);
-      return;
-    }
-    setErrors({});
-    try {
-      await unwrap(
+    if (form.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
+    const sent = await form.send(() =>
+      unwrap(
         api.POST("/api/v1/patients/{patient_id}/calibrations", {
           params: { path: { patient_id: patientId } },
           body: checked.value,
         }),
-      );
-      onDone();
-    } catch (err) {
-      const info = errorInfo(err);
-      // fingers.2.… → that finger's bent reading (the line through both points).
-      const split = splitFieldErrors(info.fields, (p) => {
-        const m = /^fingers\.(\d)/.exec(p);
-        return m ? `raw_bent.${m[1]}` : null;
-      });
-      setErrors(split.byField);
-      setRest(split.rest);
-      setMessage(info.message);
-    }
+      ),
+    );
+    if (sent.ok) onDone();
   };
 
   const col = (values: string[], set: (v: string[]) => void, key: string, f: string, i: number, label: string) => (
@@ -82,7 +71,7 @@ export function CalibrationForm({ patientId, onDone }: { patientId: number; onDo
           ))}
         </tbody>
       </table>
-      <FormMessage message={message} rest={rest} />
+      <FormMessage message={form.message} rest={form.rest} />
       <button type="submit" class="primary">
         Record the calibration
       </button>

@@ -1,6 +1,5 @@
 import { useState } from "preact/hooks";
-import { api, errorInfo, unwrap } from "../api/client";
-import { splitFieldErrors } from "../lib/errors";
+import { api, unwrap } from "../api/client";
 import { FINGERS, FINGER_LABEL, type Finger } from "../lib/fingers";
 import {
   type AshworthForm,
@@ -22,7 +21,8 @@ import {
   type ScaleName,
 } from "../lib/scales";
 import { formatDate, formatDateTime, formatTime } from "../lib/time";
-import type { Checked, FieldErrors } from "../lib/validation";
+import { useSubmit } from "../lib/useSubmit";
+import type { Checked } from "../lib/validation";
 import { Field, FormMessage, TextField } from "./Field";
 
 export function loadScales(patientId: number) {
@@ -121,26 +121,21 @@ function ScaleList({ patientId, entries, onChanged }: { patientId: number; entri
 
 function Retract({ patientId, id, onCancel, onDone }: { patientId: number; id: number; onCancel: () => void; onDone: () => void }) {
   const [reason, setReason] = useState("");
-  const [error, setError] = useState("");
+  const form = useSubmit({ field: (p) => (p === "reason" ? p : null) });
   const send = async (e: Event) => {
     e.preventDefault();
     const why = reason.trim().replace(/\s+/g, " ");
-    if (why.length < 3) {
-      setError("say why (at least 3 characters): it is kept in the audit log");
-      return;
-    }
-    try {
-      await unwrap(
+    if (form.rejected(why.length < 3 ? { reason: "say why (at least 3 characters): it is kept in the audit log" } : {})) return;
+    const sent = await form.send(() =>
+      unwrap(
         api.DELETE("/api/v1/patients/{patient_id}/scales/{record_id}", {
           params: { path: { patient_id: patientId, record_id: id }, query: { reason: why } },
         }),
-      );
-      onDone();
-    } catch (err) {
-      const info = errorInfo(err);
-      setError(info.fields.reason ?? info.message);
-    }
+      ),
+    );
+    if (sent.ok) onDone();
   };
+  const error = form.errors.reason ?? form.message;
   return (
     <form class="row" onSubmit={send} noValidate>
       <TextField id={`retract-${id}`} label="Why retract it?" value={reason} onInput={setReason} error={error} maxLength={500} />
@@ -169,32 +164,17 @@ function ScaleForm({ scale, patientId, onDone }: { scale: ScaleName; patientId: 
   const [total, setTotal] = useState("");
   const [blocks, setBlocks] = useState({ affected: "", unaffected: "" });
   const [grades, setGrades] = useState<Record<Finger, "" | MasGrade>>({ thumb: "", index: "", middle: "", ring: "", little: "" });
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
+  // The server's paths are the form's field names (wrist.circumduction, fingers.thumb…).
+  const form = useSubmit({ field: (p) => (p === "request" ? null : p) });
+  const { errors } = form;
   const path = { params: { path: { patient_id: patientId } } };
 
   const submit = async (e: Event) => {
     e.preventDefault();
-    setMessage("");
-    setRest([]);
     const send = async <T,>(checked: Checked<T>, post: (body: T) => Promise<unknown>) => {
-      if (!checked.ok) {
-        setErrors(checked.errors);
-        return;
-      }
-      setErrors({});
-      try {
-        await post(checked.value);
-        onDone();
-      } catch (err) {
-        const info = errorInfo(err);
-        // The server's paths are the form's field names (wrist.circumduction, fingers.thumb…).
-        const split = splitFieldErrors(info.fields, (p) => (p === "request" ? null : p));
-        setErrors(split.byField);
-        setRest(split.rest);
-        setMessage(info.message);
-      }
+      if (form.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
+      const sent = await form.send(() => post(checked.value));
+      if (sent.ok) onDone();
     };
     if (scale === "fugl-meyer") {
       await send(checkFuglMeyer({ ...when, scores: fm }), (body) =>
@@ -305,7 +285,7 @@ function ScaleForm({ scale, patientId, onDone }: { scale: ScaleName; patientId: 
         </fieldset>
       ) : null}
       <TextField id="scale-notes" label="Notes (one line)" value={when.notes} onInput={(notes) => setWhen({ notes })} error={errors.notes} maxLength={SCALE_LIMITS.notesMax} />
-      <FormMessage message={message} rest={rest} />
+      <FormMessage message={form.message} rest={form.rest} />
       <button type="submit" class="primary">
         Enter the {SCALE_TITLE[scale]}
       </button>

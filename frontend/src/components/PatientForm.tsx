@@ -1,9 +1,8 @@
 import { useState } from "preact/hooks";
-import { errorInfo } from "../api/client";
 import type { Patient } from "../api/types";
-import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
-import { checkPatient, type FieldErrors, type PatientBody } from "../lib/validation";
+import { useSubmit } from "../lib/useSubmit";
+import { checkPatient, type PatientBody } from "../lib/validation";
 import { Field, FormMessage, TextField } from "./Field";
 
 const DEFAULT_LENGTHS = ["60", "75", "80", "75", "60"];
@@ -26,39 +25,21 @@ export function PatientForm({
     patient ? patient.finger_lengths_mm.map((x) => String(x)) : DEFAULT_LENGTHS,
   );
   const [notes, setNotes] = useState(patient?.notes ?? "");
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
-  const [busy, setBusy] = useState(false);
+  const form = useSubmit({
+    field: (p) => (["code", "affected_side", "notes"].includes(p) || p.startsWith("finger_lengths_mm") ? p : null),
+    // A taken code is a 409: it belongs beside the code.
+    conflictField: (info) => (info.status === 409 && /code/.test(info.message) ? "code" : null),
+    invalidMessage: "Please correct the marked fields.",
+  });
+  const { errors } = form;
   const prefix = patient ? `patient-${patient.id}` : "new-patient";
 
   const onSubmit = async (e: Event) => {
     e.preventDefault();
     const checked = checkPatient({ code, affected_side: side, finger_lengths_mm: lengths, notes });
-    setMessage("");
-    setRest([]);
-    if (!checked.ok) {
-      setErrors(checked.errors);
-      setMessage("Please correct the marked fields.");
-      return;
-    }
-    setErrors({});
-    setBusy(true);
-    try {
-      onDone(await submit(checked.value));
-    } catch (err) {
-      const info = errorInfo(err);
-      const split = splitFieldErrors(info.fields, (p) =>
-        ["code", "affected_side", "notes"].includes(p) || p.startsWith("finger_lengths_mm") ? p : null,
-      );
-      setErrors(split.byField);
-      setRest(split.rest);
-      // A taken code is a 409: it belongs beside the code.
-      if (info.status === 409 && /code/.test(info.message)) setErrors({ code: info.message });
-      else setMessage(info.message);
-    } finally {
-      setBusy(false);
-    }
+    if (form.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
+    const sent = await form.send(() => submit(checked.value));
+    if (sent.ok) onDone(sent.value);
   };
 
   return (
@@ -111,9 +92,9 @@ export function PatientForm({
           />
         )}
       </Field>
-      <FormMessage message={message} rest={rest} />
-      <button type="submit" class="primary" disabled={busy}>
-        {busy ? "Saving…" : submitLabel}
+      <FormMessage message={form.message} rest={form.rest} />
+      <button type="submit" class="primary" disabled={form.busy}>
+        {form.busy ? "Saving…" : submitLabel}
       </button>
     </form>
   );

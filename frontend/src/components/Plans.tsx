@@ -1,13 +1,13 @@
 import { Fragment } from "preact";
 import { useState } from "preact/hooks";
-import { api, errorInfo, unwrap } from "../api/client";
+import { api, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
-import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, type Finger, isFinger } from "../lib/fingers";
 import { href } from "../lib/router";
 import { formatDateTime } from "../lib/time";
 import { DEG_PER_RAD, formatDeg } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
+import { useSubmit } from "../lib/useSubmit";
 import { checkPassive, type FieldErrors, type PassiveForm } from "../lib/validation";
 import { FormMessage, TextField } from "./Field";
 import { DEFAULT_PASSIVE, PassiveFields, passiveField } from "./PassiveFields";
@@ -166,14 +166,14 @@ function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; on
   const [title, setTitle] = useState(plan?.title ?? "");
   const [perWeek, setPerWeek] = useState(plan ? String(plan.sessions_per_week) : "3");
   const [passive, setPassive] = useState<PassiveForm>(plan ? passiveFormOf(plan.parameters) : DEFAULT_PASSIVE);
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
+  const form = useSubmit({
+    field: (p) => (p === "title" || p === "sessions_per_week" ? p : passiveField(p)),
+    invalidMessage: "Please correct the marked fields.",
+  });
+  const { errors } = form;
 
   const submit = async (e: Event) => {
     e.preventDefault();
-    setMessage("");
-    setRest([]);
     const errs: FieldErrors = {};
     if (!title.trim()) errs.title = "give the plan a name";
     else if (title.trim().length > 128) errs.title = "at most 128 characters";
@@ -181,32 +181,19 @@ function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; on
     if (!/^\d+$/.test(perWeek.trim()) || n < 1 || n > 21) errs.sessions_per_week = "a whole number from 1 to 21";
     const params = checkPassive(passive, patient.flexion_limit_rad);
     if (!params.ok) Object.assign(errs, params.errors);
-    setErrors(errs);
-    if (Object.keys(errs).length > 0 || !params.ok) {
-      setMessage("Please correct the marked fields.");
-      return;
-    }
+    if (form.rejected(errs) || !params.ok) return;
     const body = { title: title.trim(), sessions_per_week: n, parameters: params.value };
-    try {
-      onDone(
-        await unwrap(
-          plan
-            ? api.PATCH("/api/v1/patients/{patient_id}/plans/{plan_id}", {
-                params: { path: { patient_id: patient.id, plan_id: plan.id } },
-                body,
-              })
-            : api.POST("/api/v1/patients/{patient_id}/plans", { params: { path: { patient_id: patient.id } }, body }),
-        ),
-      );
-    } catch (err) {
-      const info = errorInfo(err);
-      const split = splitFieldErrors(info.fields, (p) =>
-        p === "title" || p === "sessions_per_week" ? p : passiveField(p),
-      );
-      setErrors(split.byField);
-      setRest(split.rest);
-      setMessage(info.message);
-    }
+    const sent = await form.send(() =>
+      unwrap(
+        plan
+          ? api.PATCH("/api/v1/patients/{patient_id}/plans/{plan_id}", {
+              params: { path: { patient_id: patient.id, plan_id: plan.id } },
+              body,
+            })
+          : api.POST("/api/v1/patients/{patient_id}/plans", { params: { path: { patient_id: patient.id } }, body }),
+      ),
+    );
+    if (sent.ok) onDone(sent.value);
   };
 
   return (
@@ -228,7 +215,7 @@ function PlanForm({ patient, plan, onDone }: { patient: Patient; plan?: Plan; on
         <legend>Passive flexion and extension</legend>
         <PassiveFields prefix={plan ? `plan-${plan.id}` : "plan"} form={passive} set={setPassive} errors={errors} flexionRad={patient.flexion_limit_rad} />
       </fieldset>
-      <FormMessage message={message} rest={rest} />
+      <FormMessage message={form.message} rest={form.rest} />
       <button type="submit" class="primary" data-testid="plan-save">
         {plan ? "Save the changes" : "Save the plan"}
       </button>

@@ -1,11 +1,11 @@
 import { useState } from "preact/hooks";
-import { api, errorInfo, unwrap } from "../api/client";
+import { api, unwrap } from "../api/client";
 import type { RangeOfMotion } from "../api/types";
-import { splitFieldErrors } from "../lib/errors";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { floorDeg } from "../lib/units";
 import { formatDate, formatTime } from "../lib/time";
-import { checkRange, type FieldErrors, LIMITS, ROM_METHODS, type RomMethod } from "../lib/validation";
+import { useSubmit } from "../lib/useSubmit";
+import { checkRange, LIMITS, ROM_METHODS, type RomMethod } from "../lib/validation";
 import { Field, FormMessage, TextField } from "./Field";
 
 /** Record a measured range of motion, typed in degrees (the API takes rad). */
@@ -26,37 +26,25 @@ export function RangeForm({
   const [method, setMethod] = useState<RomMethod>("goniometer, active");
   const [date, setDate] = useState(formatDate(opened));
   const [time, setTime] = useState(formatTime(opened.toISOString(), false));
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
+  const form = useSubmit({
+    field: (p) =>
+      p.startsWith("flexion_rad") || p.startsWith("extension_rad") || p === "measured_at" ? p : p === "source" ? "method" : null,
+  });
+  const { errors } = form;
 
   const submit = async (e: Event) => {
     e.preventDefault();
-    setMessage("");
-    setRest([]);
     const checked = checkRange({ flexion_deg: flex, extension_deg: ext, method, date, time });
-    if (!checked.ok) {
-      setErrors(checked.errors);
-      return;
-    }
-    setErrors({});
-    try {
-      await unwrap(
+    if (form.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
+    const sent = await form.send(() =>
+      unwrap(
         api.POST("/api/v1/patients/{patient_id}/range-of-motion", {
           params: { path: { patient_id: patientId } },
           body: checked.value,
         }),
-      );
-      onDone();
-    } catch (err) {
-      const info = errorInfo(err);
-      const split = splitFieldErrors(info.fields, (p) =>
-        p.startsWith("flexion_rad") || p.startsWith("extension_rad") || p === "measured_at" ? p : p === "source" ? "method" : null,
-      );
-      setErrors(split.byField);
-      setRest(split.rest);
-      setMessage(info.message);
-    }
+      ),
+    );
+    if (sent.ok) onDone();
   };
 
   return (
@@ -114,7 +102,7 @@ export function RangeForm({
           ))}
         </tbody>
       </table>
-      <FormMessage message={message} rest={rest} />
+      <FormMessage message={form.message} rest={form.rest} />
       <button type="submit" class="primary">
         Record the range of motion
       </button>

@@ -2,7 +2,7 @@ import { useState } from "preact/hooks";
 import { api, errorInfo, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
 import { useStore } from "../lib/store";
-import { useAsync } from "../lib/useAsync";
+import { useUsers } from "../lib/entities";
 import { auth } from "../state/auth";
 
 /**
@@ -27,7 +27,7 @@ export function TherapistAssignment({ patient, onSaved }: { patient: Patient; on
 }
 
 function AdminAssignment({ patient, onSaved }: { patient: Patient; onSaved: () => void }) {
-  const users = useAsync(() => unwrap(api.GET("/api/v1/users")), []);
+  const users = useUsers();
   const [message, setMessage] = useState("");
   const [asked, setAsked] = useState<number[] | null>(null); // shown at once; put back if refused
   const current = asked ?? patient.therapist_ids;

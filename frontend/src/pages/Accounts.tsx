@@ -7,10 +7,10 @@ import { useState } from "preact/hooks";
 import { api, errorInfo, unwrap } from "../api/client";
 import type { Patient, User } from "../api/types";
 import { Field, FormMessage, TextField } from "../components/Field";
-import { splitFieldErrors } from "../lib/errors";
 import { formatDateTime } from "../lib/time";
-import { useAsync } from "../lib/useAsync";
-import { checkAccount, type FieldErrors, newPassword } from "../lib/validation";
+import { usePatients, useUsers } from "../lib/entities";
+import { useSubmit } from "../lib/useSubmit";
+import { checkAccount, newPassword } from "../lib/validation";
 
 type Role = User["role"];
 
@@ -21,8 +21,8 @@ interface Shown {
 }
 
 export function AccountsPage() {
-  const users = useAsync(() => unwrap(api.GET("/api/v1/users")), []);
-  const patients = useAsync(() => unwrap(api.GET("/api/v1/patients")), []);
+  const users = useUsers();
+  const patients = usePatients();
   const [shown, setShown] = useState<Shown | null>(null);
   const [message, setMessage] = useState("");
 
@@ -151,32 +151,22 @@ function PasswordOnce({ shown, onDone }: { shown: Shown; onDone: () => void }) {
 
 function NewAccount({ onCreated }: { onCreated: (u: User, password: string) => void }) {
   const [form, setForm] = useState({ username: "", full_name: "", role: "therapist" as Role });
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [message, setMessage] = useState("");
-  const [rest, setRest] = useState<string[]>([]);
+  // A refusal leaves what is typed in the form.
+  const submission = useSubmit({
+    field: (p) => (p === "username" || p === "full_name" || p === "role" ? p : null),
+    invalidMessage: "Please correct the marked fields.",
+  });
+  const { errors } = submission;
 
   const submit = async (e: Event) => {
     e.preventDefault();
-    setMessage("");
-    setRest([]);
     const checked = checkAccount(form);
-    setErrors(checked.ok ? {} : checked.errors);
-    if (!checked.ok) {
-      setMessage("Please correct the marked fields.");
-      return;
-    }
+    if (submission.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
     const password = newPassword();
-    try {
-      const user = await unwrap(api.POST("/api/v1/users", { body: { ...checked.value, password } }));
-      setForm({ username: "", full_name: "", role: "therapist" });
-      onCreated(user, password);
-    } catch (err) {
-      const info = errorInfo(err);
-      const split = splitFieldErrors(info.fields, (p) => (p === "username" || p === "full_name" || p === "role" ? p : null));
-      setErrors(split.byField);
-      setRest(split.rest);
-      setMessage(info.message); // what is typed stays in the form
-    }
+    const sent = await submission.send(() => unwrap(api.POST("/api/v1/users", { body: { ...checked.value, password } })));
+    if (!sent.ok) return;
+    setForm({ username: "", full_name: "", role: "therapist" });
+    onCreated(sent.value, password);
   };
 
   return (
@@ -208,7 +198,7 @@ function NewAccount({ onCreated }: { onCreated: (u: User, password: string) => v
           )}
         </Field>
       </div>
-      <FormMessage message={message} rest={rest} />
+      <FormMessage message={submission.message} rest={submission.rest} />
       <button type="submit" class="primary" data-testid="create-account">
         Create the account
       </button>

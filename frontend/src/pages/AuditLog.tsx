@@ -6,10 +6,13 @@
 import { useState } from "preact/hooks";
 import { api, unwrap } from "../api/client";
 import type { components } from "../api/schema";
+import { EntityPicker, patientName, userName } from "../components/EntityPicker";
 import { Field, FormMessage } from "../components/Field";
+import { usePatients, useUsers } from "../lib/entities";
 import { formatDateTime, parseDay } from "../lib/time";
 import { degreesInText } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
+import { useSubmit } from "../lib/useSubmit";
 
 type Action = components["schemas"]["AuditEntryOut"]["action"];
 
@@ -59,10 +62,11 @@ export function auditQuery(f: FilterForm): { ok: true; query: AuditQuery } | { o
 }
 
 export function AuditLogPage() {
-  const users = useAsync(() => unwrap(api.GET("/api/v1/users")), []);
-  const patients = useAsync(() => unwrap(api.GET("/api/v1/patients")), []);
+  const users = useUsers();
+  const patients = usePatients();
   const [form, setForm] = useState<FilterForm>(NO_FILTER);
-  const [errors, setErrors] = useState<Record<string, string>>({});
+  const filter = useSubmit({ invalidMessage: "Please correct the marked fields." });
+  const { errors } = filter;
   const [query, setQuery] = useState<AuditQuery>({});
   // The before_id of each page shown so far: [] is the newest page.
   const [pages, setPages] = useState<number[]>([]);
@@ -83,11 +87,7 @@ export function AuditLogPage() {
   const apply = (e: Event) => {
     e.preventDefault();
     const checked = auditQuery(form);
-    if (!checked.ok) {
-      setErrors(checked.errors);
-      return;
-    }
-    setErrors({});
+    if (filter.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
     setQuery(checked.query);
     setPages([]);
   };
@@ -107,30 +107,25 @@ export function AuditLogPage() {
         <h2 id="audit-filter-title">Who read or changed what, and when</h2>
         <form class="form" onSubmit={apply} noValidate data-testid="audit-filter">
           <div class="row">
-            <Field id="audit-user" label="Who">
-              {(aria) => (
-                <select {...aria} value={form.username} onChange={set("username")}>
-                  <option value="">everyone</option>
-                  {(users.data ?? []).map((u) => (
-                    <option key={u.id} value={u.username}>
-                      {u.full_name} ({u.username})
-                    </option>
-                  ))}
-                </select>
-              )}
-            </Field>
-            <Field id="audit-patient" label="Whose data">
-              {(aria) => (
-                <select {...aria} value={form.patient} onChange={set("patient")}>
-                  <option value="">any patient, or none</option>
-                  {(patients.data ?? []).map((p) => (
-                    <option key={p.id} value={String(p.id)}>
-                      {p.code}
-                    </option>
-                  ))}
-                </select>
-              )}
-            </Field>
+            <EntityPicker
+              id="audit-user"
+              label="Who"
+              value={form.username}
+              onChange={(username) => setForm({ ...form, username })}
+              options={users.data}
+              name={userName}
+              optionValue={(u) => u.username}
+              none="everyone"
+            />
+            <EntityPicker
+              id="audit-patient"
+              label="Whose data"
+              value={form.patient}
+              onChange={(patient) => setForm({ ...form, patient })}
+              options={patients.data}
+              name={patientName}
+              none="any patient, or none"
+            />
             <Field id="audit-action" label="What">
               {(aria) => (
                 <select {...aria} value={form.action} onChange={set("action")}>
@@ -150,7 +145,7 @@ export function AuditLogPage() {
               {(aria) => <input {...aria} type="date" value={form.to} min={form.from || undefined} onInput={set("to")} />}
             </Field>
           </div>
-          <FormMessage message={Object.keys(errors).length ? "Please correct the marked fields." : ""} rest={[]} />
+          <FormMessage message={filter.message} rest={filter.rest} />
           <div class="row">
             <button type="submit" class="primary" data-testid="audit-apply">
               Show
@@ -159,7 +154,7 @@ export function AuditLogPage() {
               type="button"
               onClick={() => {
                 setForm(NO_FILTER);
-                setErrors({});
+                filter.reset();
                 setQuery({});
                 setPages([]);
               }}

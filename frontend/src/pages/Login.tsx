@@ -1,40 +1,27 @@
 import { useState } from "preact/hooks";
-import { errorInfo } from "../api/client";
 import { FormMessage, TextField } from "../components/Field";
-import { type FieldErrors, checkLogin } from "../lib/validation";
+import { useSubmit } from "../lib/useSubmit";
+import { checkLogin } from "../lib/validation";
 import { login } from "../state/auth";
 
 export function LoginPage({ message }: { message: string }) {
   const [username, setUsername] = useState("");
   const [password, setPassword] = useState("");
-  const [errors, setErrors] = useState<FieldErrors>({});
-  const [failure, setFailure] = useState("");
-  const [busy, setBusy] = useState(false);
+  const form = useSubmit({
+    message: (info) =>
+      // The server's sentence may already say when (it does today); say it once.
+      info.status === 429 && info.retryAfterS !== null && !/try again/i.test(info.message)
+        ? `${info.message} Try again in ${Math.ceil(info.retryAfterS)} s.`
+        : info.message,
+  });
+  const { errors } = form;
 
   const submit = async (e: Event) => {
     e.preventDefault();
     const checked = checkLogin({ username, password });
-    if (!checked.ok) {
-      setErrors(checked.errors);
-      return;
-    }
-    setErrors({});
-    setFailure("");
-    setBusy(true);
-    try {
-      await login(checked.value.username, checked.value.password);
-    } catch (err) {
-      const info = errorInfo(err);
-      setFailure(
-        // The server's sentence may already say when (it does today); say it once.
-        info.status === 429 && info.retryAfterS !== null && !/try again/i.test(info.message)
-          ? `${info.message} Try again in ${Math.ceil(info.retryAfterS)} s.`
-          : info.message,
-      );
-      setPassword("");
-    } finally {
-      setBusy(false);
-    }
+    if (form.rejected(checked.ok ? {} : checked.errors) || !checked.ok) return;
+    const sent = await form.send(() => login(checked.value.username, checked.value.password));
+    if (!sent.ok) setPassword("");
   };
 
   return (
@@ -66,9 +53,9 @@ export function LoginPage({ message }: { message: string }) {
           autoComplete="current-password"
           required
         />
-        <FormMessage message={failure} />
-        <button type="submit" class="primary" disabled={busy}>
-          {busy ? "Logging in…" : "Log in"}
+        <FormMessage message={form.message} rest={form.rest} />
+        <button type="submit" class="primary" disabled={form.busy}>
+          {form.busy ? "Logging in…" : "Log in"}
         </button>
         <p class="muted small">No account, or a forgotten password? An administrator of this clinic sets them.</p>
         <p class="muted small">Research and clinical-trial software, not a certified medical device.</p>
