@@ -2,13 +2,14 @@ import { useEffect, useMemo, useState } from "preact/hooks";
 import { api, unwrap } from "../../api/client";
 import type { Booking, Patient, Station } from "../../api/types";
 import { EntityPicker, patientName, stationName } from "../../components/EntityPicker";
-import { FormMessage, TextField } from "../../components/Field";
+import { FormMessage } from "../../components/Field";
 import { DEFAULT_PASSIVE, PassiveFields, passiveField } from "../../components/PassiveFields";
 import { loadPlans, passiveFormOf } from "../../components/Plans";
 import { useSubmit } from "../../lib/useSubmit";
 import { checkPassive, checkSlot, type FieldErrors, type PassiveForm } from "../../lib/validation";
 import { ClashMessage } from "./ClashMessage";
 import { clashId, slotField, slotFields } from "./slot";
+import { SlotFields } from "./SlotFields";
 
 /** Book a passive session: patient, station, slot and parameters (from a plan if asked). */
 export function BookingForm({
@@ -120,18 +121,7 @@ export function BookingForm({
         />
       </div>
       <div class="row">
-        <TextField id="book-date" label="Date" type="date" value={slot.date} onInput={(v) => setSlot({ ...slot, date: v })} error={errors.date} />
-        <TextField id="book-time" label="Start" type="time" value={slot.time} onInput={(v) => setSlot({ ...slot, time: v })} error={errors.time} />
-        <TextField
-          id="book-duration"
-          label="Duration (min)"
-          value={slot.duration_min}
-          inputMode="numeric"
-          size={5}
-          onInput={(v) => setSlot({ ...slot, duration_min: v })}
-          error={errors.duration_min}
-          hint="at most 240"
-        />
+        <SlotFields prefix="book" slot={slot} set={setSlot} errors={errors} durationSize={5} durationHint="at most 240" />
       </div>
       <fieldset>
         <legend>Passive flexion and extension</legend>

@@ -2,11 +2,12 @@ import { useState } from "preact/hooks";
 import { api, unwrap } from "../../api/client";
 import type { Booking, Station } from "../../api/types";
 import { EntityPicker, stationName } from "../../components/EntityPicker";
-import { FormMessage, TextField } from "../../components/Field";
+import { FormMessage } from "../../components/Field";
 import { useSubmit } from "../../lib/useSubmit";
 import { checkSlot } from "../../lib/validation";
 import { ClashMessage } from "./ClashMessage";
 import { clashId, slotField, slotFields } from "./slot";
+import { SlotFields } from "./SlotFields";
 
 /** Move a booking to another slot or station; a clash is refused and named. */
 export function RescheduleForm({
@@ -46,17 +47,7 @@ export function RescheduleForm({
   const { errors } = form;
   return (
     <form class="form reschedule" onSubmit={submit} noValidate>
-      <TextField id={`${id}-date`} label="Date" type="date" value={slot.date} onInput={(v) => setSlot({ ...slot, date: v })} error={errors.date} />
-      <TextField id={`${id}-time`} label="Start" type="time" value={slot.time} onInput={(v) => setSlot({ ...slot, time: v })} error={errors.time} />
-      <TextField
-        id={`${id}-duration`}
-        label="Duration (min)"
-        value={slot.duration_min}
-        inputMode="numeric"
-        size={4}
-        onInput={(v) => setSlot({ ...slot, duration_min: v })}
-        error={errors.duration_min}
-      />
+      <SlotFields prefix={id} slot={slot} set={setSlot} errors={errors} durationSize={4} />
       <EntityPicker
         id={`${id}-station`}
         label="Station"
