@@ -183,7 +183,10 @@ describe("the other forms", () => {
   it("mirror: the sources and take formats are the server's", () => {
     const source = props("MirrorParameters").source as { discriminator: { mapping: Record<string, string> } };
     expect([...SOURCE_KINDS].sort()).toEqual(Object.keys(source.discriminator.mapping).sort());
-    const upload = props("Body_upload_take_api_v1_patients__patient_id__takes_post").format as { anyOf: { enum?: string[] }[] };
+    const form = (schema.paths["/api/v1/patients/{patient_id}/takes"].post.requestBody.content as Record<string, { schema: { $ref: string } }>)[
+      "multipart/form-data"
+    ];
+    const upload = props(form?.schema.$ref.split("/").pop() ?? "").format as { anyOf: { enum?: string[] }[] };
     const formats = upload.anyOf.flatMap((a) => a.enum ?? []);
     expect(TAKE_FORMATS.map((f) => f.value).filter(Boolean).sort()).toEqual([...formats].sort());
   });

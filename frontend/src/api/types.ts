@@ -1,5 +1,5 @@
 /** Names for the generated schema's types (src/api/schema.d.ts, from openapi.json). */
-import type { components } from "./schema";
+import type { components, paths } from "./schema";
 
 type S = components["schemas"];
 export type User = S["UserOut"];
@@ -23,6 +23,9 @@ export const LIVE_STATUSES: readonly string[] = ["running", "paused", "faulted"]
 export type MirrorParameters = S["MirrorParameters"];
 export type MirrorSource = MirrorParameters["source"];
 export type Take = S["TakeOut"];
-export type TakeUpload = S["Body_upload_take_api_v1_patients__patient_id__takes_post"];
+/** The take upload's multipart form (its schema's name is FastAPI's, from the view's). */
+export type TakeUpload = NonNullable<
+  paths["/api/v1/patients/{patient_id}/takes"]["post"]["requestBody"]
+>["content"]["multipart/form-data"];
 export type LslStream = S["LslStreamOut"];
 export type MarkerSet = S["MarkerSetOut"];
