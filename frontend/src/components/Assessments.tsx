@@ -141,7 +141,13 @@ export function AssessmentCard({
           name={stationName}
           disabled={(s) => !s.active}
         />
-        <button type="button" class="primary" onClick={() => void start()}>
+        <button
+          type="button"
+          class="primary"
+          disabled={stations.loading || starting}
+          title={stations.loading ? "Loading the stations…" : undefined}
+          onClick={() => void start()}
+        >
           Start the assessment
         </button>
       </fieldset>
