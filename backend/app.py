@@ -21,7 +21,7 @@ from sqlalchemy.orm import Session
 from starlette.datastructures import MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.errors import COMMON_RESPONSES, NotFound, install_error_handlers
+from backend.api.errors import COMMON_RESPONSES, install_error_handlers
 from backend.api.guards import (
     JSON_BODY_LIMIT,
     AuthenticateBeforeBody,
@@ -32,6 +32,7 @@ from backend.api.guards import (
 from backend.audit.views import router as audit_router
 from backend.auth.service import LoginThrottle, PasswordChecks, UnknownNames
 from backend.auth.views import router as auth_router
+from backend.errors import NotFoundError
 from backend.hand.proxy import hand_view_router
 from backend.hand.registry import HandViews
 from backend.hand.station import StationHands
@@ -212,7 +213,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         def dashboard_file(name: str) -> FileResponse:
             path = FRONTEND_DIST / name
             if name.startswith(".") or not path.is_file():
-                raise NotFound("file", repr(name))
+                raise NotFoundError("file", repr(name))
             return FileResponse(path)
     else:
 

@@ -2,8 +2,9 @@
 
 Admins see every patient; a therapist sees the patients assigned to them
 (``patient_assignment``). A list filters by :func:`only_visible`, one record is checked
-by :func:`may_see`, and a long-lived stream (live telemetry, the 3D hand) by
-:func:`stream_access`, which also audits; all three go through :func:`visible_patients`.
+by :func:`may_see` (a live session's patient by :func:`may_see_live`), and a long-lived
+stream (live telemetry, the 3D hand) by :func:`stream_access`, which also audits; all go
+through :func:`visible_patients`.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from sqlalchemy import ColumnElement, Select, exists, select
 from sqlalchemy.orm import Session
 
 from backend.audit import audit
-from backend.storage.models import PatientAssignment, User
+from backend.storage.models import Patient, PatientAssignment, User
 
 S = TypeVar("S", bound=Select[Any])
 
@@ -41,6 +42,13 @@ def may_see(db: Session, user: User, patient_id: int | None) -> bool:
     if patient_id is None:
         return False
     return bool(db.scalar(select(exists(ids.where(PatientAssignment.patient_id == patient_id)))))
+
+
+def may_see_live(db: Session, user: User, patient_id: int) -> bool:
+    """Whether ``user`` may see the patient of a live session, who may have gone from the
+    database since it started (then admins only)."""
+    present = db.get(Patient, patient_id) is not None
+    return may_see(db, user, patient_id if present else None)
 
 
 StreamAccess = Literal["allowed", "logged_out", "no_patient", "forbidden"]

@@ -10,7 +10,8 @@ request that changes anything must carry the login's CSRF token in the
 from __future__ import annotations
 
 import secrets
-from collections.abc import Callable, Iterator
+from collections.abc import Awaitable, Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any
 
 from fastapi import Depends, HTTPException, Request, status
@@ -19,9 +20,9 @@ from sqlalchemy.orm import Session
 from starlette.requests import HTTPConnection
 
 from backend.api.access import may_see
-from backend.api.errors import Forbidden, NotFound
 from backend.audit import audit
 from backend.auth.service import LoginThrottle, session_for_token
+from backend.errors import NotAllowedError, NotFoundError
 from backend.sessions.service import SessionRegistry
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, User
@@ -43,12 +44,14 @@ def get_db(request: Request) -> Iterator[Session]:
 SessionDep = Annotated[Session, Depends(get_db)]
 
 
-def _state(attribute: str) -> Callable[[Request], Any]:
+def _state(attribute: str) -> Callable[[HTTPConnection], Awaitable[Any]]:
     """A dependency giving the server's object ``app.state.<attribute>`` (set by the
-    lifespan in ``backend.app``): views never read ``app.state`` themselves."""
+    lifespan in ``backend.app``): views never read ``app.state`` themselves. It works on a
+    request and a WebSocket alike, and runs on the event loop, never waiting for a request
+    thread (the emergency stop's lane depends on that)."""
 
-    def get(request: Request) -> Any:
-        return getattr(request.app.state, attribute)
+    async def get(conn: HTTPConnection) -> Any:
+        return getattr(conn.app.state, attribute)
 
     return get
 
@@ -60,6 +63,8 @@ EngineDep = Annotated[Engine, Depends(_state("engine"))]
 """The server's database engine, for work outside the request's session (streaming)."""
 LoginThrottleDep = Annotated[LoginThrottle, Depends(_state("login_throttle"))]
 """The server's password checks and unknown-name throttle (``backend.auth.service``)."""
+StopLaneDep = Annotated[ThreadPoolExecutor, Depends(_state("stop_lane"))]
+"""The threads of the emergency stop by station, apart from the request threads."""
 
 
 def _unauthorised(message: str) -> HTTPException:
@@ -97,7 +102,7 @@ def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession 
     elif method not in SAFE_METHODS:
         sent = conn.headers.get(CSRF_HEADER.lower(), "")
         if not secrets.compare_digest(sent, auth.csrf_token):
-            raise Forbidden(f"missing or wrong {CSRF_HEADER} header")
+            raise NotAllowedError(f"missing or wrong {CSRF_HEADER} header")
     return auth
 
 
@@ -135,7 +140,7 @@ CurrentUser = Annotated[User, Depends(current_user)]
 
 def require_admin(user: CurrentUser) -> User:
     if user.role != "admin":
-        raise Forbidden("only an admin may do this")
+        raise NotAllowedError("only an admin may do this")
     return user
 
 
@@ -153,14 +158,14 @@ def patient_for(
     """The patient, if ``user`` may access it; the access is audited either way.
 
     Raises:
-        NotFound: no such patient. Forbidden: not one of the user's patients.
+        NotFoundError: no such patient. NotAllowedError: not one of the user's patients.
     """
     patient = db.get(Patient, patient_id)
     if patient is None:
-        raise NotFound("patient", patient_id)
+        raise NotFoundError("patient", patient_id)
     if not may_see(db, user, patient_id):
         audit(db, user, "denied", resource, patient_id, f"{action} refused: not assigned")
         db.commit()
-        raise Forbidden(f"patient {patient_id} is not assigned to you")
+        raise NotAllowedError(f"patient {patient_id} is not assigned to you")
     audit(db, user, action, resource, patient_id, detail)
     return patient

@@ -1,9 +1,13 @@
-"""Errors a client can cause, as JSON with a sentence; never a traceback.
+"""Errors a client can cause, as JSON with a sentence; never a traceback. The one place
+the services' refusals (``backend.errors``) become HTTP responses:
 
-* 422: a request that does not validate; FastAPI names the field (``loc``).
-* 404: an unknown id. 403: someone else's patient, or a role that may not.
-* 409: a state change the current state does not allow, with the current state,
-  or a booking that clashes, with the clashing booking.
+* 422: a request that does not validate; FastAPI names the field (``loc``); a service's
+  :class:`~backend.errors.InvalidFieldError` the same way, as a one-item list.
+* 404 (:class:`~backend.errors.NotFoundError`): an unknown id, a sentence.
+* 403 (:class:`~backend.errors.NotAllowedError`): someone else's patient, or a role that may not.
+* 409 (:class:`~backend.errors.ConflictError`): a state change the current state does not
+  allow, an object with ``message`` and the current state, or a booking that clashes,
+  with the clashing booking.
 * 422 too: a value the database cannot store (an id beyond its integers, a time
   beyond year 9999 in UTC, a NUL character on PostgreSQL), which it refuses.
 """
@@ -14,42 +18,15 @@ import logging
 import traceback
 from typing import Any
 
-from fastapi import FastAPI, HTTPException, Request, status
+from fastapi import FastAPI, Request, status
 from fastapi.responses import JSONResponse
 from pydantic import BaseModel
 from sqlalchemy.exc import DataError, OperationalError, StatementError
 from sqlalchemy.exc import TimeoutError as SqlTimeoutError
 
+from backend.errors import ConflictError, InvalidFieldError, NotAllowedError, NotFoundError
+
 log = logging.getLogger(__name__)
-
-
-class NotFound(HTTPException):
-    def __init__(self, what: str, ident: object) -> None:
-        super().__init__(status.HTTP_404_NOT_FOUND, f"{what} {ident} does not exist")
-
-
-class Forbidden(HTTPException):
-    def __init__(self, message: str) -> None:
-        super().__init__(status.HTTP_403_FORBIDDEN, message)
-
-
-class Conflict(HTTPException):
-    """409; ``detail`` is an object with ``message`` and whatever explains the clash."""
-
-    def __init__(self, message: str, **context: Any) -> None:
-        super().__init__(status.HTTP_409_CONFLICT, {"message": message, **context})
-
-
-class BadRequest(HTTPException):
-    """422 for what pydantic cannot check alone (a peak beyond the patient's range);
-    ``field`` dotted (``parameters.peak_rad``), its ``loc`` as pydantic gives one, in the
-    body or, with ``location="query"``, the query."""
-
-    def __init__(self, field: str, message: str, location: str = "body") -> None:
-        super().__init__(
-            status.HTTP_422_UNPROCESSABLE_CONTENT,
-            [{"loc": [location, *field.split(".")], "msg": message, "type": "value_error"}],
-        )
 
 
 UNSTORABLE = (
@@ -67,6 +44,26 @@ def _raised_by_database(exc: BaseException) -> bool:
 
 
 def install_error_handlers(app: FastAPI) -> None:
+    @app.exception_handler(NotFoundError)
+    async def _not_found(request: Request, exc: NotFoundError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message}, status_code=status.HTTP_404_NOT_FOUND)
+
+    @app.exception_handler(NotAllowedError)
+    async def _refused(request: Request, exc: NotAllowedError) -> JSONResponse:
+        return JSONResponse({"detail": exc.message}, status_code=status.HTTP_403_FORBIDDEN)
+
+    @app.exception_handler(ConflictError)
+    async def _conflict(request: Request, exc: ConflictError) -> JSONResponse:
+        detail = {"message": exc.message, **exc.context}
+        return JSONResponse({"detail": detail}, status_code=status.HTTP_409_CONFLICT)
+
+    @app.exception_handler(InvalidFieldError)
+    async def _invalid(request: Request, exc: InvalidFieldError) -> JSONResponse:
+        # As FastAPI's own 422: a list of one error, its ``loc`` as pydantic gives one.
+        loc = [exc.location, *exc.field.split(".")]
+        detail = [{"loc": loc, "msg": exc.message, "type": "value_error"}]
+        return JSONResponse({"detail": detail}, status_code=status.HTTP_422_UNPROCESSABLE_CONTENT)
+
     @app.exception_handler(StatementError)
     @app.exception_handler(OverflowError)
     async def _unstorable(request: Request, exc: Exception) -> JSONResponse:

@@ -20,7 +20,7 @@ import numpy as np
 from sqlalchemy import null
 from sqlalchemy.orm import Session
 
-from backend.api.errors import BadRequest, Conflict
+from backend.errors import ConflictError, InvalidFieldError
 from backend.sessions.schemas import AssessmentParameters, ControllerSettings
 from backend.storage.models import Patient, RangeOfMotionRecord, ResistanceRecord, User, utcnow
 from hardware.assessment import AssessmentOutcome, make_assessment
@@ -56,7 +56,7 @@ def _require_ranges(patient: Patient, fingers: list[str], test: str) -> FloatArr
     for name in fingers:
         flexion = None if rom is None else rom.flexion_rad[FINGERS.index(name)]
         if flexion is None or not flexion >= MIN_RANGE_RAD:
-            raise BadRequest(
+            raise InvalidFieldError(
                 "parameters.fingers",
                 f"the {name} has no confirmed range of motion, which the {test} needs: enter "
                 "one, or run the active test alone and confirm its record, first",
@@ -120,13 +120,13 @@ def confirm_range(record: RangeOfMotionRecord, user: User) -> None:
     """A therapist confirms a measured range: from now on sessions may be limited to it.
 
     Raises:
-        Conflict: confirmed already, or a finger has no value in it.
+        ConflictError: confirmed already, or a finger has no value in it.
     """
     if record.confirmed_at is not None:
-        raise Conflict(f"range of motion {record.id} is confirmed already")
+        raise ConflictError(f"range of motion {record.id} is confirmed already")
     for name, f, e in zip(FINGERS, record.flexion_rad, record.extension_rad, strict=True):
         if f is None or e is None:
-            raise Conflict(
+            raise ConflictError(
                 f"range of motion {record.id} has no value for the {name} (the patient pushed "
                 "against the glove): it cannot become the patient's range; measure again"
             )

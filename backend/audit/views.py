@@ -12,10 +12,10 @@ from pydantic import AwareDatetime
 from sqlalchemy import Select, func, select
 
 from backend.api.deps import AdminUser, SessionDep
-from backend.api.errors import BadRequest
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.audit.schemas import AuditAction, AuditEntryOut, AuditPage
+from backend.errors import InvalidFieldError
 from backend.storage.models import AuditEntry, Patient
 
 router = APIRouter(prefix="/audit", tags=["audit"], route_class=StrictJsonRoute)
@@ -117,7 +117,7 @@ def list_audit(
     format_: Annotated[Literal["json", "csv"], Query(alias="format")] = "json",
 ) -> AuditPage | Response:
     if since is not None and until is not None and until <= since:
-        raise BadRequest("until", "must be after since", location="query")
+        raise InvalidFieldError("until", "must be after since", location="query")
     filters = (username, patient_id, action, since, until)
     total = db.scalar(_filtered(select(func.count(AuditEntry.id)), *filters)) or 0
     stmt = _filtered(

@@ -15,11 +15,11 @@ from backend.api.deps import (
     SettingsDep,
     token_of,
 )
-from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.auth import service
 from backend.auth.schemas import Credentials, LoginOut, TokenOut, UserCreate, UserOut, UserUpdate
+from backend.errors import ConflictError, InvalidFieldError, NotFoundError
 from backend.storage.models import User
 
 router = APIRouter(tags=["auth"], route_class=StrictJsonRoute)
@@ -132,11 +132,11 @@ def list_users(db: SessionDep, admin: AdminUser) -> list[UserOut]:
 )
 def create_user(db: SessionDep, admin: AdminUser, body: UserCreate) -> UserOut:
     if db.scalar(select(User).where(User.username == body.username)) is not None:
-        raise Conflict(f"username {body.username!r} is taken")
+        raise ConflictError(f"username {body.username!r} is taken")
     try:
         user = service.create_user(db, body.username, body.full_name, body.role, body.password)
     except ValueError as exc:
-        raise BadRequest("password", str(exc)) from None
+        raise InvalidFieldError("password", str(exc)) from None
     audit(db, admin, "create", "user", detail=body.username)
     db.commit()
     return user_out(user)
@@ -158,12 +158,12 @@ def update_user(
 ) -> UserOut:
     user = db.get(User, user_id)
     if user is None:
-        raise NotFound("user", user_id)
+        raise NotFoundError("user", user_id)
     changed = body.model_dump(exclude_none=True)
     if user.id == admin.id and (
         changed.get("active") is False or changed.get("role") == "therapist"
     ):
-        raise Conflict("you cannot disable or demote your own account", user_id=user.id)
+        raise ConflictError("you cannot disable or demote your own account", user_id=user.id)
     if changed.get("active") is False:
         live.refuse_while_live(db, "started_by_id", user_id, f"user {user_id}")
     password = changed.pop("password", None)
@@ -171,7 +171,7 @@ def update_user(
         try:
             user.password_hash = service.hash_password(password)
         except ValueError as exc:
-            raise BadRequest("password", str(exc)) from None
+            raise InvalidFieldError("password", str(exc)) from None
     for name, value in changed.items():
         setattr(user, name, value)
     if password is not None or changed.get("active") is False or "role" in changed:

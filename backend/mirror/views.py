@@ -10,9 +10,9 @@ from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile, 
 from sqlalchemy import select
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
-from backend.api.errors import BadRequest, Conflict, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
+from backend.errors import ConflictError, InvalidFieldError, NotFoundError
 from backend.mirror import service
 from backend.mirror.schemas import (
     LslStreamOut,
@@ -47,7 +47,7 @@ def _refuse(message: str) -> HTTPException:
 def _take(db: SessionDep, user: CurrentUser, take_id: int, action: str) -> TakeRecord:
     rec = db.get(TakeRecord, take_id)
     if rec is None:
-        raise NotFound("take", take_id)
+        raise NotFoundError("take", take_id)
     patient_for(db, user, rec.patient_id, action, "take", f"take {take_id}")
     return rec
 
@@ -82,7 +82,7 @@ async def upload_take(
         markers = service.marker_set_named(db, marker_set)
     except service.MarkerSetError as exc:
         db.rollback()
-        raise BadRequest("marker_set", str(exc)) from None
+        raise InvalidFieldError("marker_set", str(exc)) from None
     data = await file.read(MAX_TAKE_BYTES + 1)
     filename = file.filename or "upload"
     if len(data) > MAX_TAKE_BYTES:
@@ -184,15 +184,17 @@ async def upload_marker_set(
     data = await file.read(MARKER_SET_BYTES + 1)
     filename = file.filename or "upload.toml"
     if len(data) > MARKER_SET_BYTES:
-        raise BadRequest("file", f"{filename!r} is larger than {MARKER_SET_BYTES // 1000} kB")
+        raise InvalidFieldError(
+            "file", f"{filename!r} is larger than {MARKER_SET_BYTES // 1000} kB"
+        )
     try:
         markers = service.parse_marker_set(data, filename)
     except service.MarkerSetError as exc:
-        raise BadRequest("file", str(exc)) from None
+        raise InvalidFieldError("file", str(exc)) from None
     try:
         rec = service.store_marker_set(db, user, name, markers)
     except service.MarkerSetError as exc:
-        raise Conflict(str(exc), name=name) from None
+        raise ConflictError(str(exc), name=name) from None
     audit(db, user, "create", "marker_set", detail=name)
     db.commit()
     return MarkerSetOut(name=rec.name, shipped=False, markers=list(markers.names))

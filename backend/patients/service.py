@@ -10,8 +10,8 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.api.access import may_see
-from backend.api.errors import BadRequest, Conflict
 from backend.assessments.service import confirmed_range, patient_range
+from backend.errors import ConflictError, InvalidFieldError
 from backend.patients.schemas import (
     CalibrationOut,
     MeasuredRangeOut,
@@ -79,10 +79,12 @@ def _therapists(db: Session, ids: list[int]) -> list[User]:
     found = {u.id for u in users}
     for i in ids:
         if i not in found:
-            raise BadRequest("therapist_ids", f"user {i} does not exist")
+            raise InvalidFieldError("therapist_ids", f"user {i} does not exist")
     for u in users:
         if u.role != "therapist":
-            raise BadRequest("therapist_ids", f"user {u.id} ({u.username}) is not a therapist")
+            raise InvalidFieldError(
+                "therapist_ids", f"user {u.id} ({u.username}) is not a therapist"
+            )
     return users
 
 
@@ -90,7 +92,7 @@ def _unique_code(db: Session, user: User, code: str, patient_id: int | None = No
     """409 if another patient has the code; naming that patient only to whom may see them."""
     other = db.scalar(select(Patient).where(Patient.code == code))
     if other is not None and other.id != patient_id:
-        raise Conflict(
+        raise ConflictError(
             f"patient code {code!r} is taken",
             patient_id=other.id if may_see(db, user, other.id) else None,
         )
@@ -135,16 +137,16 @@ def record_time(at: datetime | None, field: str) -> datetime:
     """When a measurement was taken, in UTC: ``at``, or now when it is ``None``.
 
     Raises:
-        BadRequest: naming ``field``: a time in the future (beyond the clocks' slack), or
+        InvalidFieldError: naming ``field``: a time in the future (beyond the clocks' slack), or
             one that has no UTC equivalent the databases can store.
     """
     now = utcnow()
     try:
         when = now if at is None else at.astimezone(UTC)
     except OverflowError:  # year 1 at UTC+14, year 9999 at UTC-12: no such time in UTC
-        raise BadRequest(field, "is outside the years a time can be stored for") from None
+        raise InvalidFieldError(field, "is outside the years a time can be stored for") from None
     if when > now + ROM_CLOCK_SLACK:
-        raise BadRequest(field, "is in the future")
+        raise InvalidFieldError(field, "is in the future")
     return when
 
 
@@ -152,13 +154,13 @@ def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotio
     """Append a measurement; ``body.measured_at`` defaults to now.
 
     Raises:
-        BadRequest: a time in the future, or before the newest stored measurement (the
+        InvalidFieldError: a time in the future, or before the newest stored measurement (the
             newest is the one sessions are limited to, so it must be the latest taken).
     """
     measured_at = record_time(body.measured_at, "measured_at")
     if patient.ranges and measured_at < patient.ranges[-1].measured_at:
         newest = patient.ranges[-1].measured_at.isoformat(timespec="minutes")
-        raise BadRequest(
+        raise InvalidFieldError(
             "measured_at",
             f"is before the newest stored measurement ({newest} UTC); sessions are limited "
             "to the newest, so an older one cannot be added after it",

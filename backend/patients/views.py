@@ -10,10 +10,10 @@ from sqlalchemy.orm import Session
 
 from backend.api.access import only_visible
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
-from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.assessments.service import confirm_range as confirm_measured_range
 from backend.audit import audit
+from backend.errors import NotFoundError
 from backend.patients import service
 from backend.patients.schemas import (
     CalibrationOut,
@@ -148,7 +148,7 @@ def confirm_range(
                           f"confirm range of motion {record_id}")  # fmt: skip
     record = db.get(RangeOfMotionRecord, record_id)
     if record is None or record.patient_id != patient.id:
-        raise NotFound("range of motion", record_id)
+        raise NotFoundError("range of motion", record_id)
     confirm_measured_range(record, user)
     db.commit()
     return service.rom_out(record)
@@ -215,7 +215,7 @@ def update_plan(
     detail = f"plan {plan_id}: {', '.join(changed) or 'nothing'}"
     patient = patient_for(db, user, patient_id, "update", "plan", detail)
     if plan is None or plan.patient_id != patient_id:
-        raise NotFound("plan", plan_id)
+        raise NotFoundError("plan", plan_id)
     if body.title is not None:
         plan.title = body.title
     if body.sessions_per_week is not None:
@@ -275,7 +275,7 @@ def _retract(
     resource = "range_of_motion" if what == "range-of-motion" else "calibration"
     patient_for(db, user, patient_id, "delete", resource, f"{what} {record_id} retracted{kept}")
     if record is None or not belongs:
-        raise NotFound(f"{what} record", record_id)
+        raise NotFoundError(f"{what} record", record_id)
     db.delete(record)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

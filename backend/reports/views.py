@@ -12,12 +12,12 @@ from datetime import UTC, date, tzinfo
 from typing import Annotated, Any, Literal
 from zoneinfo import ZoneInfo
 
-from fastapi import APIRouter, HTTPException, Query, Request, Response, status
+from fastapi import APIRouter, Query, Response
 from sqlalchemy.orm import Session
 
-from backend.api.deps import CurrentUser, SessionDep, patient_for
-from backend.api.errors import NotFound
+from backend.api.deps import CurrentUser, EngineDep, SessionDep, SettingsDep, patient_for
 from backend.api.json_body import StrictJsonRoute
+from backend.errors import InvalidFieldError, NotFoundError
 from backend.reports import exports, fhir, pdf
 from backend.reports.history import (
     Window,
@@ -60,20 +60,15 @@ _WINDOW_DOC = (
 )
 
 
-def _invalid(field: str, message: str) -> HTTPException:
-    return HTTPException(
-        status.HTTP_422_UNPROCESSABLE_CONTENT,
-        [{"loc": ["query", field], "msg": message, "type": "value_error"}],
-    )
-
-
 def _zone(name: str) -> tzinfo:
     if name == "UTC":
         return UTC
     try:
         return ZoneInfo(name)
     except (KeyError, ValueError, OSError):
-        raise _invalid("tz", f"unknown time zone {name!r}; use an IANA name") from None
+        raise InvalidFieldError(
+            "tz", f"unknown time zone {name!r}; use an IANA name", location="query"
+        ) from None
 
 
 def _attachment(name: str) -> dict[str, str]:
@@ -104,7 +99,7 @@ def _patient_in_window(
     days = "" if window is None else f", {window.first_day}..{window.last_day}"
     patient = patient_for(db, user, patient_id, "read", "report", f"{what}{days}")
     if window is None:
-        raise _invalid("start", problem)
+        raise InvalidFieldError("start", problem, location="query")
     return patient, window
 
 
@@ -124,18 +119,18 @@ PDF_RESPONSE: dict[int | str, dict[str, Any]] = {
     summary="A session's report (PDF): settings, Table 3 statistics, plots, safety events",
 )
 def session_report(
-    request: Request, db: SessionDep, user: CurrentUser, run_id: int, tz: Zone = "UTC"
+    engine: EngineDep, db: SessionDep, user: CurrentUser, run_id: int, tz: Zone = "UTC"
 ) -> PdfResponse:
     zone = _zone(tz)
     run = db.get(SessionRun, run_id)
     if run is None or run.patient_id is None:
-        raise NotFound("session", run_id)
+        raise NotFoundError("session", run_id)
     patient = patient_for(
         db, user, run.patient_id, "read", "report", f"session {run_id}: report.pdf"
     )
     record, who = session_record(db, run), patient_record(patient)
     db.commit()
-    body = pdf.session_report(record, who, load_angles(request.app.state.engine, run_id), zone)
+    body = pdf.session_report(record, who, load_angles(engine, run_id), zone)
     day = record.started_at.astimezone(zone).date()
     name = f"pamdash-{_code(patient)}-session-{run_id}-{day:%Y-%m-%d}.pdf"
     return PdfResponse(body, headers=_attachment(name))
@@ -152,7 +147,7 @@ def session_report(
     "window without sessions gives a report that says so." + _WINDOW_DOC,
 )
 def progress_report(
-    request: Request,
+    engine: EngineDep,
     db: SessionDep,
     user: CurrentUser,
     patient_id: int,
@@ -167,7 +162,7 @@ def progress_report(
     history = therapy_history(db, patient, window)
     db.commit()
     ended = history.ended_sessions
-    latest = load_angles(request.app.state.engine, ended[-1].id) if ended else None
+    latest = load_angles(engine, ended[-1].id) if ended else None
     body = pdf.progress_report(history, latest)
     name = f"pamdash-{_code(patient)}-progress-{_span(window)}.pdf"
     return PdfResponse(body, headers=_attachment(name))
@@ -231,7 +226,7 @@ def statistics(
     + _WINDOW_DOC,
 )
 def fhir_bundle(
-    request: Request,
+    settings: SettingsDep,
     db: SessionDep,
     user: CurrentUser,
     patient_id: int,
@@ -248,7 +243,7 @@ def fhir_bundle(
     )
     history = therapy_history(db, patient, window)
     db.commit()
-    base = request.app.state.settings.fhir_system_base
+    base = settings.fhir_system_base
     bundle = fhir.therapy_bundle(history, base, transaction=bundle_type == "transaction")
     name = f"pamdash-{_code(patient)}-fhir-{_span(window)}.json"
     return FhirResponse(

@@ -10,8 +10,8 @@ from fastapi import APIRouter, Query, Response, status
 from sqlalchemy.orm import Session
 
 from backend.api.deps import CurrentUser, SessionDep, patient_for
-from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
+from backend.errors import NotFoundError
 from backend.patients.schemas import RECORD_TEXT_PATTERN
 from backend.scales import service
 from backend.scales.definitions import ScaleName
@@ -126,7 +126,7 @@ def retract_scale(
     detail = f"scale {record_id} retracted, reason {reason!r}{said}"
     patient_for(db, user, patient_id, "delete", RESOURCE, detail)
     if record is None or not found:
-        raise NotFound("clinical scale record", record_id)
+        raise NotFoundError("clinical scale record", record_id)
     db.delete(record)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -59,6 +59,8 @@ BookingStatus = Literal["booked", "cancelled", "started"]
 
 
 class BookingOut(BaseModel):
+    model_config = ConfigDict(from_attributes=True)
+
     id: int
     patient_id: int
     station_id: int

@@ -15,30 +15,59 @@ from datetime import datetime
 from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
-from backend.api.access import may_see
-from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.api.access import may_see, only_visible
+from backend.audit import audit
+from backend.errors import ConflictError, InvalidFieldError, NotFoundError
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate, check_slot
 from backend.sessions.schemas import ModeParameters
 from backend.sessions.service import refuse_beyond_range
 from backend.storage.models import Booking, Patient, Station, User
 
 
-def out(b: Booking) -> BookingOut:
-    return BookingOut(
-        id=b.id,
-        patient_id=b.patient_id,
-        station_id=b.station_id,
-        starts_at=b.starts_at,
-        ends_at=b.ends_at,
-        mode=b.mode,
-        parameters=b.parameters,
-        status=b.status,
-    )
+def stored_booking(db: Session, booking_id: int) -> Booking:
+    """The booking ``booking_id``.
+
+    Raises:
+        NotFoundError: no such booking.
+    """
+    booking = db.get(Booking, booking_id)
+    if booking is None:
+        raise NotFoundError("booking", booking_id)
+    return booking
+
+
+def list_bookings(
+    db: Session,
+    user: User,
+    start: datetime | None,
+    end: datetime | None,
+    patient_id: int | None,
+    station_id: int | None,
+    include_cancelled: bool,
+) -> list[Booking]:
+    """The bookings ``user`` may see overlapping ``[start, end)`` (open where ``None``), by
+    start time, at most 1000; each listing audited."""
+    stmt = select(Booking).order_by(Booking.starts_at)
+    if start is not None:
+        stmt = stmt.where(Booking.ends_at > start)
+    if end is not None:
+        stmt = stmt.where(Booking.starts_at < end)
+    if patient_id is not None:
+        stmt = stmt.where(Booking.patient_id == patient_id)
+    if station_id is not None:
+        stmt = stmt.where(Booking.station_id == station_id)
+    if not include_cancelled:
+        stmt = stmt.where(Booking.status != "cancelled")
+    stmt = only_visible(stmt, Booking.patient_id, user)
+    bookings = list(db.scalars(stmt.limit(1000)))
+    for b in bookings:
+        audit(db, user, "read", "booking", b.patient_id, f"booking {b.id}")
+    return bookings
 
 
 def _lock(db: Session, patient_id: int, station_id: int) -> None:
     if db.scalar(select(Station.id).where(Station.id == station_id).with_for_update()) is None:
-        raise NotFound("station", station_id)
+        raise NotFoundError("station", station_id)
     db.scalar(select(Patient.id).where(Patient.id == patient_id).with_for_update())
 
 
@@ -78,20 +107,20 @@ def _refuse_clash(
         if not may_see(
             db, user, clash.patient_id
         ):  # another therapist's: only that a booking exists
-            raise Conflict(
+            raise ConflictError(
                 f"the {what} is already booked at that time, by another therapist",
                 clashing_booking=None,
             )
-        raise Conflict(
+        raise ConflictError(
             f"the {what} is already booked at that time",
-            clashing_booking=out(clash).model_dump(mode="json"),
+            clashing_booking=BookingOut.model_validate(clash).model_dump(mode="json"),
         )
 
 
 def _refuse_beyond_range(db: Session, patient_id: int, params: ModeParameters) -> None:
     patient = db.get(Patient, patient_id)
     if patient is None:
-        raise NotFound("patient", patient_id)
+        raise NotFoundError("patient", patient_id)
     refuse_beyond_range(patient, params)
 
 
@@ -115,7 +144,7 @@ def create(db: Session, user: User, body: BookingCreate) -> Booking:
 
 def reschedule(db: Session, user: User, booking: Booking, body: BookingUpdate) -> None:
     if booking.status != "booked":
-        raise Conflict(
+        raise ConflictError(
             f"booking {booking.id} is {booking.status}; only a booked one can change",
             status=booking.status,
         )
@@ -126,7 +155,7 @@ def reschedule(db: Session, user: User, booking: Booking, body: BookingUpdate) -
     try:
         check_slot(starts, ends)
     except ValueError as exc:  # the slot as it would be after the change: 422, as on create
-        raise BadRequest("ends_at", str(exc)) from None
+        raise InvalidFieldError("ends_at", str(exc)) from None
     station = body.station_id or booking.station_id
     _lock(db, booking.patient_id, station)
     _refuse_clash(db, user, booking.patient_id, station, starts, ends, booking.id)
@@ -139,7 +168,7 @@ def reschedule(db: Session, user: User, booking: Booking, body: BookingUpdate) -
 
 def cancel(booking: Booking) -> None:
     if booking.status != "booked":
-        raise Conflict(
+        raise ConflictError(
             f"booking {booking.id} is {booking.status}; only a booked one can be cancelled",
             status=booking.status,
         )

@@ -7,13 +7,9 @@ from typing import Annotated, Any
 
 from fastapi import APIRouter, Query, status
 from pydantic import AwareDatetime
-from sqlalchemy import select
 
-from backend.api.access import only_visible
 from backend.api.deps import CurrentUser, LiveSessions, SessionDep, patient_for
-from backend.api.errors import NotFound
 from backend.api.json_body import StrictJsonRoute
-from backend.audit import audit
 from backend.scheduling import service
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
 from backend.storage.models import Booking, User
@@ -26,9 +22,7 @@ CLASH: dict[int | str, dict[str, Any]] = {
 
 
 def _booking(db: SessionDep, user: User, booking_id: int, action: str) -> Booking:
-    booking = db.get(Booking, booking_id)
-    if booking is None:
-        raise NotFound("booking", booking_id)
+    booking = service.stored_booking(db, booking_id)
     patient_for(db, user, booking.patient_id, action, "booking", f"booking {booking_id}")
     return booking
 
@@ -44,27 +38,16 @@ def list_bookings(
     station_id: int | None = None,
     include_cancelled: bool = False,
 ) -> list[BookingOut]:
-    stmt = select(Booking).order_by(Booking.starts_at)
     if day is not None:
         start = datetime.combine(day, time(0), UTC)
         end = start + timedelta(days=1) if day < date.max else None  # nothing after 9999-12-31
-    if start is not None:
-        stmt = stmt.where(Booking.ends_at > start)
-    if end is not None:
-        stmt = stmt.where(Booking.starts_at < end)
     if patient_id is not None:
         patient_for(db, user, patient_id, "read", "booking", "schedule")
-        stmt = stmt.where(Booking.patient_id == patient_id)
-    if station_id is not None:
-        stmt = stmt.where(Booking.station_id == station_id)
-    if not include_cancelled:
-        stmt = stmt.where(Booking.status != "cancelled")
-    stmt = only_visible(stmt, Booking.patient_id, user)
-    bookings = list(db.scalars(stmt.limit(1000)))
-    for b in bookings:
-        audit(db, user, "read", "booking", b.patient_id, f"booking {b.id}")
+    bookings = service.list_bookings(
+        db, user, start, end, patient_id, station_id, include_cancelled
+    )
     db.commit()
-    return [service.out(b) for b in bookings]
+    return [BookingOut.model_validate(b) for b in bookings]
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, responses=CLASH, summary="Book a session")
@@ -72,14 +55,14 @@ def create_booking(db: SessionDep, user: CurrentUser, body: BookingCreate) -> Bo
     patient_for(db, user, body.patient_id, "create", "booking")
     booking = service.create(db, user, body)
     db.commit()
-    return service.out(booking)
+    return BookingOut.model_validate(booking)
 
 
 @router.get("/{booking_id}", summary="One booking")
 def get_booking(db: SessionDep, user: CurrentUser, booking_id: int) -> BookingOut:
     booking = _booking(db, user, booking_id, "read")
     db.commit()
-    return service.out(booking)
+    return BookingOut.model_validate(booking)
 
 
 @router.patch(
@@ -92,7 +75,7 @@ def reschedule_booking(
     live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
     service.reschedule(db, user, booking, body)
     db.commit()
-    return service.out(booking)
+    return BookingOut.model_validate(booking)
 
 
 @router.post(
@@ -107,4 +90,4 @@ def cancel_booking(
     live.refuse_while_live(db, "booking_id", booking_id, f"booking {booking_id}")
     service.cancel(booking)
     db.commit()
-    return service.out(booking)
+    return BookingOut.model_validate(booking)

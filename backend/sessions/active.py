@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from backend.api.errors import BadRequest
+from backend.errors import InvalidFieldError
 from backend.sessions.schemas import ActiveParameters, ControllerSettings
 from backend.storage.models import Station
 from hardware.active import ActiveSpec
@@ -30,11 +30,13 @@ def _emg_spec(params: ActiveParameters) -> EmgSourceSpec | None:
         return None
     e = params.emg
     if e is None:
-        raise BadRequest("parameters.emg", "EMG intention needs the EMG stream (name or type)")
+        raise InvalidFieldError(
+            "parameters.emg", "EMG intention needs the EMG stream (name or type)"
+        )
     if e.name is None and e.stream_type is None:
-        raise BadRequest("parameters.emg.name", "give the stream's name or type")
+        raise InvalidFieldError("parameters.emg.name", "give the stream's name or type")
     if e.offset_ratio > e.onset_ratio:
-        raise BadRequest("parameters.emg.offset_ratio",
+        raise InvalidFieldError("parameters.emg.offset_ratio",
                          f"{e.offset_ratio:g} is above onset_ratio {e.onset_ratio:g}")  # fmt: skip
     settings = EmgSettings(baseline_s=e.baseline_s, onset_ratio=e.onset_ratio,
                            offset_ratio=e.offset_ratio, refractory_s=e.refractory_s,
@@ -44,7 +46,7 @@ def _emg_spec(params: ActiveParameters) -> EmgSourceSpec | None:
     try:
         find_emg_stream(spec)
     except EmgStreamError as exc:
-        raise BadRequest(f"parameters.emg.{exc.field}", str(exc)) from None
+        raise InvalidFieldError(f"parameters.emg.{exc.field}", str(exc)) from None
     return spec
 
 
@@ -69,7 +71,7 @@ def active_spec(
         law = AssistanceLaw(forgetting=a.forgetting, error_gain=a.error_gain,
                             tolerance=a.tolerance, initial=a.initial)  # fmt: skip
     except ParameterError as exc:
-        raise BadRequest(f"parameters.assistance.{exc.field}", exc.problem) from None
+        raise InvalidFieldError(f"parameters.assistance.{exc.field}", exc.problem) from None
     model = pam_model(PlantConfig.paper_twin())
     active = ActiveSpec(target, params.repetitions, movement_s=params.movement_s,
                         hold_s=params.hold_s, start_after_s=params.start_after_s,

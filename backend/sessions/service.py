@@ -20,11 +20,13 @@ from pydantic import BaseModel, TypeAdapter
 from sqlalchemy import Engine, select
 from sqlalchemy.orm import Session
 
-from backend.api.errors import BadRequest, Conflict, NotFound
+from backend.api.access import StreamAccess, may_see_live, only_visible, stream_access
 from backend.assessments.service import assessment_spec, patient_range, store_outcome
+from backend.audit import audit, audit_entry
+from backend.errors import ConflictError, InvalidFieldError, NotAllowedError, NotFoundError
 from backend.mirror.service import playback
 from backend.sessions.active import active_spec
-from backend.sessions.runner import SessionRunner
+from backend.sessions.runner import IllegalTransitionError, SessionRunner
 from backend.sessions.schemas import (
     ActiveParameters,
     ControllerSettings,
@@ -34,11 +36,24 @@ from backend.sessions.schemas import (
     MirrorParameters,
     ModeParameters,
     PassiveParameters,
+    SessionRecordIn,
+    SessionRecordOut,
     SessionStart,
     TakeSource,
 )
 from backend.settings import Settings
-from backend.storage.models import Booking, Patient, SessionRun, Station, TakeRecord, User
+from backend.storage.models import (
+    ActiveRepetition,
+    Booking,
+    Patient,
+    SafetyEventRecord,
+    SessionRecord,
+    SessionRun,
+    Station,
+    TakeRecord,
+    User,
+    utcnow,
+)
 from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED, finish_run, start_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.config import load_driver_config
@@ -83,7 +98,7 @@ def refuse_beyond_range(patient: Patient, params: BaseModel) -> None:
         else:
             peak, field = params.target_rad, "target_rad"
         if peak > limit:
-            raise BadRequest(
+            raise InvalidFieldError(
                 f"parameters.{field}",
                 f"{name}: {peak:.3f} rad ({math.degrees(peak):.1f}°) is beyond "
                 f"the {name}'s measured flexion range of {limit:.3f} rad "
@@ -102,7 +117,9 @@ def passive_spec(
     flexion, extension = patient_range(patient)
     peak = np.array([params.peak_of(cast(Finger, name)) for name in FINGERS])
     if params.hold_peak_s + params.hold_rest_s >= params.period_s:
-        raise BadRequest("parameters.period_s", "must be longer than hold_peak_s + hold_rest_s")
+        raise InvalidFieldError(
+            "parameters.period_s", "must be longer than hold_peak_s + hold_rest_s"
+        )
     trajectory = PassiveTrajectory(
         peak_rad=peak,
         period_s=params.period_s,
@@ -176,7 +193,7 @@ def mirror_spec(
     if isinstance(source, TakeSource):
         take = db.get(TakeRecord, source.take_id)
         if take is None or take.patient_id != patient.id:
-            raise BadRequest(
+            raise InvalidFieldError(
                 "parameters.source.take_id",
                 f"take {source.take_id} is not one of this patient's takes",
             )
@@ -196,14 +213,14 @@ def mirror_spec(
         live: LslSourceSpec | GloveSourceSpec
         if isinstance(source, LslSource):
             if source.name is None and source.stream_type is None:
-                raise BadRequest("parameters.source.name", "give the stream's name or type")
+                raise InvalidFieldError("parameters.source.name", "give the stream's name or type")
             live = LslSourceSpec(name=source.name, stream_type=source.stream_type)
         else:
             other = db.get(Station, source.station_id)
             if other is None:
-                raise NotFound("station", source.station_id)
+                raise NotFoundError("station", source.station_id)
             if other.id == station.id or registry.on_station(other.id) is not None:
-                raise Conflict(f"station {other.id}'s glove is in use", station_id=other.id)
+                raise ConflictError(f"station {other.id}'s glove is in use", station_id=other.id)
             live = GloveSourceSpec(load_driver_config(other.driver))
         mapping = MirrorMapping(
             np.asarray(params.healthy_flexion_rad or [DEFAULT_HEALTHY_FLEXION_RAD] * N_FINGERS),
@@ -227,7 +244,7 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spe
     With it, the reused hand (to store with the new run), ``None`` otherwise.
 
     Raises:
-        BadRequest: a hand model for a controller without one; ``previous`` for a patient
+        InvalidFieldError: a hand model for a controller without one; ``previous`` for a patient
             without an identified hand.
     """
     with_model = controller.name in HAND_MODEL_CONTROLLERS
@@ -237,7 +254,7 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spe
     if choice == "nominal" or spec.setup is None or spec.trajectory is None:
         return spec, None  # a protocol session (identification, assessment) tracks nothing
     if not with_model:
-        raise BadRequest(
+        raise InvalidFieldError(
             "controller.hand_model",
             f"the {controller.name} controller has no hand model to {choice}; use nominal "
             f"(controllers with one: {', '.join(sorted(HAND_MODEL_CONTROLLERS))})",
@@ -250,7 +267,7 @@ def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spe
             .limit(1)
         ).first()
         if last is None or last.hand_model is None:
-            raise BadRequest(
+            raise InvalidFieldError(
                 "controller.hand_model",
                 f"patient {patient.code} has no earlier session with an identified hand; "
                 "use identify",
@@ -314,11 +331,11 @@ class SessionRegistry:
         )
 
     def refuse_while_live(self, db: Session, column: Dependency, row_id: int, what: str) -> None:
-        """Raises Conflict (409 naming the session) if a live session depends on the row:
+        """Raises ConflictError (409 naming the session) if a live session depends on the row:
         deleting or disabling what a running glove needs would leave it unstoppable."""
         run_id = self.live_run_using(db, column, row_id)
         if run_id is not None:
-            raise Conflict(
+            raise ConflictError(
                 f"{what} is in use by live session {run_id}; stop that session first",
                 run_id=run_id,
             )
@@ -333,13 +350,13 @@ class SessionRegistry:
         with self._lock:
             busy = self._by_station.get(station_id)
             if busy is not None or station_id in self._starting:
-                raise Conflict(
+                raise ConflictError(
                     f"station {station_id} is running another session",
                     run_id=None if busy is None else busy.run_id,
                 )
             for r in self._by_run.values():
                 if r.patient_id == patient_id:
-                    raise Conflict(
+                    raise ConflictError(
                         f"patient {patient_id} is in session {r.run_id} already", run_id=r.run_id
                     )
             self._starting.add(station_id)
@@ -348,7 +365,7 @@ class SessionRegistry:
         """Start a session; its run id. Blocks until the glove's loop runs (seconds)."""
         booking, patient, station, params = self._resolve(db, body)
         if not station.active:
-            raise Conflict(f"station {station.id} is out of service", station_id=station.id)
+            raise ConflictError(f"station {station.id} is out of service", station_id=station.id)
         if params.mode == "mirror":
             spec = mirror_spec(db, station, patient, params, body.controller, self)
         elif params.mode == "identification":
@@ -406,7 +423,7 @@ class SessionRegistry:
             except HardwareError as exc:
                 # An attempt, not a session: kept for the audit, out of every report.
                 finish_run(self.engine, run_id, NOT_STARTED, f"the glove did not start: {exc}")
-                raise Conflict(
+                raise ConflictError(
                     f"station {station.id}'s glove did not start: {exc}", run_id=run_id
                 ) from None
             with self._lock:
@@ -434,9 +451,11 @@ class SessionRegistry:
         if body.booking_id is not None:
             booking = db.get(Booking, body.booking_id)
             if booking is None:
-                raise NotFound("booking", body.booking_id)
+                raise NotFoundError("booking", body.booking_id)
             if booking.status != "booked":
-                raise Conflict(f"booking {booking.id} is {booking.status}", status=booking.status)
+                raise ConflictError(
+                    f"booking {booking.id} is {booking.status}", status=booking.status
+                )
             patient_id, station_id = booking.patient_id, booking.station_id
             params: Any = body.parameters or _booked_parameters(booking)
         else:
@@ -444,15 +463,15 @@ class SessionRegistry:
                 n for n in ("patient_id", "station_id", "parameters") if getattr(body, n) is None
             ]
             if missing:
-                raise BadRequest(missing[0], "required for a session without a booking")
+                raise InvalidFieldError(missing[0], "required for a session without a booking")
             params = body.parameters
             patient_id, station_id = int(body.patient_id or 0), int(body.station_id or 0)
         patient = db.get(Patient, patient_id)
         station = db.get(Station, station_id)
         if patient is None:
-            raise NotFound("patient", patient_id)
+            raise NotFoundError("patient", patient_id)
         if station is None:
-            raise NotFound("station", station_id)
+            raise NotFoundError("station", station_id)
         return booking, patient, station, params
 
     def shutdown(self) -> None:
@@ -464,3 +483,170 @@ class SessionRegistry:
 
 def _booked_parameters(booking: Booking) -> Any:
     return TypeAdapter(ModeParameters).validate_python(booking.parameters)
+
+
+def stored_run(db: Session, run_id: int) -> SessionRun:
+    """The session ``run_id``, whose patient is still in the database.
+
+    Raises:
+        NotFoundError: no such session, or its patient deleted.
+    """
+    run = db.get(SessionRun, run_id)
+    if run is None or run.patient_id is None:
+        raise NotFoundError("session", run_id)
+    return run
+
+
+def reloaded_run(db: Session, run_id: int) -> SessionRun:
+    """The session's row as the database has it now: its runner writes it on a
+    connection of its own.
+
+    Raises:
+        NotFoundError: the row is gone (a command is done on the glove all the same).
+    """
+    db.expire_all()
+    run = db.get(SessionRun, run_id)
+    if run is None:
+        raise NotFoundError(
+            "session",
+            run_id,
+            f"session {run_id} is not in the database; the request was done on its glove",
+        )
+    return run
+
+
+def list_runs(
+    db: Session,
+    user: User,
+    patient_id: int | None,
+    station_id: int | None,
+    status: str | None,
+    limit: int,
+) -> list[SessionRun]:
+    """The sessions ``user`` may see, newest first, each listing audited."""
+    stmt = select(SessionRun).where(SessionRun.patient_id.is_not(None))
+    if patient_id is not None:
+        stmt = stmt.where(SessionRun.patient_id == patient_id)
+    if station_id is not None:
+        stmt = stmt.where(SessionRun.station_id == station_id)
+    if status is not None:
+        stmt = stmt.where(SessionRun.status == status)
+    stmt = only_visible(stmt, SessionRun.patient_id, user)
+    runs = list(db.scalars(stmt.order_by(SessionRun.started_at.desc()).limit(limit)))
+    for r in runs:
+        audit(db, user, "read", "session", r.patient_id, f"session {r.id}: listed")
+    return runs
+
+
+def repetitions(db: Session, run_id: int) -> list[ActiveRepetition]:
+    """An active session's scored repetitions, per finger, in order."""
+    stmt = (
+        select(ActiveRepetition)
+        .where(ActiveRepetition.run_id == run_id)
+        .order_by(ActiveRepetition.repetition, ActiveRepetition.id)
+    )
+    return list(db.scalars(stmt))
+
+
+def safety_events(db: Session, run_id: int) -> list[SafetyEventRecord]:
+    """The session's safety events, in order."""
+    stmt = select(SafetyEventRecord).where(SafetyEventRecord.run_id == run_id)
+    return list(db.scalars(stmt.order_by(SafetyEventRecord.id)))
+
+
+Verb = Literal["pause", "resume", "stop", "emergency-stop", "reset"]
+
+
+def _act(runner: SessionRunner, user: User, verb: Verb, reason: str) -> None:
+    """Do ``verb`` on the live session: the loop process first, the database after."""
+    try:
+        if verb == "pause":
+            runner.pause(user.full_name, reason)
+        elif verb == "resume":
+            runner.resume(user.full_name)
+        elif verb == "stop":
+            runner.stop(user.full_name, reason)
+        elif verb == "emergency-stop":
+            runner.emergency_stop(user.full_name)
+        else:
+            runner.reset(user.full_name)
+    except IllegalTransitionError as exc:
+        raise ConflictError(str(exc), status=exc.status) from None
+
+
+def command_live(
+    db: Session,
+    user: User,
+    runner: SessionRunner,
+    verb: Verb,
+    reason: str = "",
+    by_station: bool = False,
+) -> None:
+    """Authorise and do ``verb`` on a live session, from this server's memory: it works
+    whatever the database says (the run's row or its patient gone, the database locked).
+
+    An emergency stop by station is anyone's who is logged in (a person beside the glove
+    must be able to vent it, and learns nothing of the patient); the rest is for admins and
+    the patient's therapists (a patient missing from the database: admins only). The audit
+    row is written with the session's own writes, so a busy database does not delay it.
+
+    Raises:
+        NotAllowedError: not the user's patient. ConflictError: the session's state does
+            not allow ``verb``.
+    """
+    anyone = by_station and verb == "emergency-stop"
+    if not anyone and not may_see_live(db, user, runner.patient_id):
+        refused = f"session {runner.run_id}: {verb} refused: not assigned"
+        audit(db, user, "denied", "session", runner.patient_id, refused)
+        db.commit()
+        raise NotAllowedError(f"patient {runner.patient_id} is not assigned to you")
+    what = f"session {runner.run_id} on station {runner.station_id}: {verb}"
+    entry = audit_entry(user, "update", "session", runner.patient_id, what)
+    _act(runner, user, verb, reason)
+    if not runner.defer(lambda s: s.add(entry)):
+        db.add(entry)
+        db.commit()
+
+
+def live_access(db: Session, user: User | None, run_id: int) -> tuple[StreamAccess, str]:
+    """May ``user`` (``None``: nobody logged in) watch session ``run_id`` live (audited, as
+    :func:`~backend.api.access.stream_access`), and the session's stored status (``""``:
+    no such session)."""
+    run = db.get(SessionRun, run_id)
+    patient = None if run is None or run.patient_id is None else db.get(Patient, run.patient_id)
+    patient_id = None if patient is None else patient.id
+    access = stream_access(db, user, patient_id, "session", f"session {run_id}: live")
+    return access, "" if run is None else run.status
+
+
+def session_record(db: Session, run_id: int) -> SessionRecordOut:
+    """The therapist's notes and the patient's pain of a session (empty if none yet)."""
+    record = db.get(SessionRecord, run_id)
+    if record is None:
+        return SessionRecordOut(run_id=run_id, updated_at=None, updated_by=None)
+    who = None if record.updated_by_id is None else db.get(User, record.updated_by_id)
+    return SessionRecordOut(
+        run_id=run_id,
+        notes=record.notes,
+        pain_before_nrs=record.pain_before_nrs,
+        pain_after_nrs=record.pain_after_nrs,
+        updated_at=record.updated_at,
+        updated_by=None if who is None else who.full_name,
+    )
+
+
+def write_session_record(
+    db: Session, user: User, run_id: int, body: SessionRecordIn
+) -> SessionRecordOut:
+    """Record ``body`` as the session's notes and pain, by ``user`` now; committed."""
+    record = db.get(SessionRecord, run_id)
+    if record is None:
+        record = SessionRecord(run_id=run_id)
+        db.add(record)
+    record.notes = body.notes
+    record.pain_before_nrs = body.pain_before_nrs
+    record.pain_after_nrs = body.pain_after_nrs
+    record.updated_at = utcnow()
+    record.updated_by_id = user.id
+    db.commit()
+    return session_record(db, run_id)

@@ -6,36 +6,29 @@ from __future__ import annotations
 import asyncio
 import contextlib
 import time
-from concurrent.futures import ThreadPoolExecutor
 from typing import Annotated, Any, Literal
 
-from fastapi import (
-    APIRouter,
-    HTTPException,
-    Query,
-    Request,
-    WebSocket,
-    WebSocketDisconnect,
-    status,
-)
+from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect, status
 from fastapi.responses import StreamingResponse
-from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.access import may_see, only_visible, stream_access
 from backend.api.deps import (
     CurrentUser,
+    EngineDep,
+    LiveSessions,
     SessionDep,
+    StopLaneDep,
     authenticate,
     current_login,
     patient_for,
     still_logged_in,
 )
-from backend.api.errors import Conflict, Forbidden, NotFound
 from backend.api.json_body import StrictJsonRoute
-from backend.audit import audit, audit_entry
+from backend.errors import ConflictError
 from backend.reports.exports import sample_csv, sample_json
-from backend.sessions.runner import IllegalTransitionError, SessionRunner
+from backend.scheduling.service import stored_booking
+from backend.sessions import service
+from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
     ActiveRepetitionOut,
     FingerStatisticOut,
@@ -48,17 +41,8 @@ from backend.sessions.schemas import (
     SessionStart,
     StationCommandOut,
 )
-from backend.sessions.service import SessionRegistry
-from backend.storage.models import (
-    ActiveRepetition,
-    Booking,
-    Patient,
-    SafetyEventRecord,
-    SessionRecord,
-    SessionRun,
-    User,
-    utcnow,
-)
+from backend.sessions.service import SessionRegistry, Verb
+from backend.storage.models import SessionRun, User
 from backend.storage.recorder import load_samples
 from pamcore.parameters import FINGERS
 
@@ -69,11 +53,6 @@ station_router = APIRouter(prefix="/stations", tags=["sessions"], route_class=St
 STATE: dict[int | str, dict[str, Any]] = {
     409: {"description": "not allowed in the session's current state, which the body gives"}
 }
-
-
-def registry(request: Request) -> SessionRegistry:
-    reg: SessionRegistry = request.app.state.sessions
-    return reg
 
 
 def out(run: SessionRun, runner: SessionRunner | None = None) -> SessionOut:
@@ -115,17 +94,16 @@ def _progress_percent(run: SessionRun, runner: SessionRunner | None) -> float | 
 
 
 def _run(db: Session, user: User, run_id: int, action: str, detail: str = "") -> SessionRun:
-    run = db.get(SessionRun, run_id)
-    if run is None or run.patient_id is None:
-        raise NotFound("session", run_id)
+    run = service.stored_run(db, run_id)
+    assert run.patient_id is not None  # a stored run has its patient
     patient_for(db, user, run.patient_id, action, "session", detail or f"session {run_id}")
     return run
 
 
-def _live(request: Request, run: SessionRun) -> SessionRunner:
-    runner = registry(request).runner(run.id)
+def _live(live: SessionRegistry, run: SessionRun) -> SessionRunner:
+    runner = live.runner(run.id)
     if runner is None:
-        raise Conflict(
+        raise ConflictError(
             f"session {run.id} is {run.status}; it is not running any more", status=run.status
         )
     return runner
@@ -138,20 +116,16 @@ def _live(request: Request, run: SessionRun) -> SessionRunner:
     summary="Start a booked or an ad-hoc session on a station",
 )
 def start_session(
-    request: Request, db: SessionDep, user: CurrentUser, body: SessionStart
+    live: LiveSessions, db: SessionDep, user: CurrentUser, body: SessionStart
 ) -> SessionOut:
-    reg = registry(request)
     if body.booking_id is not None:
-        booking = db.get(Booking, body.booking_id)
-        if booking is None:
-            raise NotFound("booking", body.booking_id)
+        booking = stored_booking(db, body.booking_id)
         patient_for(db, user, booking.patient_id, "create", "session")
     elif body.patient_id is not None:
         patient_for(db, user, body.patient_id, "create", "session")
     db.commit()
-    run_id = reg.start(db, user, body)
-    db.expire_all()
-    return out(db.get_one(SessionRun, run_id), reg.runner(run_id))
+    run_id = live.start(db, user, body)
+    return out(service.reloaded_run(db, run_id), live.runner(run_id))
 
 
 @router.get("", summary="Sessions, newest first, by patient, station or status")
@@ -163,98 +137,30 @@ def list_sessions(
     status_: Annotated[str | None, Query(alias="status")] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 100,
 ) -> list[SessionOut]:
-    stmt = select(SessionRun).where(SessionRun.patient_id.is_not(None))
     if patient_id is not None:
         patient_for(db, user, patient_id, "read", "session", "session list")
-        stmt = stmt.where(SessionRun.patient_id == patient_id)
-    if station_id is not None:
-        stmt = stmt.where(SessionRun.station_id == station_id)
-    if status_ is not None:
-        stmt = stmt.where(SessionRun.status == status_)
-    stmt = only_visible(stmt, SessionRun.patient_id, user)
-    runs = list(db.scalars(stmt.order_by(SessionRun.started_at.desc()).limit(limit)))
-    for r in runs:
-        audit(db, user, "read", "session", r.patient_id, f"session {r.id}: listed")
+    runs = service.list_runs(db, user, patient_id, station_id, status_, limit)
     db.commit()
     return [out(r) for r in runs]
 
 
 @router.get("/{run_id}", summary="One session, with its statistics once it has ended")
-def get_session(request: Request, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
+def get_session(live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
     run = _run(db, user, run_id, "read")
     db.commit()
-    return out(run, registry(request).runner(run_id))
-
-
-Verb = Literal["pause", "resume", "stop", "emergency-stop", "reset"]
-
-
-def _act(runner: SessionRunner, user: User, verb: Verb, reason: str) -> None:
-    """Do ``verb`` on the live session: the loop process first, the database after."""
-    try:
-        if verb == "pause":
-            runner.pause(user.full_name, reason)
-        elif verb == "resume":
-            runner.resume(user.full_name)
-        elif verb == "stop":
-            runner.stop(user.full_name, reason)
-        elif verb == "emergency-stop":
-            runner.emergency_stop(user.full_name)
-        else:
-            runner.reset(user.full_name)
-    except IllegalTransitionError as exc:
-        raise Conflict(str(exc), status=exc.status) from None
-
-
-def command_live(
-    db: Session,
-    user: User,
-    runner: SessionRunner,
-    verb: Verb,
-    reason: str = "",
-    by_station: bool = False,
-) -> None:
-    """Authorise and do ``verb`` on a live session, from this server's memory: it works
-    whatever the database says (the run's row or its patient gone, the database locked).
-
-    An emergency stop by station is anyone's who is logged in (a person beside the glove
-    must be able to vent it, and learns nothing of the patient); the rest is for admins and
-    the patient's therapists (a patient missing from the database: admins only). The audit
-    row is written with the session's own writes, so a busy database does not delay it.
-    """
-    anyone = by_station and verb == "emergency-stop"
-    if not anyone:
-        present = db.get(Patient, runner.patient_id) is not None
-        if not may_see(db, user, runner.patient_id if present else None):
-            refused = f"session {runner.run_id}: {verb} refused: not assigned"
-            audit(db, user, "denied", "session", runner.patient_id, refused)
-            db.commit()
-            raise Forbidden(f"patient {runner.patient_id} is not assigned to you")
-    what = f"session {runner.run_id} on station {runner.station_id}: {verb}"
-    entry = audit_entry(user, "update", "session", runner.patient_id, what)
-    _act(runner, user, verb, reason)
-    if not runner.defer(lambda s: s.add(entry)):
-        db.add(entry)
-        db.commit()
+    return out(run, live.runner(run_id))
 
 
 def _transition(
-    request: Request, db: Session, user: User, run_id: int, verb: Verb, reason: str = ""
+    live: SessionRegistry, db: Session, user: User, run_id: int, verb: Verb, reason: str = ""
 ) -> SessionOut:
-    runner = registry(request).runner(run_id)
+    runner = live.runner(run_id)
     if runner is None:
         stored = _run(db, user, run_id, "update", f"session {run_id}: {verb}")
         db.commit()
-        runner = _live(request, stored)
-    command_live(db, user, runner, verb, reason)
-    db.expire_all()
-    run = db.get(SessionRun, run_id)
-    if run is None:
-        raise HTTPException(
-            status.HTTP_404_NOT_FOUND,
-            f"session {run_id} is not in the database; the request was done on its glove",
-        )
-    return out(run, runner)
+        runner = _live(live, stored)
+    service.command_live(db, user, runner, verb, reason)
+    return out(service.reloaded_run(db, run_id), runner)
 
 
 @router.post(
@@ -262,27 +168,29 @@ def _transition(
     responses=STATE,
     summary="Vent every chamber now; the session is faulted until reset",
 )
-def emergency_stop(request: Request, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
-    return _transition(request, db, user, run_id, "emergency-stop")
+def emergency_stop(
+    live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int
+) -> SessionOut:
+    return _transition(live, db, user, run_id, "emergency-stop")
 
 
 @router.post("/{run_id}/pause", responses=STATE, summary="Pause (vented); the trajectory holds")
 def pause(
-    request: Request, db: SessionDep, user: CurrentUser, run_id: int, body: Reason | None = None
+    live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int, body: Reason | None = None
 ) -> SessionOut:
-    return _transition(request, db, user, run_id, "pause", body.reason if body else "")
+    return _transition(live, db, user, run_id, "pause", body.reason if body else "")
 
 
 @router.post("/{run_id}/resume", responses=STATE, summary="Resume a paused session")
-def resume(request: Request, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
-    return _transition(request, db, user, run_id, "resume")
+def resume(live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
+    return _transition(live, db, user, run_id, "resume")
 
 
 @router.post("/{run_id}/stop", responses=STATE, summary="End the session now (vented)")
 def stop(
-    request: Request, db: SessionDep, user: CurrentUser, run_id: int, body: Reason | None = None
+    live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int, body: Reason | None = None
 ) -> SessionOut:
-    return _transition(request, db, user, run_id, "stop", body.reason if body else "")
+    return _transition(live, db, user, run_id, "stop", body.reason if body else "")
 
 
 @router.post(
@@ -290,17 +198,17 @@ def stop(
     responses=STATE,
     summary="Clear a fault (a person's decision); the session stays paused",
 )
-def reset(request: Request, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
-    return _transition(request, db, user, run_id, "reset")
+def reset(live: LiveSessions, db: SessionDep, user: CurrentUser, run_id: int) -> SessionOut:
+    return _transition(live, db, user, run_id, "reset")
 
 
 def _by_station(
-    request: Request, db: Session, user: User, station_id: int, verb: Verb, reason: str = ""
+    live: SessionRegistry, db: Session, user: User, station_id: int, verb: Verb, reason: str = ""
 ) -> StationCommandOut:
-    runner = registry(request).on_station(station_id)
+    runner = live.on_station(station_id)
     if runner is None:
-        raise Conflict(f"no session is running on station {station_id}", run_id=None)
-    command_live(db, user, runner, verb, reason, by_station=True)
+        raise ConflictError(f"no session is running on station {station_id}", run_id=None)
+    service.command_live(db, user, runner, verb, reason, by_station=True)
     return StationCommandOut(
         station_id=station_id, run_id=runner.run_id, status=runner.status, fault=runner.fault
     )
@@ -311,11 +219,13 @@ NOTHING_RUNS: dict[int | str, dict[str, Any]] = {
 }
 
 
-def _emergency_stop_lane(request: Request, station_id: int) -> StationCommandOut:
+def _emergency_stop_lane(
+    request: Request, live: SessionRegistry, station_id: int
+) -> StationCommandOut:
     # The sessions' own connection pool: a flood of requests cannot hold this one up.
-    with Session(registry(request).engine, expire_on_commit=False) as db:
+    with Session(live.engine, expire_on_commit=False) as db:
         user = current_login(request, db).user
-        return _by_station(request, db, user, station_id, "emergency-stop")
+        return _by_station(live, db, user, station_id, "emergency-stop")
 
 
 @station_router.post(
@@ -323,30 +233,40 @@ def _emergency_stop_lane(request: Request, station_id: int) -> StationCommandOut
     responses={**NOTHING_RUNS, 401: {"description": "not logged in"}},
     summary="Vent the station's glove now, whoever's session it is (anyone logged in)",
 )
-async def station_emergency_stop(request: Request, station_id: int) -> StationCommandOut:
+async def station_emergency_stop(
+    request: Request, live: LiveSessions, lane: StopLaneDep, station_id: int
+) -> StationCommandOut:
     """On a lane of its own: not the request threads (all may be busy under a flood), not
-    their connection pool; no dependency runs in the request threads first."""
-    lane: ThreadPoolExecutor = request.app.state.stop_lane
+    their connection pool; no dependency runs in the request threads first (those it has
+    run on the event loop)."""
     loop = asyncio.get_running_loop()
-    return await loop.run_in_executor(lane, _emergency_stop_lane, request, station_id)
+    return await loop.run_in_executor(lane, _emergency_stop_lane, request, live, station_id)
 
 
 @station_router.post(
     "/{station_id}/pause", responses=NOTHING_RUNS, summary="Pause the station's session (vented)"
 )
 def station_pause(
-    request: Request, db: SessionDep, user: CurrentUser, station_id: int, body: Reason | None = None
+    live: LiveSessions,
+    db: SessionDep,
+    user: CurrentUser,
+    station_id: int,
+    body: Reason | None = None,
 ) -> StationCommandOut:
-    return _by_station(request, db, user, station_id, "pause", body.reason if body else "")
+    return _by_station(live, db, user, station_id, "pause", body.reason if body else "")
 
 
 @station_router.post(
     "/{station_id}/stop", responses=NOTHING_RUNS, summary="End the station's session now (vented)"
 )
 def station_stop(
-    request: Request, db: SessionDep, user: CurrentUser, station_id: int, body: Reason | None = None
+    live: LiveSessions,
+    db: SessionDep,
+    user: CurrentUser,
+    station_id: int,
+    body: Reason | None = None,
 ) -> StationCommandOut:
-    return _by_station(request, db, user, station_id, "stop", body.reason if body else "")
+    return _by_station(live, db, user, station_id, "stop", body.reason if body else "")
 
 
 @router.get("/{run_id}/statistics", summary="Per-finger statistics (Table 3's format), rad")
@@ -363,24 +283,14 @@ def statistics(db: SessionDep, user: CurrentUser, run_id: int) -> list[FingerSta
 def active_repetitions(db: SessionDep, user: CurrentUser, run_id: int) -> list[ActiveRepetitionOut]:
     _run(db, user, run_id, "read", f"session {run_id}: repetitions")
     db.commit()
-    rows = db.scalars(
-        select(ActiveRepetition)
-        .where(ActiveRepetition.run_id == run_id)
-        .order_by(ActiveRepetition.repetition, ActiveRepetition.id)
-    )
-    return [ActiveRepetitionOut.model_validate(r) for r in rows]
+    return [ActiveRepetitionOut.model_validate(r) for r in service.repetitions(db, run_id)]
 
 
 @router.get("/{run_id}/events", summary="Safety events of the session, in order")
 def events(db: SessionDep, user: CurrentUser, run_id: int) -> list[SafetyEventOut]:
     _run(db, user, run_id, "read", f"session {run_id}: events")
     db.commit()
-    rows = db.scalars(
-        select(SafetyEventRecord)
-        .where(SafetyEventRecord.run_id == run_id)
-        .order_by(SafetyEventRecord.id)
-    )
-    return [SafetyEventOut.model_validate(e) for e in rows]
+    return [SafetyEventOut.model_validate(e) for e in service.safety_events(db, run_id)]
 
 
 @router.get(
@@ -389,7 +299,7 @@ def events(db: SessionDep, user: CurrentUser, run_id: int) -> list[SafetyEventOu
     responses={200: {"content": {"application/json": {}, "text/csv": {}}}},
 )
 def samples(
-    request: Request,
+    engine: EngineDep,
     db: SessionDep,
     user: CurrentUser,
     run_id: int,
@@ -409,11 +319,11 @@ def samples(
     if format_ == "csv":
         name = f"pamdash-session-{run.id}-samples.csv"
         return StreamingResponse(
-            sample_csv(request.app.state.engine, run_id),
+            sample_csv(engine, run_id),
             media_type="text/csv",
             headers={"Content-Disposition": f'attachment; filename="{name}"'},
         )
-    block = load_samples(request.app.state.engine, run_id)
+    block = load_samples(engine, run_id)
     return StreamingResponse(sample_json(run_id, block, points), media_type="application/json")
 
 
@@ -422,23 +332,20 @@ RECHECK_S = 5.0
 
 
 @router.websocket("/{run_id}/live")
-async def live(websocket: WebSocket, run_id: int) -> None:
+async def live(
+    websocket: WebSocket, engine: EngineDep, sessions: LiveSessions, run_id: int
+) -> None:
     """The session's telemetry at the display rate: JSON messages of type ``sample``
     (angles rad, pressures kPa), ``event`` and ``status``. Same authorisation as REST."""
-    with Session(websocket.app.state.engine) as db:
+    with Session(engine) as db:
         auth = authenticate(websocket, db, "GET")
-        run = db.get(SessionRun, run_id)
-        patient = None if run is None or run.patient_id is None else db.get(Patient, run.patient_id)
-        access = stream_access(db, None if auth is None else auth.user,
-                               None if patient is None else patient.id, "session",
-                               f"session {run_id}: live")  # fmt: skip
+        access, run_status = service.live_access(db, None if auth is None else auth.user, run_id)
         code = {"allowed": None, "logged_out": 4401, "no_patient": 4404, "forbidden": 4403}[access]
-        run_status = "" if run is None else run.status
     await websocket.accept()  # then the close code: refused at the handshake, a browser
     if code is not None:  # would see only "failed", never which refusal it was
         await websocket.close(code=code)
         return
-    runner = websocket.app.state.sessions.runner(run_id)
+    runner = sessions.runner(run_id)
     if runner is None:
         await websocket.send_json({"type": "status", "status": run_status, "run_id": run_id})
         await websocket.close()
@@ -476,25 +383,11 @@ async def live(websocket: WebSocket, run_id: int) -> None:
         runner.telemetry.leave(viewer)
 
 
-def _record_out(run_id: int, record: SessionRecord | None, db: Session) -> SessionRecordOut:
-    if record is None:
-        return SessionRecordOut(run_id=run_id, updated_at=None, updated_by=None)
-    who = None if record.updated_by_id is None else db.get(User, record.updated_by_id)
-    return SessionRecordOut(
-        run_id=run_id,
-        notes=record.notes,
-        pain_before_nrs=record.pain_before_nrs,
-        pain_after_nrs=record.pain_after_nrs,
-        updated_at=record.updated_at,
-        updated_by=None if who is None else who.full_name,
-    )
-
-
 @router.get("/{run_id}/record", summary="The therapist's notes and the patient's pain (0-10)")
 def get_record(db: SessionDep, user: CurrentUser, run_id: int) -> SessionRecordOut:
     _run(db, user, run_id, "read", f"session {run_id}: record")
     db.commit()
-    return _record_out(run_id, db.get(SessionRecord, run_id), db)
+    return service.session_record(db, run_id)
 
 
 @router.put("/{run_id}/record", summary="Record notes and pain (0-10), during or after a session")
@@ -502,14 +395,4 @@ def put_record(
     db: SessionDep, user: CurrentUser, run_id: int, body: SessionRecordIn
 ) -> SessionRecordOut:
     _run(db, user, run_id, "update", f"session {run_id}: record")
-    record = db.get(SessionRecord, run_id)
-    if record is None:
-        record = SessionRecord(run_id=run_id)
-        db.add(record)
-    record.notes = body.notes
-    record.pain_before_nrs = body.pain_before_nrs
-    record.pain_after_nrs = body.pain_after_nrs
-    record.updated_at = utcnow()
-    record.updated_by_id = user.id
-    db.commit()
-    return _record_out(run_id, record, db)
+    return service.write_session_record(db, user, run_id, body)

@@ -11,9 +11,9 @@ from sqlalchemy.orm import Session
 
 from backend.api.access import may_see
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
-from backend.api.errors import Conflict, NotFound
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
+from backend.errors import ConflictError, NotFoundError
 from backend.sessions.service import SessionRegistry
 from backend.storage.models import Patient, Station, User
 from hardware.config import load_driver_config
@@ -112,7 +112,7 @@ def get_station(
 ) -> StationOut:
     st = db.get(Station, station_id)
     if st is None:
-        raise NotFound("station", station_id)
+        raise NotFoundError("station", station_id)
     return _out(live, db, user, st)
 
 
@@ -121,7 +121,7 @@ def create_station(
     live: LiveSessions, db: SessionDep, admin: AdminUser, body: StationCreate
 ) -> StationOut:
     if db.scalar(select(Station).where(Station.name == body.name)) is not None:
-        raise Conflict(f"a station is called {body.name!r} already")
+        raise ConflictError(f"a station is called {body.name!r} already")
     st = Station(name=body.name, location=body.location, driver=body.driver)
     db.add(st)
     db.flush()
@@ -144,13 +144,13 @@ def update_station(
 ) -> StationOut:
     st = db.get(Station, station_id)
     if st is None:
-        raise NotFound("station", station_id)
+        raise NotFoundError("station", station_id)
     live.refuse_while_live(db, "station_id", station_id, f"station {station_id}")
     changed = body.model_dump(exclude_none=True)
     if "name" in changed:
         other = db.scalar(select(Station).where(Station.name == changed["name"]))
         if other is not None and other.id != st.id:
-            raise Conflict(f"a station is called {changed['name']!r} already")
+            raise ConflictError(f"a station is called {changed['name']!r} already")
     for name, value in changed.items():
         setattr(st, name, value)
     audit(db, admin, "update", "station", detail=f"{st.name}: {', '.join(sorted(changed))}")
