@@ -12,7 +12,7 @@ from __future__ import annotations
 import secrets
 from collections.abc import Awaitable, Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
-from typing import Annotated, Any
+from typing import Annotated, Any, cast
 
 from fastapi import Depends, HTTPException, Request, status
 from sqlalchemy import Engine
@@ -23,9 +23,9 @@ from backend.api.access import may_see
 from backend.audit import audit
 from backend.auth.service import LoginThrottle, session_for_token
 from backend.errors import NotAllowedError, NotFoundError
-from backend.sessions.service import SessionRegistry
+from backend.sessions.service import SessionRegistry, stored_run
 from backend.settings import Settings
-from backend.storage.models import AuthSession, Patient, User
+from backend.storage.models import AuthSession, Patient, SessionRun, User
 
 COOKIE = "pamdash_session"
 CSRF_HEADER = "X-CSRF-Token"
@@ -169,3 +169,17 @@ def patient_for(
         raise NotAllowedError(f"patient {patient_id} is not assigned to you")
     audit(db, user, action, resource, patient_id, detail)
     return patient
+
+
+def run_for(
+    db: Session, user: User, run_id: int, action: str, resource: str, detail: str
+) -> tuple[SessionRun, Patient]:
+    """The session and its patient, if ``user`` may access the patient (audited, as
+    :func:`patient_for`).
+
+    Raises:
+        NotFoundError: no such session, or its patient gone. NotAllowedError: not one of
+            the user's patients.
+    """
+    run = stored_run(db, run_id)
+    return run, patient_for(db, user, cast(int, run.patient_id), action, resource, detail)

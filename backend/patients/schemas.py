@@ -5,12 +5,14 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Literal
 
-from pydantic import AwareDatetime, BaseModel, ConfigDict, Field
+from pydantic import AwareDatetime, BaseModel, BeforeValidator, ConfigDict, Field
 
 from backend.sessions.schemas import ModeParameters
 from hardware.calibration import FlexCalibration, RangeOfMotion
 
 _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
+_ROW = ConfigDict(from_attributes=True)
+"""A response that shows a row: ``Model.model_validate(orm_object)``."""
 
 Code = Annotated[
     str,
@@ -85,7 +87,14 @@ class RangeOfMotionIn(RangeOfMotion):
     )
 
 
+def _full_name(person: object) -> object:
+    """A person (a :class:`~backend.storage.models.User`) by their full name."""
+    return getattr(person, "full_name", person)
+
+
 class _RangeRecordOut(BaseModel):
+    model_config = _ROW
+
     id: int
     measured_at: datetime
     source: str
@@ -93,7 +102,9 @@ class _RangeRecordOut(BaseModel):
         description="when a therapist confirmed it (entered by hand: when entered); sessions "
         "are limited to the newest confirmed measurement; null until then"
     )
-    confirmed_by: str | None = Field(description="the full name of who confirmed it")
+    confirmed_by: Annotated[str | None, BeforeValidator(_full_name)] = Field(
+        description="the full name of who confirmed it"
+    )
     run_id: int | None = Field(description="the assessment session that measured it")
 
 
@@ -116,6 +127,8 @@ class ResistanceOut(BaseModel):
     """A finger's resistance index from a glove assessment (``docs/assessments.md``): NOT a
     Modified Ashworth score."""
 
+    model_config = _ROW
+
     id: int
     run_id: int | None
     finger: str
@@ -133,6 +146,8 @@ class ResistanceOut(BaseModel):
 
 
 class CalibrationOut(BaseModel):
+    model_config = _ROW
+
     id: int
     recorded_at: datetime
     calibration: FlexCalibration
@@ -160,6 +175,8 @@ class PlanUpdate(BaseModel):
 
 
 class PlanOut(BaseModel):
+    model_config = _ROW
+
     id: int
     patient_id: int
     title: str

@@ -1,4 +1,5 @@
-"""Patient records, without HTTP."""
+"""Patient records, without HTTP: the patients a user may see, their details and
+therapists, ranges of motion, calibrations, resistance indices and therapy plans."""
 
 from __future__ import annotations
 
@@ -9,22 +10,27 @@ from typing import TypeVar
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.api.access import may_see
+from backend.api.access import may_see, only_visible
 from backend.assessments.service import confirmed_range, patient_range
-from backend.errors import ConflictError, InvalidFieldError
+from backend.audit import audit
+from backend.errors import ConflictError, InvalidFieldError, NotFoundError
 from backend.patients.schemas import (
     CalibrationOut,
-    MeasuredRangeOut,
     PatientCreate,
     PatientOut,
     PatientUpdate,
+    PlanCreate,
+    PlanUpdate,
     RangeOfMotionIn,
     RangeOfMotionOut,
 )
+from backend.sessions.service import SessionRegistry, refuse_beyond_range
 from backend.storage.models import (
     CalibrationRecord,
     Patient,
     RangeOfMotionRecord,
+    ResistanceRecord,
+    TherapyPlan,
     User,
     utcnow,
 )
@@ -41,36 +47,10 @@ def out(patient: Patient) -> PatientOut:
         finger_lengths_mm=patient.finger_lengths_mm,
         notes=patient.notes,
         therapist_ids=sorted(t.id for t in patient.therapists),
-        range_of_motion=None if rom is None else rom_out(rom),
+        range_of_motion=None if rom is None else RangeOfMotionOut.model_validate(rom),
         flexion_limit_rad=[float(x) for x in patient_range(patient)[0]],
-        calibration=None if cal is None else calibration_out(cal),
+        calibration=None if cal is None else CalibrationOut.model_validate(cal),
         created_at=patient.created_at,
-    )
-
-
-_RangeOut = TypeVar("_RangeOut", RangeOfMotionOut, MeasuredRangeOut)
-
-
-def rom_out(rec: RangeOfMotionRecord, as_: type[_RangeOut] = RangeOfMotionOut) -> _RangeOut:  # type: ignore[assignment]
-    """The record as ``as_``: :class:`RangeOfMotionOut` for one with every finger's value (one
-    entered or confirmed), :class:`MeasuredRangeOut` for any."""
-    return as_(
-        id=rec.id,
-        measured_at=rec.measured_at,
-        flexion_rad=rec.flexion_rad,
-        extension_rad=rec.extension_rad,
-        source=rec.source,
-        confirmed_at=rec.confirmed_at,
-        confirmed_by=None if rec.confirmed_by is None else rec.confirmed_by.full_name,
-        run_id=rec.run_id,
-    )
-
-
-def calibration_out(rec: CalibrationRecord) -> CalibrationOut:
-    return CalibrationOut(
-        id=rec.id,
-        recorded_at=rec.recorded_at,
-        calibration=FlexCalibration.model_validate(rec.calibration),
     )
 
 
@@ -96,6 +76,18 @@ def _unique_code(db: Session, user: User, code: str, patient_id: int | None = No
             f"patient code {code!r} is taken",
             patient_id=other.id if may_see(db, user, other.id) else None,
         )
+
+
+def list_patients(db: Session, user: User, code_part: str | None) -> list[Patient]:
+    """The patients ``user`` may see, by code, those whose code contains ``code_part``
+    only (when given); each listing audited."""
+    stmt = only_visible(select(Patient).order_by(Patient.code), Patient.id, user)
+    if code_part:
+        stmt = stmt.where(Patient.code.contains(code_part, autoescape=True))
+    patients = list(db.scalars(stmt))
+    for p in patients:
+        audit(db, user, "read", "patient", p.id, "listed")
+    return patients
 
 
 def create(db: Session, user: User, body: PatientCreate) -> Patient:
@@ -129,6 +121,16 @@ def assign(db: Session, patient: Patient, therapist_ids: list[int]) -> None:
     patient.therapists = _therapists(db, therapist_ids)
 
 
+def delete(db: Session, live: SessionRegistry, patient: Patient) -> None:
+    """Delete the patient and all their data.
+
+    Raises:
+        ConflictError: a live session is the patient's.
+    """
+    live.refuse_while_live(db, "patient_id", patient.id, f"patient {patient.id}")
+    db.delete(patient)
+
+
 ROM_CLOCK_SLACK = timedelta(minutes=5)
 """How far in the future a measurement's time may be: the clocks of a tablet and the server."""
 
@@ -150,8 +152,9 @@ def record_time(at: datetime | None, field: str) -> datetime:
     return when
 
 
-def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotionRecord:
-    """Append a measurement; ``body.measured_at`` defaults to now.
+def add_range_of_motion(patient: Patient, body: RangeOfMotionIn, user: User) -> RangeOfMotionRecord:
+    """Append a measurement ``user`` entered, and so confirmed; ``body.measured_at``
+    defaults to now.
 
     Raises:
         InvalidFieldError: a time in the future, or before the newest stored measurement (the
@@ -170,9 +173,80 @@ def add_range_of_motion(patient: Patient, body: RangeOfMotionIn) -> RangeOfMotio
         extension_rad=body.extension_rad,
         source=body.source,
         measured_at=measured_at,
+        confirmed_by_id=user.id,  # entered by a person: confirmed by them
     )
     patient.ranges.append(rec)
     return rec
+
+
+def stored_range(db: Session, patient: Patient, record_id: int) -> RangeOfMotionRecord:
+    """The patient's range-of-motion record ``record_id``.
+
+    Raises:
+        NotFoundError: no such record of this patient.
+    """
+    record = db.get(RangeOfMotionRecord, record_id)
+    if record is None or record.patient_id != patient.id:
+        raise NotFoundError("range of motion", record_id)
+    return record
+
+
+def resistance(db: Session, patient_id: int) -> list[ResistanceRecord]:
+    """Every resistance index a glove assessment measured of the patient, oldest first."""
+    stmt = select(ResistanceRecord).where(ResistanceRecord.patient_id == patient_id)
+    return list(db.scalars(stmt.order_by(ResistanceRecord.measured_at, ResistanceRecord.id)))
+
+
+def plans(db: Session, patient_id: int) -> list[TherapyPlan]:
+    """The patient's therapy plans, oldest first."""
+    stmt = select(TherapyPlan).where(TherapyPlan.patient_id == patient_id)
+    return list(db.scalars(stmt.order_by(TherapyPlan.id)))
+
+
+def stored_plan(db: Session, patient_id: int, plan_id: int) -> TherapyPlan:
+    """The patient's plan ``plan_id``.
+
+    Raises:
+        NotFoundError: no such plan of this patient.
+    """
+    plan = db.get(TherapyPlan, plan_id)
+    if plan is None or plan.patient_id != patient_id:
+        raise NotFoundError("plan", plan_id)
+    return plan
+
+
+def add_plan(db: Session, patient: Patient, body: PlanCreate) -> TherapyPlan:
+    """A new therapy plan of the patient.
+
+    Raises:
+        InvalidFieldError: a peak beyond the patient's newest range.
+    """
+    refuse_beyond_range(patient, body.parameters)
+    plan = TherapyPlan(
+        patient_id=patient.id,
+        title=body.title,
+        mode=body.parameters.mode,
+        parameters=body.parameters.model_dump(mode="json"),
+        sessions_per_week=body.sessions_per_week,
+    )
+    db.add(plan)
+    return plan
+
+
+def update_plan(patient: Patient, plan: TherapyPlan, body: PlanUpdate) -> None:
+    """Apply the plan's changes given.
+
+    Raises:
+        InvalidFieldError: a peak beyond the patient's newest range.
+    """
+    if body.title is not None:
+        plan.title = body.title
+    if body.sessions_per_week is not None:
+        plan.sessions_per_week = body.sessions_per_week
+    if body.parameters is not None:
+        refuse_beyond_range(patient, body.parameters)
+        plan.mode = body.parameters.mode
+        plan.parameters = body.parameters.model_dump(mode="json")
 
 
 def add_calibration(patient: Patient, body: FlexCalibration) -> CalibrationRecord:
@@ -181,7 +255,24 @@ def add_calibration(patient: Patient, body: FlexCalibration) -> CalibrationRecor
     return rec
 
 
-def describe(record: RangeOfMotionRecord | CalibrationRecord) -> str:
+Retractable = RangeOfMotionRecord | CalibrationRecord
+_Record = TypeVar("_Record", RangeOfMotionRecord, CalibrationRecord)
+
+
+def retractable(
+    db: Session, kind: type[_Record], patient_id: int, record_id: int
+) -> _Record | None:
+    """The patient's record ``record_id`` of ``kind``, if there is one."""
+    record = db.get(kind, record_id)
+    return record if record is not None and record.patient_id == patient_id else None
+
+
+def retract(db: Session, record: Retractable) -> None:
+    """Delete a record entered in error (its audit row keeps what it said: :func:`describe`)."""
+    db.delete(record)
+
+
+def describe(record: Retractable) -> str:
     """What a record says, for the audit row of its retraction."""
     if isinstance(record, RangeOfMotionRecord):
         return (

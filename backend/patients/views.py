@@ -5,10 +5,8 @@ from __future__ import annotations
 from typing import Annotated
 
 from fastapi import APIRouter, Query, Response, status
-from sqlalchemy import or_, select
 from sqlalchemy.orm import Session
 
-from backend.api.access import only_visible
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.json_body import StrictJsonRoute
 from backend.assessments.service import confirm_range as confirm_measured_range
@@ -29,13 +27,9 @@ from backend.patients.schemas import (
     ResistanceOut,
     TherapistAssignment,
 )
-from backend.sessions.service import refuse_beyond_range
 from backend.storage.models import (
     CalibrationRecord,
-    Patient,
     RangeOfMotionRecord,
-    ResistanceRecord,
-    TherapyPlan,
     User,
 )
 from hardware.calibration import FlexCalibration
@@ -49,12 +43,7 @@ def list_patients(
     user: CurrentUser,
     q: Annotated[str | None, Query(max_length=32, description="part of the code")] = None,
 ) -> list[PatientOut]:
-    stmt = only_visible(select(Patient).order_by(Patient.code), Patient.id, user)
-    if q:
-        stmt = stmt.where(or_(Patient.code.contains(q, autoescape=True)))
-    patients = list(db.scalars(stmt))
-    for p in patients:
-        audit(db, user, "read", "patient", p.id, "listed")
+    patients = service.list_patients(db, user, q)
     db.commit()
     return [service.out(p) for p in patients]
 
@@ -95,8 +84,7 @@ def delete_patient(
     db: SessionDep, user: AdminUser, live: LiveSessions, patient_id: int
 ) -> Response:
     patient = patient_for(db, user, patient_id, "delete")
-    live.refuse_while_live(db, "patient_id", patient_id, f"patient {patient_id}")
-    db.delete(patient)
+    service.delete(db, live, patient)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -117,7 +105,7 @@ def assign_therapists(
 def list_ranges(db: SessionDep, user: CurrentUser, patient_id: int) -> list[MeasuredRangeOut]:
     patient = patient_for(db, user, patient_id, "read", "range_of_motion")
     db.commit()
-    return [service.rom_out(r, MeasuredRangeOut) for r in patient.ranges]
+    return [MeasuredRangeOut.model_validate(r) for r in patient.ranges]
 
 
 @router.post(
@@ -129,10 +117,9 @@ def add_range(
     db: SessionDep, user: CurrentUser, patient_id: int, body: RangeOfMotionIn
 ) -> RangeOfMotionOut:
     patient = patient_for(db, user, patient_id, "create", "range_of_motion")
-    rec = service.add_range_of_motion(patient, body)
-    rec.confirmed_by_id = user.id  # entered by a person: confirmed by them
+    rec = service.add_range_of_motion(patient, body, user)
     db.commit()
-    return service.rom_out(rec)
+    return RangeOfMotionOut.model_validate(rec)
 
 
 @router.post(
@@ -146,12 +133,10 @@ def confirm_range(
 ) -> RangeOfMotionOut:
     patient = patient_for(db, user, patient_id, "update", "range_of_motion",
                           f"confirm range of motion {record_id}")  # fmt: skip
-    record = db.get(RangeOfMotionRecord, record_id)
-    if record is None or record.patient_id != patient.id:
-        raise NotFoundError("range of motion", record_id)
+    record = service.stored_range(db, patient, record_id)
     confirm_measured_range(record, user)
     db.commit()
-    return service.rom_out(record)
+    return RangeOfMotionOut.model_validate(record)
 
 
 @router.get(
@@ -161,23 +146,16 @@ def confirm_range(
 )
 def list_resistance(db: SessionDep, user: CurrentUser, patient_id: int) -> list[ResistanceOut]:
     patient_for(db, user, patient_id, "read", "resistance_index")
-    rows = db.scalars(
-        select(ResistanceRecord)
-        .where(ResistanceRecord.patient_id == patient_id)
-        .order_by(ResistanceRecord.measured_at, ResistanceRecord.id)
-    ).all()
+    rows = service.resistance(db, patient_id)
     db.commit()
-    return [ResistanceOut.model_validate(r, from_attributes=True) for r in rows]
+    return [ResistanceOut.model_validate(r) for r in rows]
 
 
 @router.get("/{patient_id}/plans", summary="The patient's therapy plans, oldest first")
 def list_plans(db: SessionDep, user: CurrentUser, patient_id: int) -> list[PlanOut]:
     patient_for(db, user, patient_id, "read", "plan")
     db.commit()
-    plans = db.scalars(
-        select(TherapyPlan).where(TherapyPlan.patient_id == patient_id).order_by(TherapyPlan.id)
-    )
-    return [_plan_out(p) for p in plans]
+    return [PlanOut.model_validate(p) for p in service.plans(db, patient_id)]
 
 
 @router.post(
@@ -187,17 +165,9 @@ def list_plans(db: SessionDep, user: CurrentUser, patient_id: int) -> list[PlanO
 )
 def add_plan(db: SessionDep, user: CurrentUser, patient_id: int, body: PlanCreate) -> PlanOut:
     patient = patient_for(db, user, patient_id, "create", "plan", body.title)
-    refuse_beyond_range(patient, body.parameters)
-    plan = TherapyPlan(
-        patient_id=patient_id,
-        title=body.title,
-        mode=body.parameters.mode,
-        parameters=body.parameters.model_dump(mode="json"),
-        sessions_per_week=body.sessions_per_week,
-    )
-    db.add(plan)
+    plan = service.add_plan(db, patient, body)
     db.commit()
-    return _plan_out(plan)
+    return PlanOut.model_validate(plan)
 
 
 @router.patch(
@@ -210,41 +180,20 @@ def add_plan(db: SessionDep, user: CurrentUser, patient_id: int, body: PlanCreat
 def update_plan(
     db: SessionDep, user: CurrentUser, patient_id: int, plan_id: int, body: PlanUpdate
 ) -> PlanOut:
-    plan = db.get(TherapyPlan, plan_id)
     changed = sorted(body.model_dump(exclude_unset=True, exclude_none=True))
     detail = f"plan {plan_id}: {', '.join(changed) or 'nothing'}"
     patient = patient_for(db, user, patient_id, "update", "plan", detail)
-    if plan is None or plan.patient_id != patient_id:
-        raise NotFoundError("plan", plan_id)
-    if body.title is not None:
-        plan.title = body.title
-    if body.sessions_per_week is not None:
-        plan.sessions_per_week = body.sessions_per_week
-    if body.parameters is not None:
-        refuse_beyond_range(patient, body.parameters)
-        plan.mode = body.parameters.mode
-        plan.parameters = body.parameters.model_dump(mode="json")
+    plan = service.stored_plan(db, patient_id, plan_id)
+    service.update_plan(patient, plan, body)
     db.commit()
-    return _plan_out(plan)
-
-
-def _plan_out(p: TherapyPlan) -> PlanOut:
-    return PlanOut(
-        id=p.id,
-        patient_id=p.patient_id,
-        title=p.title,
-        mode=p.mode,
-        parameters=p.parameters,
-        sessions_per_week=p.sessions_per_week,
-        created_at=p.created_at,
-    )
+    return PlanOut.model_validate(plan)
 
 
 @router.get("/{patient_id}/calibrations", summary="Every flex-sensor calibration, oldest first")
 def list_calibrations(db: SessionDep, user: CurrentUser, patient_id: int) -> list[CalibrationOut]:
     patient = patient_for(db, user, patient_id, "read", "calibration")
     db.commit()
-    return [service.calibration_out(c) for c in patient.calibrations]
+    return [CalibrationOut.model_validate(c) for c in patient.calibrations]
 
 
 @router.post(
@@ -258,25 +207,25 @@ def add_calibration(
     patient = patient_for(db, user, patient_id, "create", "calibration")
     rec = service.add_calibration(patient, body)
     db.commit()
-    return service.calibration_out(rec)
+    return CalibrationOut.model_validate(rec)
 
 
 def _retract(
     db: Session,
     user: User,
     patient_id: int,
-    record: RangeOfMotionRecord | CalibrationRecord | None,
+    record: service.Retractable | None,
     what: str,
     record_id: int,
 ) -> Response:
-    """Delete a record entered in error; the audit row keeps what it said."""
-    belongs = record is not None and record.patient_id == patient_id
-    kept = "" if record is None or not belongs else f": {service.describe(record)}"
+    """Delete a record entered in error (``None``: not one of the patient's); the audit row
+    keeps what it said."""
+    kept = "" if record is None else f": {service.describe(record)}"
     resource = "range_of_motion" if what == "range-of-motion" else "calibration"
     patient_for(db, user, patient_id, "delete", resource, f"{what} {record_id} retracted{kept}")
-    if record is None or not belongs:
+    if record is None:
         raise NotFoundError(f"{what} record", record_id)
-    db.delete(record)
+    service.retract(db, record)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -288,7 +237,7 @@ def _retract(
     "to correct one, retract it and record the right one",
 )
 def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id: int) -> Response:
-    record = db.get(RangeOfMotionRecord, record_id)
+    record = service.retractable(db, RangeOfMotionRecord, patient_id, record_id)
     return _retract(db, user, patient_id, record, "range-of-motion", record_id)
 
 
@@ -300,5 +249,5 @@ def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id:
 def retract_calibration(
     db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
 ) -> Response:
-    record = db.get(CalibrationRecord, record_id)
+    record = service.retractable(db, CalibrationRecord, patient_id, record_id)
     return _retract(db, user, patient_id, record, "calibration", record_id)

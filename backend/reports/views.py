@@ -15,9 +15,9 @@ from zoneinfo import ZoneInfo
 from fastapi import APIRouter, Query, Response
 from sqlalchemy.orm import Session
 
-from backend.api.deps import CurrentUser, EngineDep, SessionDep, SettingsDep, patient_for
+from backend.api.deps import CurrentUser, EngineDep, SessionDep, SettingsDep, patient_for, run_for
 from backend.api.json_body import StrictJsonRoute
-from backend.errors import InvalidFieldError, NotFoundError
+from backend.errors import InvalidFieldError
 from backend.reports import exports, fhir, pdf
 from backend.reports.history import (
     Window,
@@ -29,7 +29,7 @@ from backend.reports.history import (
     therapy_history,
 )
 from backend.reports.schemas import StatisticRow, StatisticsExport
-from backend.storage.models import Patient, SessionRun, User
+from backend.storage.models import Patient, User
 
 router = APIRouter(tags=["reports"], route_class=StrictJsonRoute)
 
@@ -122,12 +122,7 @@ def session_report(
     engine: EngineDep, db: SessionDep, user: CurrentUser, run_id: int, tz: Zone = "UTC"
 ) -> PdfResponse:
     zone = _zone(tz)
-    run = db.get(SessionRun, run_id)
-    if run is None or run.patient_id is None:
-        raise NotFoundError("session", run_id)
-    patient = patient_for(
-        db, user, run.patient_id, "read", "report", f"session {run_id}: report.pdf"
-    )
+    run, patient = run_for(db, user, run_id, "read", "report", f"session {run_id}: report.pdf")
     record, who = session_record(db, run), patient_record(patient)
     db.commit()
     body = pdf.session_report(record, who, load_angles(engine, run_id), zone)

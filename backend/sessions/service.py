@@ -486,7 +486,8 @@ def _booked_parameters(booking: Booking) -> Any:
 
 
 def stored_run(db: Session, run_id: int) -> SessionRun:
-    """The session ``run_id``, whose patient is still in the database.
+    """The session ``run_id``, whose patient is still in the database (its ``patient_id``
+    is set).
 
     Raises:
         NotFoundError: no such session, or its patient deleted.

@@ -21,6 +21,7 @@ from backend.api.deps import (
     authenticate,
     current_login,
     patient_for,
+    run_for,
     still_logged_in,
 )
 from backend.api.json_body import StrictJsonRoute
@@ -94,10 +95,7 @@ def _progress_percent(run: SessionRun, runner: SessionRunner | None) -> float | 
 
 
 def _run(db: Session, user: User, run_id: int, action: str, detail: str = "") -> SessionRun:
-    run = service.stored_run(db, run_id)
-    assert run.patient_id is not None  # a stored run has its patient
-    patient_for(db, user, run.patient_id, action, "session", detail or f"session {run_id}")
-    return run
+    return run_for(db, user, run_id, action, "session", detail or f"session {run_id}")[0]
 
 
 def _live(live: SessionRegistry, run: SessionRun) -> SessionRunner:
