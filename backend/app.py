@@ -16,7 +16,7 @@ from pathlib import Path
 from fastapi import APIRouter, FastAPI
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
-from sqlalchemy import Engine, select
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 from starlette.datastructures import MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
@@ -45,9 +45,9 @@ from backend.sessions.service import SessionRegistry
 from backend.sessions.views import router as sessions_router
 from backend.sessions.views import station_router as station_commands_router
 from backend.settings import Settings, get_settings
+from backend.stations.service import active_station_ids
 from backend.stations.views import router as stations_router
 from backend.storage.database import make_engine, require_current
-from backend.storage.models import Station
 from backend.storage.recorder import abort_interrupted_runs
 
 API_PREFIX = "/api/v1"
@@ -111,7 +111,7 @@ class SecurityHeaders:
 def _open_hand_views(engine: Engine, views: HandViews) -> None:
     """Start one 3D-hand scene per active station."""
     with Session(engine) as db:
-        for station_id in db.scalars(select(Station.id).where(Station.active)):
+        for station_id in active_station_ids(db):
             views.scene(station_id)
 
 

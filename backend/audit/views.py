@@ -5,62 +5,22 @@ from __future__ import annotations
 
 import csv
 import io
-from typing import Annotated, Any, Literal, TypeVar, cast
+from typing import Annotated, Literal
 
 from fastapi import APIRouter, Query, Response
 from pydantic import AwareDatetime
-from sqlalchemy import Select, func, select
 
 from backend.api.deps import AdminUser, SessionDep
 from backend.api.json_body import StrictJsonRoute
-from backend.audit import audit
+from backend.audit import audit, service
 from backend.audit.schemas import AuditAction, AuditEntryOut, AuditPage
 from backend.errors import InvalidFieldError
-from backend.storage.models import AuditEntry, Patient
 
 router = APIRouter(prefix="/audit", tags=["audit"], route_class=StrictJsonRoute)
 
 CSV_MAX_ROWS = 100_000
 """A CSV export holds at most this many entries (the newest): narrow the filter for more."""
 CSV_COLUMNS = tuple(AuditEntryOut.model_fields)
-
-
-Query_ = TypeVar("Query_", bound=Select[*tuple[Any, ...]])
-
-
-def _filtered(
-    stmt: Query_,
-    username: str | None,
-    patient_id: int | None,
-    action: AuditAction | None,
-    since: AwareDatetime | None,
-    until: AwareDatetime | None,
-) -> Query_:
-    if username is not None:
-        stmt = stmt.where(AuditEntry.username == username)
-    if patient_id is not None:
-        stmt = stmt.where(AuditEntry.patient_id == patient_id)
-    if action is not None:
-        stmt = stmt.where(AuditEntry.action == action)
-    if since is not None:
-        stmt = stmt.where(AuditEntry.at >= since)
-    if until is not None:
-        stmt = stmt.where(AuditEntry.at < until)
-    return stmt
-
-
-def _out(entry: AuditEntry, code: str | None) -> AuditEntryOut:
-    return AuditEntryOut(
-        id=entry.id,
-        at=entry.at,
-        user_id=entry.user_id,
-        username=entry.username,
-        action=cast(AuditAction, entry.action),  # written only by audit()'s callers
-        resource=entry.resource,
-        patient_id=entry.patient_id,
-        patient_code=code,
-        detail=entry.detail,
-    )
 
 
 FORMULA_STARTS = ("=", "+", "-", "@", "\t", "\r")
@@ -118,20 +78,14 @@ def list_audit(
 ) -> AuditPage | Response:
     if since is not None and until is not None and until <= since:
         raise InvalidFieldError("until", "must be after since", location="query")
-    filters = (username, patient_id, action, since, until)
-    total = db.scalar(_filtered(select(func.count(AuditEntry.id)), *filters)) or 0
-    stmt = _filtered(
-        select(AuditEntry, Patient.code).outerjoin(Patient, Patient.id == AuditEntry.patient_id),
-        *filters,
-    ).order_by(AuditEntry.id.desc())
+    filters: service.Filters = (username, patient_id, action, since, until)
+    total = service.count(db, filters)
     if format_ == "csv":
-        rows = db.execute(stmt.limit(CSV_MAX_ROWS)).all()
-    else:
-        if before_id is not None:
-            stmt = stmt.where(AuditEntry.id < before_id)
-        rows = db.execute(stmt.limit(limit + 1)).all()  # one more: is there a next page?
-    more = format_ == "json" and len(rows) > limit
-    entries = [_out(entry, code) for entry, code in rows[: limit if format_ == "json" else None]]
+        entries = service.entries(db, filters, CSV_MAX_ROWS)
+    else:  # one more: is there a next page?
+        entries = service.entries(db, filters, limit + 1, before_id)
+    more = format_ == "json" and len(entries) > limit
+    entries = entries[: limit if format_ == "json" else None]
     shown = ", ".join(f"{k}={v}" for k, v in zip(
         ("username", "patient_id", "action", "since", "until"), filters, strict=True
     ) if v is not None)  # fmt: skip

@@ -18,6 +18,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timedelta
+from typing import TYPE_CHECKING
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError
@@ -25,7 +26,12 @@ from sqlalchemy import case, delete, or_, select, update
 from sqlalchemy.orm import Session, joinedload
 
 from backend.audit import audit
+from backend.auth.schemas import UserCreate, UserUpdate
+from backend.errors import ConflictError, InvalidFieldError, NotFoundError
 from backend.storage.models import AuthSession, User, utcnow
+
+if TYPE_CHECKING:  # the sessions' stack (numpy, the loop) only where sessions run
+    from backend.sessions.service import SessionRegistry
 
 MIN_PASSWORD_LENGTH = 12
 ROLES = ("admin", "therapist")
@@ -74,6 +80,75 @@ def create_user(db: Session, username: str, full_name: str, role: str, password:
     )
     db.add(user)
     db.flush()
+    return user
+
+
+def users(db: Session) -> list[User]:
+    """Every account, by username."""
+    return list(db.scalars(select(User).order_by(User.username)))
+
+
+def add_account(db: Session, admin: User, body: UserCreate) -> User:
+    """A new account ``admin`` creates, audited (not committed).
+
+    Raises:
+        ConflictError: the username is taken. InvalidFieldError: a password the rules refuse.
+    """
+    if db.scalar(select(User).where(User.username == body.username)) is not None:
+        raise ConflictError(f"username {body.username!r} is taken")
+    try:
+        user = create_user(db, body.username, body.full_name, body.role, body.password)
+    except ValueError as exc:
+        raise InvalidFieldError("password", str(exc)) from None
+    audit(db, admin, "create", "user", detail=body.username)
+    return user
+
+
+def change_account(
+    db: Session,
+    admin: User,
+    login_id: int,
+    live: SessionRegistry,
+    user_id: int,
+    body: UserUpdate,
+) -> User:
+    """Change the account as ``admin`` (logged in as ``login_id``) asks, audited (not
+    committed). A new password, a new role or disabling ends its logins (an admin's own
+    change keeps the login that made it).
+
+    Raises:
+        NotFoundError: no such account. ConflictError: disabling or demoting oneself, or
+            disabling the account of a live session. InvalidFieldError: a password the
+            rules refuse.
+    """
+    user = db.get(User, user_id)
+    if user is None:
+        raise NotFoundError("user", user_id)
+    changed = body.model_dump(exclude_none=True)
+    if user.id == admin.id and (
+        changed.get("active") is False or changed.get("role") == "therapist"
+    ):
+        raise ConflictError("you cannot disable or demote your own account", user_id=user.id)
+    if changed.get("active") is False:
+        live.refuse_while_live(db, "started_by_id", user_id, f"user {user_id}")
+    password = changed.pop("password", None)
+    if password is not None:
+        try:
+            user.password_hash = hash_password(password)
+        except ValueError as exc:
+            raise InvalidFieldError("password", str(exc)) from None
+    for name, value in changed.items():
+        setattr(user, name, value)
+    if password is not None or changed.get("active") is False or "role" in changed:
+        # a stolen password or token stops working now
+        end_logins(db, user, keep=login_id if user.id == admin.id else None)
+    audit(
+        db,
+        admin,
+        "update",
+        "user",
+        detail=f"{user.username}: {', '.join(sorted(body.model_dump(exclude_none=True)))}",
+    )
     return user
 
 

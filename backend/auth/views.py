@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, HTTPException, Request, Response, status
-from sqlalchemy import select
 
 from backend.api.deps import (
     COOKIE,
@@ -19,21 +18,8 @@ from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.auth import service
 from backend.auth.schemas import Credentials, LoginOut, TokenOut, UserCreate, UserOut, UserUpdate
-from backend.errors import ConflictError, InvalidFieldError, NotFoundError
-from backend.storage.models import User
 
 router = APIRouter(tags=["auth"], route_class=StrictJsonRoute)
-
-
-def user_out(user: User) -> UserOut:
-    return UserOut(
-        id=user.id,
-        username=user.username,
-        full_name=user.full_name,
-        role=user.role,
-        active=user.active,
-        created_at=user.created_at,
-    )
 
 
 def _login(
@@ -80,7 +66,9 @@ def login(
     audit(db, done.user, "login", "session")
     db.commit()
     return LoginOut(
-        user=user_out(done.user), csrf_token=done.csrf_token, idle_timeout_s=settings.idle_timeout_s
+        user=UserOut.model_validate(done.user),
+        csrf_token=done.csrf_token,
+        idle_timeout_s=settings.idle_timeout_s,
     )
 
 
@@ -105,7 +93,9 @@ def token(
 @router.get("/auth/me", summary="Who is logged in, and the CSRF token of this login")
 def me(auth: CurrentLogin, settings: SettingsDep) -> LoginOut:
     return LoginOut(
-        user=user_out(auth.user), csrf_token=auth.csrf_token, idle_timeout_s=settings.idle_timeout_s
+        user=UserOut.model_validate(auth.user),
+        csrf_token=auth.csrf_token,
+        idle_timeout_s=settings.idle_timeout_s,
     )
 
 
@@ -121,7 +111,7 @@ def logout(request: Request, db: SessionDep, auth: CurrentLogin) -> Response:
 
 @router.get("/users", tags=["users"], summary="Every account (admin)")
 def list_users(db: SessionDep, admin: AdminUser) -> list[UserOut]:
-    return [user_out(u) for u in db.scalars(select(User).order_by(User.username))]
+    return [UserOut.model_validate(u) for u in service.users(db)]
 
 
 @router.post(
@@ -131,15 +121,9 @@ def list_users(db: SessionDep, admin: AdminUser) -> list[UserOut]:
     summary="Create an account (admin)",
 )
 def create_user(db: SessionDep, admin: AdminUser, body: UserCreate) -> UserOut:
-    if db.scalar(select(User).where(User.username == body.username)) is not None:
-        raise ConflictError(f"username {body.username!r} is taken")
-    try:
-        user = service.create_user(db, body.username, body.full_name, body.role, body.password)
-    except ValueError as exc:
-        raise InvalidFieldError("password", str(exc)) from None
-    audit(db, admin, "create", "user", detail=body.username)
+    user = service.add_account(db, admin, body)
     db.commit()
-    return user_out(user)
+    return UserOut.model_validate(user)
 
 
 @router.patch(
@@ -156,34 +140,6 @@ def update_user(
     user_id: int,
     body: UserUpdate,
 ) -> UserOut:
-    user = db.get(User, user_id)
-    if user is None:
-        raise NotFoundError("user", user_id)
-    changed = body.model_dump(exclude_none=True)
-    if user.id == admin.id and (
-        changed.get("active") is False or changed.get("role") == "therapist"
-    ):
-        raise ConflictError("you cannot disable or demote your own account", user_id=user.id)
-    if changed.get("active") is False:
-        live.refuse_while_live(db, "started_by_id", user_id, f"user {user_id}")
-    password = changed.pop("password", None)
-    if password is not None:
-        try:
-            user.password_hash = service.hash_password(password)
-        except ValueError as exc:
-            raise InvalidFieldError("password", str(exc)) from None
-    for name, value in changed.items():
-        setattr(user, name, value)
-    if password is not None or changed.get("active") is False or "role" in changed:
-        # a stolen password or token stops working now (an admin's own change keeps the
-        # login that made it)
-        service.end_logins(db, user, keep=auth.id if user.id == admin.id else None)
-    audit(
-        db,
-        admin,
-        "update",
-        "user",
-        detail=f"{user.username}: {', '.join(sorted(body.model_dump(exclude_none=True)))}",
-    )
+    user = service.change_account(db, admin, auth.id, live, user_id, body)
     db.commit()
-    return user_out(user)
+    return UserOut.model_validate(user)

@@ -9,11 +9,13 @@ from __future__ import annotations
 
 import io
 import tomllib
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
+from backend.errors import NotFoundError
 from backend.mirror.schemas import MarkerSetOut, TakeOut, TakePreview
 from backend.storage.models import MarkerSetRecord, TakeRecord, User
 from hardware.takes import Take, TakeError, read_angle_csv, read_c3d, read_marker_csv
@@ -22,6 +24,9 @@ from pamcore.mirror import PAPER_MARKERS, MarkerSet, MirrorMapping, contralatera
 from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
 from pamcore.trajectories import RecordedTrajectory
+
+if TYPE_CHECKING:  # sessions build mirror sessions from this module
+    from backend.sessions.service import SessionRegistry
 
 FORMATS = ("c3d", "marker-csv", "angle-csv")
 PREVIEW_POINTS = 500
@@ -136,6 +141,34 @@ def store(db: Session, user: User, patient_id: int, name: str, take: Take) -> Ta
     db.add(rec)
     db.flush()
     return rec
+
+
+def stored_take(db: Session, take_id: int) -> TakeRecord:
+    """The take ``take_id``.
+
+    Raises:
+        NotFoundError: no such take.
+    """
+    rec = db.get(TakeRecord, take_id)
+    if rec is None:
+        raise NotFoundError("take", take_id)
+    return rec
+
+
+def takes(db: Session, patient_id: int) -> list[TakeRecord]:
+    """The patient's takes, newest first."""
+    stmt = select(TakeRecord).where(TakeRecord.patient_id == patient_id)
+    return list(db.scalars(stmt.order_by(TakeRecord.id.desc())))
+
+
+def delete_take(db: Session, live: SessionRegistry, rec: TakeRecord) -> None:
+    """Delete the take.
+
+    Raises:
+        ConflictError: a live session plays it.
+    """
+    live.refuse_while_live(db, "take_id", rec.id, f"take {rec.id}")
+    db.delete(rec)
 
 
 def angles(rec: TakeRecord) -> tuple[FloatArray, FloatArray]:

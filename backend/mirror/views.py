@@ -7,12 +7,11 @@ import time
 from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, File, Form, HTTPException, Response, UploadFile, status
-from sqlalchemy import select
 
 from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep, patient_for
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
-from backend.errors import ConflictError, InvalidFieldError, NotFoundError
+from backend.errors import ConflictError, InvalidFieldError
 from backend.mirror import service
 from backend.mirror.schemas import (
     LslStreamOut,
@@ -22,7 +21,8 @@ from backend.mirror.schemas import (
     TakePreview,
     TakeRecording,
 )
-from backend.storage.models import Station, TakeRecord
+from backend.stations.service import active_station_ids
+from backend.storage.models import TakeRecord
 from hardware.errors import HardwareError
 from hardware.takes import (
     LSL_ANGLE_CHANNELS,
@@ -45,9 +45,7 @@ def _refuse(message: str) -> HTTPException:
 
 
 def _take(db: SessionDep, user: CurrentUser, take_id: int, action: str) -> TakeRecord:
-    rec = db.get(TakeRecord, take_id)
-    if rec is None:
-        raise NotFoundError("take", take_id)
+    rec = service.stored_take(db, take_id)
     patient_for(db, user, rec.patient_id, action, "take", f"take {take_id}")
     return rec
 
@@ -136,9 +134,7 @@ def record_take(db: SessionDep, user: CurrentUser, patient_id: int, body: TakeRe
 def list_takes(db: SessionDep, user: CurrentUser, patient_id: int) -> list[TakeOut]:
     patient_for(db, user, patient_id, "read", "take")
     db.commit()
-    recs = db.scalars(select(TakeRecord).where(TakeRecord.patient_id == patient_id)
-                      .order_by(TakeRecord.id.desc()))  # fmt: skip
-    return [service.out(r) for r in recs]
+    return [service.out(r) for r in service.takes(db, patient_id)]
 
 
 @router.get("/takes/{take_id}", summary="One take, with its angles thinned for a preview")
@@ -156,8 +152,7 @@ def get_take(db: SessionDep, user: CurrentUser, take_id: int) -> TakePreview:
 )
 def delete_take(db: SessionDep, user: CurrentUser, live: LiveSessions, take_id: int) -> Response:
     rec = _take(db, user, take_id, "delete")
-    live.refuse_while_live(db, "take_id", take_id, f"take {take_id}")
-    db.delete(rec)
+    service.delete_take(db, live, rec)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)
 
@@ -210,6 +205,5 @@ def sources(live: LiveSessions, db: SessionDep, user: CurrentUser) -> SourcesOut
                      usable=i.channel_count() in (LSL_ANGLE_CHANNELS, LSL_MARKER_CHANNELS))
         for i in pylsl.resolve_streams(wait_time=0.5)
     ]  # fmt: skip
-    idle = [s for s in db.scalars(select(Station.id).where(Station.active))
-            if live.on_station(s) is None]  # fmt: skip
+    idle = [s for s in active_station_ids(db) if live.on_station(s) is None]
     return SourcesOut(lsl_streams=streams, glove_stations=idle)

@@ -27,6 +27,7 @@ from backend.patients.schemas import (
 from backend.sessions.service import SessionRegistry, refuse_beyond_range
 from backend.storage.models import (
     CalibrationRecord,
+    ClinicalScaleRecord,
     Patient,
     RangeOfMotionRecord,
     ResistanceRecord,
@@ -131,6 +132,22 @@ def delete(db: Session, live: SessionRegistry, patient: Patient) -> None:
     db.delete(patient)
 
 
+Retractable = RangeOfMotionRecord | CalibrationRecord | ClinicalScaleRecord
+"""A patient's record that may be retracted, if entered in error."""
+_Record = TypeVar(
+    "_Record", RangeOfMotionRecord, CalibrationRecord, ClinicalScaleRecord, TherapyPlan
+)
+
+
+def patient_record(
+    db: Session, kind: type[_Record], patient_id: int, record_id: int
+) -> _Record | None:
+    """The patient's record ``record_id`` of ``kind``; ``None`` if there is none (or it is
+    another patient's)."""
+    record = db.get(kind, record_id)
+    return record if record is not None and record.patient_id == patient_id else None
+
+
 ROM_CLOCK_SLACK = timedelta(minutes=5)
 """How far in the future a measurement's time may be: the clocks of a tablet and the server."""
 
@@ -185,8 +202,8 @@ def stored_range(db: Session, patient: Patient, record_id: int) -> RangeOfMotion
     Raises:
         NotFoundError: no such record of this patient.
     """
-    record = db.get(RangeOfMotionRecord, record_id)
-    if record is None or record.patient_id != patient.id:
+    record = patient_record(db, RangeOfMotionRecord, patient.id, record_id)
+    if record is None:
         raise NotFoundError("range of motion", record_id)
     return record
 
@@ -209,8 +226,8 @@ def stored_plan(db: Session, patient_id: int, plan_id: int) -> TherapyPlan:
     Raises:
         NotFoundError: no such plan of this patient.
     """
-    plan = db.get(TherapyPlan, plan_id)
-    if plan is None or plan.patient_id != patient_id:
+    plan = patient_record(db, TherapyPlan, patient_id, plan_id)
+    if plan is None:
         raise NotFoundError("plan", plan_id)
     return plan
 
@@ -255,24 +272,12 @@ def add_calibration(patient: Patient, body: FlexCalibration) -> CalibrationRecor
     return rec
 
 
-Retractable = RangeOfMotionRecord | CalibrationRecord
-_Record = TypeVar("_Record", RangeOfMotionRecord, CalibrationRecord)
-
-
-def retractable(
-    db: Session, kind: type[_Record], patient_id: int, record_id: int
-) -> _Record | None:
-    """The patient's record ``record_id`` of ``kind``, if there is one."""
-    record = db.get(kind, record_id)
-    return record if record is not None and record.patient_id == patient_id else None
-
-
 def retract(db: Session, record: Retractable) -> None:
-    """Delete a record entered in error (its audit row keeps what it said: :func:`describe`)."""
+    """Delete a record entered in error; the caller's audit row keeps what it said."""
     db.delete(record)
 
 
-def describe(record: Retractable) -> str:
+def describe(record: RangeOfMotionRecord | CalibrationRecord) -> str:
     """What a record says, for the audit row of its retraction."""
     if isinstance(record, RangeOfMotionRecord):
         return (

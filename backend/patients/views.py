@@ -214,7 +214,7 @@ def _retract(
     db: Session,
     user: User,
     patient_id: int,
-    record: service.Retractable | None,
+    record: RangeOfMotionRecord | CalibrationRecord | None,
     what: str,
     record_id: int,
 ) -> Response:
@@ -237,7 +237,7 @@ def _retract(
     "to correct one, retract it and record the right one",
 )
 def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id: int) -> Response:
-    record = service.retractable(db, RangeOfMotionRecord, patient_id, record_id)
+    record = service.patient_record(db, RangeOfMotionRecord, patient_id, record_id)
     return _retract(db, user, patient_id, record, "range-of-motion", record_id)
 
 
@@ -249,5 +249,5 @@ def retract_range(db: SessionDep, user: CurrentUser, patient_id: int, record_id:
 def retract_calibration(
     db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
 ) -> Response:
-    record = service.retractable(db, CalibrationRecord, patient_id, record_id)
+    record = service.patient_record(db, CalibrationRecord, patient_id, record_id)
     return _retract(db, user, patient_id, record, "calibration", record_id)

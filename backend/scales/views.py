@@ -13,6 +13,7 @@ from backend.api.deps import CurrentUser, SessionDep, patient_for
 from backend.api.json_body import StrictJsonRoute
 from backend.errors import NotFoundError
 from backend.patients.schemas import RECORD_TEXT_PATTERN
+from backend.patients.service import patient_record, retract
 from backend.scales import service
 from backend.scales.definitions import ScaleName
 from backend.scales.schemas import (
@@ -120,13 +121,12 @@ def retract_scale(
         ),
     ],
 ) -> Response:
-    record = db.get(ClinicalScaleRecord, record_id)
-    found = record is not None and record.patient_id == patient_id
-    said = f": {service.describe(record)}" if record is not None and found else ""
+    record = patient_record(db, ClinicalScaleRecord, patient_id, record_id)
+    said = "" if record is None else f": {service.describe(record)}"
     detail = f"scale {record_id} retracted, reason {reason!r}{said}"
     patient_for(db, user, patient_id, "delete", RESOURCE, detail)
-    if record is None or not found:
+    if record is None:
         raise NotFoundError("clinical scale record", record_id)
-    db.delete(record)
+    retract(db, record)
     db.commit()
     return Response(status_code=status.HTTP_204_NO_CONTENT)

@@ -41,6 +41,11 @@ def stations(db: Session) -> list[Station]:
     return list(db.scalars(select(Station).order_by(Station.name)))
 
 
+def active_station_ids(db: Session) -> list[int]:
+    """The stations in service."""
+    return list(db.scalars(select(Station.id).where(Station.active)))
+
+
 def stored_station(db: Session, station_id: int) -> Station:
     """The station ``station_id``.
 
