@@ -5,7 +5,7 @@ from __future__ import annotations
 from datetime import datetime
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import AliasChoices, AliasPath, BaseModel, ConfigDict, Field
 
 from hardware.takes import MARKER_NOISE_WARN_MM
 
@@ -13,6 +13,9 @@ _IN = ConfigDict(extra="forbid", allow_inf_nan=False)
 
 
 class TakeOut(BaseModel):
+    # Read from a TakeRecord (from_attributes): the noise estimates from its ``noise``.
+    model_config = ConfigDict(from_attributes=True)
+
     id: int
     patient_id: int
     name: str
@@ -24,11 +27,13 @@ class TakeOut(BaseModel):
     notes: list[str] = Field(description="what the import did (gaps filled, units)")
     marker_noise_mm: dict[str, float] = Field(
         default_factory=dict,
+        validation_alias=AliasChoices("marker_noise_mm", AliasPath("noise", "marker_mm")),
         description="per marker, its estimated noise (RMS per axis, mm); above "
         f"{MARKER_NOISE_WARN_MM:g} mm the take is flagged in `bad`. Empty for angle takes",
     )
     angle_noise_rad: dict[str, float] = Field(
         default_factory=dict,
+        validation_alias=AliasChoices("angle_noise_rad", AliasPath("noise", "angle_rad")),
         description="per finger, the noise the markers put into its bending angle (RMS, rad)",
     )
     created_at: datetime

@@ -176,20 +176,13 @@ def angles(rec: TakeRecord) -> tuple[FloatArray, FloatArray]:
         return np.asarray(z["t_s"]), np.asarray(z["angles_rad"])
 
 
-def out(rec: TakeRecord) -> TakeOut:
-    noise = rec.noise or {}
-    return TakeOut(id=rec.id, patient_id=rec.patient_id, name=rec.name, source=rec.source,
-                   rate_hz=rec.rate_hz, frames=rec.frames, duration_s=rec.duration_s,
-                   bad=rec.bad, notes=rec.notes, created_at=rec.created_at,
-                   marker_noise_mm=noise.get("marker_mm", {}),
-                   angle_noise_rad=noise.get("angle_rad", {}))  # fmt: skip
-
-
 def preview(rec: TakeRecord) -> TakePreview:
     t, a = angles(rec)
     step = max(1, -(-len(t) // PREVIEW_POINTS))  # ceiling: at most PREVIEW_POINTS
     rows = [[None if np.isnan(v) else float(v) for v in row] for row in a[::step]]
-    return TakePreview(**out(rec).model_dump(), t_s=t[::step].tolist(), angles_rad=rows)
+    return TakePreview(
+        **TakeOut.model_validate(rec).model_dump(), t_s=t[::step].tolist(), angles_rad=rows
+    )
 
 
 def _hold_gaps(a: FloatArray) -> FloatArray:

@@ -92,7 +92,7 @@ async def upload_take(
         raise _refuse(str(exc)) from None
     rec = service.store(db, user, patient_id, name or filename, take)
     db.commit()
-    return service.out(rec)
+    return TakeOut.model_validate(rec)
 
 
 @router.post(
@@ -127,14 +127,14 @@ def record_take(db: SessionDep, user: CurrentUser, patient_id: int, body: TakeRe
         raise _refuse(f"nothing usable was recorded: {exc}") from None
     rec = service.store(db, user, patient_id, body.name, take)
     db.commit()
-    return service.out(rec)
+    return TakeOut.model_validate(rec)
 
 
 @router.get("/patients/{patient_id}/takes", summary="The patient's takes, newest first")
 def list_takes(db: SessionDep, user: CurrentUser, patient_id: int) -> list[TakeOut]:
     patient_for(db, user, patient_id, "read", "take")
     db.commit()
-    return [service.out(r) for r in service.takes(db, patient_id)]
+    return [TakeOut.model_validate(r) for r in service.takes(db, patient_id)]
 
 
 @router.get("/takes/{take_id}", summary="One take, with its angles thinned for a preview")

@@ -235,8 +235,8 @@ async def station_emergency_stop(
     request: Request, live: LiveSessions, lane: StopLaneDep, station_id: int
 ) -> StationCommandOut:
     """On a lane of its own: not the request threads (all may be busy under a flood), not
-    their connection pool; no dependency runs in the request threads first (those it has
-    run on the event loop)."""
+    their connection pool; no dependency runs in the request threads first."""
+    # Its dependencies (LiveSessions, StopLaneDep) are async: they run on the event loop.
     loop = asyncio.get_running_loop()
     return await loop.run_in_executor(lane, _emergency_stop_lane, request, live, station_id)
 
