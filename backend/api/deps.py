@@ -22,10 +22,11 @@ from starlette.requests import HTTPConnection
 from backend.api.access import may_see
 from backend.audit import audit
 from backend.auth.service import LoginThrottle, session_for_token
-from backend.errors import NotAllowedError, NotFoundError
+from backend.errors import NotAllowedError
 from backend.sessions.service import SessionRegistry, stored_run
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, SessionRun, User
+from backend.storage.rows import stored
 
 COOKIE = "pamdash_session"
 CSRF_HEADER = "X-CSRF-Token"
@@ -160,9 +161,7 @@ def patient_for(
     Raises:
         NotFoundError: no such patient. NotAllowedError: not one of the user's patients.
     """
-    patient = db.get(Patient, patient_id)
-    if patient is None:
-        raise NotFoundError("patient", patient_id)
+    patient = stored(db, Patient, patient_id, "patient")
     if not may_see(db, user, patient_id):
         audit(db, user, "denied", resource, patient_id, f"{action} refused: not assigned")
         db.commit()

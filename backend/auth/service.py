@@ -27,8 +27,9 @@ from sqlalchemy.orm import Session, joinedload
 
 from backend.audit import audit
 from backend.auth.schemas import UserCreate, UserUpdate
-from backend.errors import ConflictError, InvalidFieldError, NotFoundError
+from backend.errors import ConflictError, InvalidFieldError
 from backend.storage.models import AuthSession, User, utcnow
+from backend.storage.rows import stored
 
 if TYPE_CHECKING:  # the sessions' stack (numpy, the loop) only where sessions run
     from backend.sessions.service import SessionRegistry
@@ -121,9 +122,7 @@ def change_account(
             disabling the account of a live session. InvalidFieldError: a password the
             rules refuse.
     """
-    user = db.get(User, user_id)
-    if user is None:
-        raise NotFoundError("user", user_id)
+    user = stored(db, User, user_id, "user")
     changed = body.model_dump(exclude_none=True)
     if user.id == admin.id and (
         changed.get("active") is False or changed.get("role") == "therapist"

@@ -15,7 +15,6 @@ import numpy as np
 from sqlalchemy import select
 from sqlalchemy.orm import Session
 
-from backend.errors import NotFoundError
 from backend.mirror.schemas import MarkerSetOut, TakeOut, TakePreview
 from backend.storage.models import MarkerSetRecord, TakeRecord, User
 from hardware.takes import Take, TakeError, read_angle_csv, read_c3d, read_marker_csv
@@ -140,18 +139,6 @@ def store(db: Session, user: User, patient_id: int, name: str, take: Take) -> Ta
                      created_by_id=user.id)  # fmt: skip
     db.add(rec)
     db.flush()
-    return rec
-
-
-def stored_take(db: Session, take_id: int) -> TakeRecord:
-    """The take ``take_id``.
-
-    Raises:
-        NotFoundError: no such take.
-    """
-    rec = db.get(TakeRecord, take_id)
-    if rec is None:
-        raise NotFoundError("take", take_id)
     return rec
 
 

@@ -23,6 +23,7 @@ from backend.mirror.schemas import (
 )
 from backend.stations.service import active_station_ids
 from backend.storage.models import TakeRecord
+from backend.storage.rows import stored
 from hardware.errors import HardwareError
 from hardware.takes import (
     LSL_ANGLE_CHANNELS,
@@ -45,7 +46,7 @@ def _refuse(message: str) -> HTTPException:
 
 
 def _take(db: SessionDep, user: CurrentUser, take_id: int, action: str) -> TakeRecord:
-    rec = service.stored_take(db, take_id)
+    rec = stored(db, TakeRecord, take_id, "take")
     patient_for(db, user, rec.patient_id, action, "take", f"take {take_id}")
     return rec
 

@@ -22,18 +22,7 @@ from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate,
 from backend.sessions.schemas import ModeParameters
 from backend.sessions.service import refuse_beyond_range
 from backend.storage.models import Booking, Patient, Station, User
-
-
-def stored_booking(db: Session, booking_id: int) -> Booking:
-    """The booking ``booking_id``.
-
-    Raises:
-        NotFoundError: no such booking.
-    """
-    booking = db.get(Booking, booking_id)
-    if booking is None:
-        raise NotFoundError("booking", booking_id)
-    return booking
+from backend.storage.rows import stored
 
 
 def list_bookings(
@@ -118,10 +107,7 @@ def _refuse_clash(
 
 
 def _refuse_beyond_range(db: Session, patient_id: int, params: ModeParameters) -> None:
-    patient = db.get(Patient, patient_id)
-    if patient is None:
-        raise NotFoundError("patient", patient_id)
-    refuse_beyond_range(patient, params)
+    refuse_beyond_range(stored(db, Patient, patient_id, "patient"), params)
 
 
 def create(db: Session, user: User, body: BookingCreate) -> Booking:

@@ -13,6 +13,7 @@ from backend.api.json_body import StrictJsonRoute
 from backend.scheduling import service
 from backend.scheduling.schemas import BookingCreate, BookingOut, BookingUpdate
 from backend.storage.models import Booking, User
+from backend.storage.rows import stored
 
 router = APIRouter(prefix="/bookings", tags=["scheduling"], route_class=StrictJsonRoute)
 
@@ -22,7 +23,7 @@ CLASH: dict[int | str, dict[str, Any]] = {
 
 
 def _booking(db: SessionDep, user: User, booking_id: int, action: str) -> Booking:
-    booking = service.stored_booking(db, booking_id)
+    booking = stored(db, Booking, booking_id, "booking")
     patient_for(db, user, booking.patient_id, action, "booking", f"booking {booking_id}")
     return booking
 

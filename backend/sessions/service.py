@@ -55,6 +55,7 @@ from backend.storage.models import (
     utcnow,
 )
 from backend.storage.recorder import LIVE_STATUSES, NOT_STARTED, finish_run, start_run
+from backend.storage.rows import stored
 from backend.telemetry.channel import TelemetryChannel
 from hardware.config import load_driver_config
 from hardware.errors import HardwareError
@@ -216,9 +217,7 @@ def mirror_spec(
                 raise InvalidFieldError("parameters.source.name", "give the stream's name or type")
             live = LslSourceSpec(name=source.name, stream_type=source.stream_type)
         else:
-            other = db.get(Station, source.station_id)
-            if other is None:
-                raise NotFoundError("station", source.station_id)
+            other = stored(db, Station, source.station_id, "station")
             if other.id == station.id or registry.on_station(other.id) is not None:
                 raise ConflictError(f"station {other.id}'s glove is in use", station_id=other.id)
             live = GloveSourceSpec(load_driver_config(other.driver))
@@ -449,9 +448,7 @@ class SessionRegistry:
     ) -> tuple[Booking | None, Patient, Station, Any]:
         booking = None
         if body.booking_id is not None:
-            booking = db.get(Booking, body.booking_id)
-            if booking is None:
-                raise NotFoundError("booking", body.booking_id)
+            booking = stored(db, Booking, body.booking_id, "booking")
             if booking.status != "booked":
                 raise ConflictError(
                     f"booking {booking.id} is {booking.status}", status=booking.status
@@ -466,12 +463,8 @@ class SessionRegistry:
                 raise InvalidFieldError(missing[0], "required for a session without a booking")
             params = body.parameters
             patient_id, station_id = int(body.patient_id or 0), int(body.station_id or 0)
-        patient = db.get(Patient, patient_id)
-        station = db.get(Station, station_id)
-        if patient is None:
-            raise NotFoundError("patient", patient_id)
-        if station is None:
-            raise NotFoundError("station", station_id)
+        patient = stored(db, Patient, patient_id, "patient")
+        station = stored(db, Station, station_id, "station")
         return booking, patient, station, params
 
     def shutdown(self) -> None:

@@ -27,7 +27,6 @@ from backend.api.deps import (
 from backend.api.json_body import StrictJsonRoute
 from backend.errors import ConflictError
 from backend.reports.exports import sample_csv, sample_json
-from backend.scheduling.service import stored_booking
 from backend.sessions import service
 from backend.sessions.runner import SessionRunner
 from backend.sessions.schemas import (
@@ -43,8 +42,9 @@ from backend.sessions.schemas import (
     StationCommandOut,
 )
 from backend.sessions.service import SessionRegistry, Verb
-from backend.storage.models import SessionRun, User
+from backend.storage.models import Booking, SessionRun, User
 from backend.storage.recorder import load_samples
+from backend.storage.rows import stored
 from pamcore.parameters import FINGERS
 
 router = APIRouter(prefix="/sessions", tags=["sessions"], route_class=StrictJsonRoute)
@@ -117,7 +117,7 @@ def start_session(
     live: LiveSessions, db: SessionDep, user: CurrentUser, body: SessionStart
 ) -> SessionOut:
     if body.booking_id is not None:
-        booking = stored_booking(db, body.booking_id)
+        booking = stored(db, Booking, body.booking_id, "booking")
         patient_for(db, user, booking.patient_id, "create", "session")
     elif body.patient_id is not None:
         patient_for(db, user, body.patient_id, "create", "session")
@@ -154,9 +154,9 @@ def _transition(
 ) -> SessionOut:
     runner = live.runner(run_id)
     if runner is None:
-        stored = _run(db, user, run_id, "update", f"session {run_id}: {verb}")
+        row = _run(db, user, run_id, "update", f"session {run_id}: {verb}")
         db.commit()
-        runner = _live(live, stored)
+        runner = _live(live, row)
     service.command_live(db, user, runner, verb, reason)
     return out(service.reloaded_run(db, run_id), runner)
 

@@ -10,10 +10,11 @@ from sqlalchemy.orm import Session
 
 from backend.api.access import may_see_live
 from backend.audit import audit
-from backend.errors import ConflictError, NotFoundError
+from backend.errors import ConflictError
 from backend.sessions.service import SessionRegistry
 from backend.stations.schemas import BUSY, StationCreate, StationOut, StationUpdate
 from backend.storage.models import Station, User
+from backend.storage.rows import stored
 
 
 def out(live: SessionRegistry, db: Session, user: User, st: Station) -> StationOut:
@@ -46,18 +47,6 @@ def active_station_ids(db: Session) -> list[int]:
     return list(db.scalars(select(Station.id).where(Station.active)))
 
 
-def stored_station(db: Session, station_id: int) -> Station:
-    """The station ``station_id``.
-
-    Raises:
-        NotFoundError: no such station.
-    """
-    st = db.get(Station, station_id)
-    if st is None:
-        raise NotFoundError("station", station_id)
-    return st
-
-
 def _refuse_taken_name(db: Session, name: str, station_id: int | None = None) -> None:
     other = db.scalar(select(Station).where(Station.name == name))
     if other is not None and other.id != station_id:
@@ -87,7 +76,7 @@ def update(
         NotFoundError: no such station. ConflictError: a live session runs on it, or the
             new name is taken.
     """
-    st = stored_station(db, station_id)
+    st = stored(db, Station, station_id, "station")
     live.refuse_while_live(db, "station_id", station_id, f"station {station_id}")
     changed: dict[str, Any] = body.model_dump(exclude_none=True)
     if "name" in changed:

@@ -9,6 +9,8 @@ from backend.api.deps import AdminUser, CurrentUser, LiveSessions, SessionDep
 from backend.api.json_body import StrictJsonRoute
 from backend.stations import service
 from backend.stations.schemas import StationCreate, StationOut, StationUpdate
+from backend.storage.models import Station
+from backend.storage.rows import stored
 
 router = APIRouter(prefix="/stations", tags=["stations"], route_class=StrictJsonRoute)
 
@@ -22,7 +24,7 @@ def list_stations(live: LiveSessions, db: SessionDep, user: CurrentUser) -> list
 def get_station(
     live: LiveSessions, db: SessionDep, user: CurrentUser, station_id: int
 ) -> StationOut:
-    return service.out(live, db, user, service.stored_station(db, station_id))
+    return service.out(live, db, user, stored(db, Station, station_id, "station"))
 
 
 @router.post("", status_code=status.HTTP_201_CREATED, summary="Add a station (admin)")
