@@ -11,6 +11,8 @@ import json
 import time
 from pathlib import Path
 
+import pytest
+
 from backend.app import create_app
 from pamcore.identification import plant_toml
 from pamcore.plant_config import PlantConfig
@@ -20,6 +22,11 @@ from tests.test_live import Server
 from tests.test_twin_fit import HIDDEN_SEED, _check_recovery, _hidden_plant, _run
 
 
+@pytest.mark.realtime
+@pytest.mark.slow
+# The protocol runs 272 s in real time, then the fit compiles and runs: past the suite's
+# 300 s default, within this.
+@pytest.mark.timeout(600)
 def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path) -> None:
     hidden = _hidden_plant(HIDDEN_SEED)
     plant_file = tmp_path / "hidden.toml"
