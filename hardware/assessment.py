@@ -24,13 +24,14 @@ gets no passive range or index from that test, with a note saying so.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Literal
 
 import numpy as np
 
 from hardware.clock import Clock
 from hardware.driver import GloveDriver, SensorFrame
+from hardware.loop import Action, Instruction
 from hardware.protocol_run import RELAX, Protocol, ProtocolRun, ProtocolStep, ProtocolStoppedError
 from hardware.safety import SafetyLimits, SafetySupervisor
 from pamcore.assessment import (
@@ -60,6 +61,13 @@ BENDING_RAD = 0.05
 """A finger counts as bending (and so can plateau) once it moved this far."""
 PASSIVE_SETTLE_S = 2.0
 ZEROS = np.zeros(N_FINGERS)
+ACTIVE_PARTS: tuple[tuple[Action, FloatArray], ...] = (
+    ("flex", np.ones(N_FINGERS)),
+    ("relax", RELAX),
+    ("extend", -np.ones(N_FINGERS)),
+    ("relax", RELAX),
+)
+"""The active test's parts, in order: the instruction and the driver's intent of each."""
 
 
 @dataclass
@@ -107,8 +115,9 @@ class _ActiveRange(_Phase):
             self.flexing.append(angles)
         elif part == 2:
             self.extending.append(angles)
-        intent = (np.ones(N_FINGERS), RELAX, -np.ones(N_FINGERS), RELAX)[part]
-        return ProtocolStep(ZEROS, ZEROS, intent=intent)
+        action, intent = ACTIVE_PARTS[part]
+        said = Instruction("active_range", action, float(self.edges[part]) - t)
+        return ProtocolStep(ZEROS, ZEROS, intent=intent, instruction=said)
 
 
 class _PassiveRange(_Phase):
@@ -315,6 +324,7 @@ class AssessmentProtocol(Protocol):
                                           self.controller, self.setup, self.model, supervisor,
                                           self.outcome))  # fmt: skip
         self._phases = phases
+        self._relaxed = [Instruction(t) for t in self.tests]
 
     def warm_up(self) -> None:
         for phase in self._phases:
@@ -325,6 +335,9 @@ class AssessmentProtocol(Protocol):
         while self._phase < len(self._phases):
             got = self._phases[self._phase].step(k - self._phase_start, frame)
             if got is not None:
+                # the patient's screen names the test where the patient stays relaxed
+                if got.instruction is None:
+                    return replace(got, instruction=self._relaxed[self._phase])
                 return got
             self._phase += 1
             self._phase_start = k

@@ -18,7 +18,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -65,6 +65,23 @@ def realtime_priority() -> Iterator[bool]:
         os.sched_setscheduler(0, before[0], before[1])
 
 
+Action = Literal["flex", "relax", "extend"]
+
+
+@dataclass(frozen=True)
+class Instruction:
+    """What the patient is asked to do now, for the screen they read it from
+    (``hardware.protocol_run.ProtocolStep``; the live console shows it)."""
+
+    test: str
+    """The measurement running ("active_range")."""
+    action: Action | None = None
+    """What the patient does; ``None`` where they only stay relaxed while the glove moves."""
+    remaining_s: float | None = None
+    """Seconds left in this part of the test (pauses not counted); ``None`` where the
+    glove decides when it ends."""
+
+
 @dataclass(frozen=True)
 class LoopSample:
     """What happened in one period; angles rad, pressures kPa, times s."""
@@ -94,6 +111,8 @@ class LoopSample:
     ceiling in shares of full assistance; 1 while releasing, 0 vented)."""
     active: ActiveStatus | None = None
     """Active training: phase, repetitions, assistance levels, the last repetition."""
+    instruction: Instruction | None = None
+    """A measurement protocol's instruction to the patient this period, if any."""
 
 
 @dataclass(frozen=True)
@@ -238,7 +257,8 @@ class PeriodicLoop(ABC):
 
     def _publish(self, t_s: float, desired: FloatArray, angles: FloatArray, pressures: FloatArray,
                  cmd: SupervisedCommand | None, late_s: float, tracking: bool = True,
-                 progress: float | None = None) -> LoopSample:  # fmt: skip
+                 progress: float | None = None,
+                 instruction: Instruction | None = None) -> LoopSample:  # fmt: skip
         zeros = np.zeros(N_FINGERS)
         self._sequence += 1
         sample = LoopSample(
@@ -255,6 +275,7 @@ class PeriodicLoop(ABC):
             tracking=cmd is not None and tracking,
             clock_s=self.clock.now(),
             progress=progress,
+            instruction=instruction,
             **self._extras(),
         )
         self.samples.publish(sample)

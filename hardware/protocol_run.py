@@ -27,7 +27,7 @@ import numpy as np
 from hardware.clock import Clock
 from hardware.driver import GloveDriver, SensorFrame
 from hardware.errors import HardwareError
-from hardware.loop import LoopSample, PeriodicLoop
+from hardware.loop import Instruction, LoopSample, PeriodicLoop
 from hardware.safety import SafetySupervisor
 from pamcore.model import FloatArray
 from pamcore.parameters import N_FINGERS
@@ -46,12 +46,15 @@ class ProtocolStep:
         desired_rad: the angle it aims at ``(5,)``, rad, NaN where none (open loop).
         intent: what the patient is asked to do ``(5,)`` in [-1, 1]
             (:meth:`~hardware.driver.GloveDriver.instruct`), or ``None`` for no change.
+        instruction: the same for the patient's screen (the sample carries it to the
+            live console), or ``None`` for none.
     """
 
     command_a_kpa: FloatArray
     command_b_kpa: FloatArray
     desired_rad: FloatArray = field(default_factory=lambda: NO_ANGLE)
     intent: FloatArray | None = None
+    instruction: Instruction | None = None
 
 
 class Protocol(ABC):
@@ -158,7 +161,8 @@ class ProtocolRun(PeriodicLoop):
             self._k += 1
         self._fault_halts()
         return self._publish(t_s, step.desired_rad, angles, pressures, sent, late_s,
-                             progress=self._progress())  # fmt: skip
+                             progress=self._progress(),
+                             instruction=step.instruction)  # fmt: skip
 
     def _fault_halts(self) -> None:
         fault = self.supervisor.fault

@@ -1,7 +1,8 @@
 """Assessment sessions through the API, on the simulated glove with a simulated patient: a
 finger without a confirmed range is a 422 naming it, with nothing stored; what a completed
 assessment measured waits unconfirmed until a therapist confirms it, and only then limits
-the patient's sessions; the resistance index is stored per finger."""
+the patient's sessions; the resistance index is stored per finger; the live telemetry
+carries the running test's instruction to the patient."""
 
 from __future__ import annotations
 
@@ -9,6 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
+import pytest
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
@@ -127,3 +129,54 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         assert _count(rig, ResistanceRecord, pid) == 5
         patient = rig.client.get(f"{V}/patients/{pid}", headers=headers).json()
         assert patient["range_of_motion"]["id"] == confirmed["id"]  # still the confirmed one
+
+
+@pytest.mark.realtime
+def test_an_assessments_telemetry_tells_the_patient_what_to_do_in_order(tmp_path: Path) -> None:
+    """The instruction comes from the protocol running: flex, relax, extend, relax, each
+    with its seconds counting down, then the passive test's name, with nothing to do."""
+    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
+                 unattended_pause_s=600.0) as rig:  # fmt: skip
+        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
+                             json={"driver": {"type": "simulated", "seed": 4,
+                                              "patient": PATIENT}})  # fmt: skip
+        assert r.status_code == 200, r.text
+        _, headers = rig.therapist("t.cue")
+        pid = rig.patient(headers, "P-CUE")
+        r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers, json={
+            "flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4], "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2],
+            "source": "goniometer, passive"})  # fmt: skip
+        assert r.status_code == 201, r.text
+        r = _start(rig, headers, pid, tests=["active_range", "passive_range"])
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        said: list[dict[str, Any] | None] = []
+        with rig.client.websocket_connect(f"{V}/sessions/{run_id}/live", headers=headers) as ws:
+            deadline = time.monotonic() + 60.0
+            while time.monotonic() < deadline:
+                m = ws.receive_json()
+                if m["type"] == "sample":
+                    said.append(m["instruction"])
+                    if m["instruction"] and m["instruction"]["test"] == "passive_range":
+                        break
+        stopped = rig.client.post(f"{V}/sessions/{run_id}/stop", headers=headers,
+                                  json={"reason": "seen enough"})  # fmt: skip
+        assert stopped.status_code == 200, stopped.text
+
+    assert all(x is not None for x in said), said  # from the first sample to the passive test
+    active = [x for x in said if x is not None and x["test"] == "active_range"]
+    parts: list[list[float]] = []
+    actions: list[str] = []
+    for x in active:
+        if not actions or x["action"] != actions[-1]:
+            actions.append(x["action"])
+            parts.append([])
+        parts[-1].append(x["remaining_s"])
+    assert actions == ["flex", "relax", "extend", "relax"]
+    for left, length in zip(parts, (4.0, 2.0, 4.0, 2.0), strict=True):
+        assert all(0.0 < s <= length for s in left), left
+        assert left == sorted(left, reverse=True)  # counting down, never back
+        assert left[0] > length - 0.5 or left is parts[0]  # each part seen from its start
+        assert left[-1] < 0.2  # and to its end
+    passive = said[-1]
+    assert passive == {"test": "passive_range", "action": None, "remaining_s": None}

@@ -37,7 +37,7 @@ from backend.storage.models import ActiveRepetition, SafetyEventRecord, SessionR
 from backend.storage.recorder import SampleRecorder, finish_run
 from backend.telemetry.channel import TelemetryChannel
 from hardware.active import RepetitionResult
-from hardware.loop import LoopSample
+from hardware.loop import Instruction, LoopSample
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyEvent
 from pamcore.hand_model import PROTOCOL_S, HandModel
@@ -69,8 +69,9 @@ def _finite(values: np.ndarray) -> list[float | None]:
 
 def sample_message(s: LoopSample, status: str, identifying: float | None = None) -> dict[str, Any]:
     """The telemetry message of one sample: rad and kPa, NaN as null; while the hand is
-    identified at the start, how far that is (0-1, else null); an active session's also
-    its phase, assistance and counts (``docs/api.md``)."""
+    identified at the start, how far that is (0-1, else null); a measurement's instruction
+    to the patient (else null); an active session's also its phase, assistance and counts
+    (``docs/api.md``)."""
     message: dict[str, Any] = {
         "type": "sample",
         "sequence": s.sequence,
@@ -88,6 +89,7 @@ def sample_message(s: LoopSample, status: str, identifying: float | None = None)
         "tracking": s.tracking,
         "identifying": identifying,
         "progress": None if s.progress is None else round(s.progress, 4),
+        "instruction": None if s.instruction is None else instruction_message(s.instruction),
     }
     if s.active is not None and s.assistance is not None:
         a = s.active
@@ -101,6 +103,13 @@ def sample_message(s: LoopSample, status: str, identifying: float | None = None)
             "emg_ratio": None if a.emg_ratio is None else round(a.emg_ratio, 3),
         }
     return message
+
+
+def instruction_message(i: Instruction) -> dict[str, Any]:
+    """A measurement's instruction to the patient: the test, the action (or null), the
+    seconds left in this part (or null)."""
+    left = None if i.remaining_s is None else round(i.remaining_s, 2)
+    return {"test": i.test, "action": i.action, "remaining_s": left}
 
 
 def repetition_rows(run_id: int, r: RepetitionResult) -> list[ActiveRepetition]:
