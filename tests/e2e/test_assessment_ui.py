@@ -1,7 +1,10 @@
 """The patient's page runs a glove assessment on the simulated glove and confirms the range
-it measured: it waits unconfirmed until the therapist confirms it, then is the range."""
+it measured: it waits unconfirmed until the therapist confirms it, then is the range. The
+station's console, open in a second tab turned to the patient, tells them what to do."""
 
 from __future__ import annotations
+
+import re
 
 from playwright.sync_api import Page, expect
 
@@ -26,10 +29,20 @@ def test_an_assessment_from_the_patients_page_and_its_range_confirmed(
     expect(card.get_by_role("alert")).to_contain_text("the thumb has no confirmed range of motion")
     card.get_by_label("Passive range of motion", exact=False).uncheck()
     card.get_by_label("Resistance index", exact=False).uncheck()
+    # the patient's screen: the station's console in a second tab
+    screen = page.context.new_page()
+    screen.goto(f"/#/console/{e2e_server.station_id}")
     card.get_by_role("button", name="Start the assessment").click()
     status = card.get_by_test_id("assessment-status")
     expect(status).to_contain_text("running", timeout=60_000)
+    said = screen.get_by_test_id("patient-instruction")
+    expect(said).to_contain_text("Active range of motion", timeout=30_000)
+    expect(said).to_contain_text("Flex your fingers as far as you can")
+    expect(said.get_by_test_id("instruction-seconds")).to_have_text(re.compile(r"— [1-4] s"))
+    expect(said).to_contain_text("Open your hand as far as you can", timeout=10_000)
     expect(status).to_contain_text("completed", timeout=60_000)
+    expect(said).to_have_count(0)  # nothing to do once it is over
+    screen.close()
     waiting = card.get_by_test_id("unconfirmed-ranges")
     expect(waiting).to_contain_text("glove, active")
     expect(page.get_by_test_id("rom-table")).to_contain_text("Not measured")

@@ -27,6 +27,16 @@ export interface RepetitionMessage {
   initiated_by: string;
 }
 
+/** What a measurement asks of the patient now, from the protocol running (docs/assessments.md). */
+export interface Instruction {
+  /** The assessment's test: "active_range", "passive_range", "resistance". */
+  test: string;
+  /** "flex", "relax" or "extend"; null where the patient stays relaxed while the glove moves. */
+  action: string | null;
+  /** Seconds left in this part; null where the glove decides when it ends. */
+  remaining_s: number | null;
+}
+
 export interface SampleMessage {
   type: "sample";
   sequence: number;
@@ -44,6 +54,8 @@ export interface SampleMessage {
   tracking: boolean;
   /** While the hand is identified before tracking: how far (0-1); else null. */
   identifying: number | null;
+  /** A measurement's instruction to the patient; null outside one and while paused. */
+  instruction: Instruction | null;
   active?: ActiveState;
 }
 
@@ -108,6 +120,7 @@ export function parseLiveMessage(text: string): LiveMessage | null {
       status: str(o.status) ? o.status : "",
       tracking: o.tracking !== false,
       identifying: num(o.identifying) ? o.identifying : null,
+      instruction: instruction(o.instruction),
     };
     for (const f of FIVE_FIELDS) {
       const v = five(o[f]);
@@ -172,4 +185,11 @@ function activeState(x: unknown): ActiveState | null {
     target_rad: target,
     emg_ratio: num(a.emg_ratio) ? a.emg_ratio : null,
   };
+}
+
+function instruction(x: unknown): Instruction | null {
+  if (x === null || typeof x !== "object") return null;
+  const i = x as Record<string, unknown>;
+  if (!str(i.test)) return null;
+  return { test: i.test, action: str(i.action) ? i.action : null, remaining_s: num(i.remaining_s) ? i.remaining_s : null };
 }

@@ -16,6 +16,7 @@ import { Store } from "../lib/store";
 import {
   type ActiveState,
   type EventMessage,
+  type Instruction,
   parseLiveMessage,
   type RepetitionMessage,
   type SampleMessage,
@@ -48,6 +49,8 @@ export interface LiveInfo {
   /** An active session's training state (newest sample's) and its scored repetitions. */
   active: ActiveState | null;
   repetitions: RepetitionMessage[];
+  /** A measurement's instruction to the patient (newest sample's), or null. */
+  instruction: Instruction | null;
 }
 
 const MAX_EVENTS = 500;
@@ -91,6 +94,7 @@ export class LiveSession {
       session,
       active: null,
       repetitions: [],
+      instruction: null,
     });
   }
 
@@ -253,6 +257,11 @@ export class LiveSession {
     if (a && (!was || was.phase !== a.phase || was.repetitions !== a.repetitions || was.successes !== a.successes)) {
       this.patch({ active: a });
     }
+    // The instruction re-renders the page when what it shows changes: the test, the
+    // action, or the whole seconds left.
+    if (instructionShown(m.instruction) !== instructionShown(i.instruction)) {
+      this.patch({ instruction: m.instruction });
+    }
   }
 
   private onRepetition(m: RepetitionMessage): void {
@@ -272,6 +281,17 @@ export class LiveSession {
       // Not fatal: the live ones still come.
     }
   }
+}
+
+/** What of an instruction the console shows, as a key: it changes when the screen does. */
+export function instructionShown(i: Instruction | null): string {
+  if (i === null) return "";
+  return `${i.test}|${i.action ?? ""}|${i.remaining_s === null ? "" : secondsLeft(i.remaining_s)}`;
+}
+
+/** The whole seconds left shown for a part with `remaining_s` to go (3.2 s left: "4 s"). */
+export function secondsLeft(remainingS: number): number {
+  return Math.max(1, Math.ceil(remainingS));
 }
 
 /** The API's per-finger repetition rows as the stream's per-repetition messages. */

@@ -21,6 +21,7 @@ import { GloveIndicator } from "./GloveIndicator";
 import { gloveState, LINK_ALARMS } from "./gloveState";
 import { HandCard } from "./HandCard";
 import { IdentifyingState } from "./IdentifyingState";
+import { PatientInstruction } from "./PatientInstruction";
 import { type Command, SessionCommands } from "./SessionCommands";
 
 /** A session on the station, live or just ended: its status, commands, plots and records. */
@@ -123,6 +124,8 @@ export function LiveConsole({ live, station }: { live: LiveSession; station: Sta
       ) : null}
 
       {ended ? <EndedPanel live={live} session={info.session} status={status} station={station} /> : null}
+
+      {!ended ? <PatientInstruction instruction={info.instruction} /> : null}
 
       {info.active ? (
         <ActiveFeedback
