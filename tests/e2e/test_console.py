@@ -246,6 +246,8 @@ def test_a_session_to_its_end_then_its_summary_and_progress(
     exports.get_by_test_id("report-end").fill("2030-01-01")
     expect(exports.get_by_text("The first day is after the last.")).to_be_visible()
     expect(exports.get_by_test_id("patient-report-pdf")).to_have_count(0)
+    exports.get_by_test_id("report-start").fill("02.01.2030")  # another locale's day
+    expect(exports.get_by_role("alert")).to_contain_text("From: write the date as YYYY-MM-DD")
 
 
 def _grasp_csv() -> bytes:

@@ -78,6 +78,9 @@ def test_an_admin_filters_pages_and_exports_the_audit_log(
     requests: list[str] = []
     page.on("request", lambda r: requests.append(r.url) if "/api/v1/audit" in r.url else None)
     form.get_by_label("From (day)").fill("2030-01-02")
+    form.get_by_label("To (day, included)").fill("1/1/2030")
+    form.get_by_test_id("audit-apply").click()
+    expect(page.get_by_test_id("error-audit-to")).to_contain_text("write the date as YYYY-MM-DD")
     form.get_by_label("To (day, included)").fill("2030-01-01")
     form.get_by_test_id("audit-apply").click()
     expect(page.get_by_test_id("error-audit-to")).to_contain_text("before the first day")

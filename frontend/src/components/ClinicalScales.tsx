@@ -199,7 +199,7 @@ function ScaleForm({ scale, patientId, onDone }: { scale: ScaleName; patientId: 
       <h3>{SCALE_TITLE[scale]}</h3>
       <div class="row">
         <TextField id="scale-date" label="Assessed on" type="date" value={when.date} onInput={(date) => setWhen({ date })} error={errors.assessed_at} />
-        <TextField id="scale-time" label="at" type="time" value={when.time} onInput={(time) => setWhen({ time })} />
+        <TextField id="scale-time" label="at" type="time" value={when.time} onInput={(time) => setWhen({ time })} error={errors.assessed_time} />
       </div>
       {scale === "fugl-meyer"
         ? (Object.keys(FUGL_MEYER_ITEMS) as FuglMeyerPart[]).map((part) => (

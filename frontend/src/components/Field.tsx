@@ -1,4 +1,5 @@
 import type { ComponentChildren, JSX } from "preact";
+import { CLOCK_FORMAT, DAY_FORMAT } from "../lib/time";
 
 let nextId = 0;
 export const uid = (prefix: string): string => `${prefix}-${++nextId}`;
@@ -36,6 +37,14 @@ export function Field({ id, label, error, hint, children }: FieldProps) {
   );
 }
 
+/**
+ * A day's or a time's input: plain text in the dashboard's one format (docs/frontend.md,
+ * "Dates and times"), never the browser's picker, whose format follows its locale.
+ */
+// No maxLength: "2:30 PM" cut to "2:30" would be a valid, wrong time; it is refused whole.
+export const DAY_INPUT = { type: "text", placeholder: DAY_FORMAT, size: 11, autoComplete: "off" } as const;
+export const CLOCK_INPUT = { type: "text", placeholder: CLOCK_FORMAT, size: 6, autoComplete: "off" } as const;
+
 interface TextFieldProps {
   id: string;
   label: ComponentChildren;
@@ -43,6 +52,7 @@ interface TextFieldProps {
   onInput: (value: string) => void;
   error?: string | undefined;
   hint?: ComponentChildren;
+  /** "date" and "time": typed as text in the dashboard's format (DAY_INPUT, CLOCK_INPUT). */
   type?: "text" | "password" | "date" | "time" | "search";
   inputMode?: "decimal" | "numeric" | "text";
   autoComplete?: string;
@@ -53,19 +63,21 @@ interface TextFieldProps {
 }
 
 export function TextField(p: TextFieldProps) {
+  const format = p.type === "date" ? DAY_INPUT : p.type === "time" ? CLOCK_INPUT : null;
   return (
     <Field id={p.id} label={p.label} error={p.error} hint={p.hint}>
       {(aria) => (
         <input
           {...aria}
           name={p.id}
-          type={p.type ?? "text"}
+          type={format?.type ?? p.type ?? "text"}
+          placeholder={format?.placeholder}
           value={p.value}
           inputMode={p.inputMode}
           autoComplete={p.autoComplete ?? "off"}
           required={p.required}
           maxLength={p.maxLength}
-          size={p.size}
+          size={p.size ?? format?.size}
           disabled={p.disabled}
           onInput={(e) => p.onInput((e.currentTarget as HTMLInputElement).value)}
         />

@@ -62,7 +62,7 @@ export function RangeForm({
           )}
         </Field>
         <TextField id="rom-date" label="Measured on" type="date" value={date} onInput={setDate} error={errors.measured_at} />
-        <TextField id="rom-time" label="at" type="time" value={time} onInput={setTime} />
+        <TextField id="rom-time" label="at" type="time" value={time} onInput={setTime} error={errors.measured_time} />
       </div>
       <table class="form-grid">
         <thead>

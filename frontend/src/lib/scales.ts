@@ -7,7 +7,7 @@ import type { components } from "../api/schema";
 import { FINGERS, type Finger } from "./fingers";
 import { parseInteger } from "./numbers";
 import { ascendingSeconds, parseIso } from "./time";
-import { type Checked, type FieldErrors, localDateTime } from "./validation";
+import { type Checked, checkedWhen, type FieldErrors } from "./validation";
 
 type S = components["schemas"];
 export type FuglMeyerBody = S["FuglMeyerIn"];
@@ -69,10 +69,9 @@ export type BoxAndBlockForm = EnteredForm & { affected: string; unaffected: stri
 export type AshworthForm = EnteredForm & { grades: Record<Finger, "" | MasGrade> };
 
 function entered(f: EnteredForm, errors: FieldErrors, now: Date): { assessed_at: string; notes?: string } {
-  const at = localDateTime(f.date, f.time);
+  const at = checkedWhen(f.date, f.time, errors, "assessed_at", "assessed_time");
   // The server allows a few minutes for the clocks of a tablet and the server.
-  if (!at) errors.assessed_at = "enter the date and the time of the assessment";
-  else if (at.getTime() > now.getTime() + 5 * 60_000) errors.assessed_at = "is in the future";
+  if (at && at.getTime() > now.getTime() + 5 * 60_000) errors.assessed_at = "is in the future";
   const notes = f.notes.trim().replace(/\s+/g, " ");
   if (notes.length > SCALE_LIMITS.notesMax) errors.notes = `at most ${SCALE_LIMITS.notesMax} characters`;
   return { assessed_at: (at ?? now).toISOString(), ...(notes ? { notes } : {}) };

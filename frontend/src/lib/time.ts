@@ -1,4 +1,12 @@
-/** Dates for people: local time, 24-hour clock; the API's are ISO 8601 with a zone. */
+/**
+ * Dates for people: local time, ISO days (2026-12-17) and the 24-hour clock (14:30), shown
+ * and typed alike whatever the browser's locale; the API's are ISO 8601 with a zone.
+ */
+
+/** How a day is typed (and shown). */
+export const DAY_FORMAT = "YYYY-MM-DD";
+/** How a time of day is typed (and shown), on the 24-hour clock. */
+export const CLOCK_FORMAT = "HH:MM";
 
 const two = (n: number) => String(n).padStart(2, "0");
 
@@ -25,10 +33,28 @@ export function formatDateTime(iso: string | null | undefined): string {
 
 /** "yyyy-mm-dd" (local) → local midnight, or null. */
 export function parseDay(text: string | null | undefined): Date | null {
-  const m = /^(\d{4})-(\d{2})-(\d{2})$/.exec(text ?? "");
+  const t = (text ?? "").trim();
+  const m = /^(\d{4})-(\d{2})-(\d{2})$/.exec(t);
   if (!m) return null;
   const d = new Date(Number(m[1]), Number(m[2]) - 1, Number(m[3]));
-  return formatDate(d) === text ? d : null;
+  return formatDate(d) === t ? d : null;
+}
+
+/** What is wrong with a typed day, for its field ("" when it is one). */
+export function dayProblem(text: string): string {
+  const t = text.trim();
+  if (!t) return `enter a date (${DAY_FORMAT})`;
+  if (!/^\d{4}-\d{2}-\d{2}$/.test(t)) return `write the date as ${DAY_FORMAT}, e.g. 2026-12-17 (not "${t}")`;
+  return parseDay(t) ? "" : `${t} is not a day of the calendar`;
+}
+
+/** What is wrong with a typed time of day, for its field ("" when it is one). */
+export function clockProblem(text: string): string {
+  const t = text.trim();
+  if (!t) return `enter a time (${CLOCK_FORMAT}, 24-hour)`;
+  const m = /^(\d{1,2}):(\d{2})$/.exec(t);
+  if (!m) return `write the time as ${CLOCK_FORMAT} on the 24-hour clock, e.g. 14:30 (not "${t}")`;
+  return Number(m[1]) > 23 || Number(m[2]) > 59 ? `${t} is not a time of day (00:00 to 23:59)` : "";
 }
 
 export function addDays(d: Date, n: number): Date {

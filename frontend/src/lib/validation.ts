@@ -9,6 +9,7 @@
  */
 import { FINGERS, FINGER_LABEL, type Finger } from "./fingers";
 import { parseDecimal, parseInteger } from "./numbers";
+import { clockProblem, dayProblem } from "./time";
 import { DEG_PER_RAD, floorDeg } from "./units";
 
 export type FieldErrors = Record<string, string>;
@@ -172,10 +173,9 @@ export interface RangeBody {
 
 export function checkRange(f: RangeForm, now: Date = new Date()): Checked<RangeBody> {
   const errors: FieldErrors = {};
-  const at = localDateTime(f.date, f.time);
-  if (!at) errors.measured_at = "enter the date and the time of the measurement";
+  const at = checkedWhen(f.date, f.time, errors, "measured_at", "measured_time");
   // The server allows a few minutes for the clocks of a tablet and the server.
-  else if (at.getTime() > now.getTime() + 5 * 60_000) errors.measured_at = "is in the future";
+  if (at && at.getTime() > now.getTime() + 5 * 60_000) errors.measured_at = "is in the future";
   const flexMax = floorDeg(LIMITS.flexionRad.max);
   const extMax = floorDeg(LIMITS.extensionRad.max);
   const flex = FINGERS.map((_, i) =>
@@ -394,13 +394,21 @@ export function localDateTime(date: string, time: string): Date | null {
   return out;
 }
 
+/**
+ * A typed local day (YYYY-MM-DD) and time (HH:MM, 24-hour) → a Date, or null with what is
+ * wrong with each under its own field's key.
+ */
+export function checkedWhen(date: string, time: string, errors: FieldErrors, dateKey: string, timeKey: string): Date | null {
+  const day = dayProblem(date);
+  const clock = clockProblem(time);
+  if (day) errors[dateKey] = day;
+  if (clock) errors[timeKey] = clock;
+  return day || clock ? null : localDateTime(date, time);
+}
+
 export function checkSlot(f: SlotForm): Checked<Slot> {
   const errors: FieldErrors = {};
-  const start = localDateTime(f.date, f.time);
-  if (start === null) {
-    if (!/^\d{4}-\d{2}-\d{2}$/.test(f.date.trim())) errors.date = "enter a date";
-    else errors.time = "enter a time (hh:mm)";
-  }
+  const start = checkedWhen(f.date, f.time, errors, "date", "time");
   const maxMin = LIMITS.bookingMaxS / 60;
   const minutes = numberIn(errors, "duration_min", f.duration_min, 1, maxMin, "minutes", true);
   return result(errors, () => {

@@ -7,9 +7,9 @@ import { useState } from "preact/hooks";
 import { api, unwrap } from "../api/client";
 import type { components } from "../api/schema";
 import { EntityPicker, patientName, userName } from "../components/EntityPicker";
-import { Field, FormMessage } from "../components/Field";
+import { DAY_INPUT, Field, FormMessage } from "../components/Field";
 import { usePatients, useUsers } from "../lib/entities";
-import { formatDateTime, parseDay } from "../lib/time";
+import { dayProblem, formatDateTime, parseDay } from "../lib/time";
 import { degreesInText } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 import { useSubmit } from "../lib/useSubmit";
@@ -53,8 +53,8 @@ export function auditQuery(f: FilterForm): { ok: true; query: AuditQuery } | { o
   if (f.action) query.action = f.action as Action;
   const from = f.from ? parseDay(f.from) : null;
   const to = f.to ? parseDay(f.to) : null;
-  if (f.from && !from) errors.from = "a day, yyyy-mm-dd";
-  if (f.to && !to) errors.to = "a day, yyyy-mm-dd";
+  if (f.from && !from) errors.from = dayProblem(f.from);
+  if (f.to && !to) errors.to = dayProblem(f.to);
   if (from && to && from > to) errors.to = "is before the first day";
   if (from) query.since = from.toISOString();
   if (to) query.until = new Date(to.getFullYear(), to.getMonth(), to.getDate() + 1).toISOString();
@@ -139,10 +139,10 @@ export function AuditLogPage() {
               )}
             </Field>
             <Field id="audit-from" label="From (day)" error={errors.from}>
-              {(aria) => <input {...aria} type="date" value={form.from} max={form.to || undefined} onInput={set("from")} />}
+              {(aria) => <input {...aria} {...DAY_INPUT} value={form.from} onInput={set("from")} />}
             </Field>
             <Field id="audit-to" label="To (day, included)" error={errors.to}>
-              {(aria) => <input {...aria} type="date" value={form.to} min={form.from || undefined} onInput={set("to")} />}
+              {(aria) => <input {...aria} {...DAY_INPUT} value={form.to} onInput={set("to")} />}
             </Field>
           </div>
           <FormMessage message={filter.message} rest={filter.rest} />

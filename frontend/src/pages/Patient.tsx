@@ -3,6 +3,7 @@ import { api, unwrap } from "../api/client";
 import type { Patient } from "../api/types";
 import { AssessmentCard } from "../components/Assessments";
 import { CalibrationForm } from "../components/CalibrationForm";
+import { DAY_INPUT } from "../components/Field";
 import { PatientForm } from "../components/PatientForm";
 import { PlansCard } from "../components/Plans";
 import { loadScales, ScalesCard } from "../components/ClinicalScales";
@@ -12,7 +13,7 @@ import { RangeHistory } from "../components/RangeHistory";
 import { TherapistAssignment } from "../components/TherapistAssignment";
 import { FINGERS, FINGER_LABEL } from "../lib/fingers";
 import { href } from "../lib/router";
-import { addDays, formatDate, formatDateTime, parseDay, tzQuery } from "../lib/time";
+import { addDays, dayProblem, formatDate, formatDateTime, parseDay, tzQuery } from "../lib/time";
 import { formatDeg, formatNumber } from "../lib/units";
 import { useAsync } from "../lib/useAsync";
 
@@ -261,18 +262,26 @@ function Exports({ patientId }: { patientId: number }) {
   const [end, setEnd] = useState(formatDate(today));
   const s = parseDay(start);
   const e = parseDay(end);
-  const problem = !s || !e ? "Both days are needed (yyyy-mm-dd)." : s > e ? "The first day is after the last." : "";
+  const startProblem = dayProblem(start);
+  const endProblem = dayProblem(end);
+  const problem = startProblem
+    ? `From: ${startProblem}.`
+    : endProblem
+      ? `To: ${endProblem}.`
+      : s && e && s > e
+        ? "The first day is after the last."
+        : "";
   const base = `/api/v1/patients/${patientId}`;
-  const pdf = `${base}/report.pdf?start=${start}&end=${end}${tzQuery("&")}`;
+  const pdf = s && e ? `${base}/report.pdf?start=${formatDate(s)}&end=${formatDate(e)}${tzQuery("&")}` : "";
   return (
     <section class="card" aria-labelledby="exports-title" data-testid="patient-exports">
       <h2 id="exports-title">Reports and exports</h2>
       <div class="row">
         <label>
-          From <input type="date" value={start} max={end} onInput={(ev) => setStart(ev.currentTarget.value)} data-testid="report-start" />
+          From <input {...DAY_INPUT} value={start} aria-invalid={Boolean(startProblem)} onInput={(ev) => setStart(ev.currentTarget.value)} data-testid="report-start" />
         </label>
         <label>
-          to <input type="date" value={end} min={start} onInput={(ev) => setEnd(ev.currentTarget.value)} data-testid="report-end" />
+          to <input {...DAY_INPUT} value={end} aria-invalid={Boolean(endProblem)} onInput={(ev) => setEnd(ev.currentTarget.value)} data-testid="report-end" />
         </label>
         {problem ? (
           <span class="error" role="alert">

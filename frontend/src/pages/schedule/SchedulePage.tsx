@@ -12,6 +12,7 @@ import { addDays, formatDate, parseDay, parseIso, weekdayName, weekStart } from 
 import { useAsync } from "../../lib/useAsync";
 import { stations as stationsStore } from "../../state/live";
 import { BookingForm } from "./BookingForm";
+import { DayJump } from "./DayJump";
 import { ScheduleGrid } from "./ScheduleGrid";
 import type { By, View } from "./slot";
 
@@ -73,17 +74,7 @@ export function SchedulePage({ query }: { query: URLSearchParams }) {
         <button type="button" onClick={() => go({ date: formatDate(addDays(day, step)) })} aria-label={`Next ${view}`}>
           ›
         </button>
-        <label class="inline">
-          <span class="sr-only">Date</span>
-          <input
-            type="date"
-            value={formatDate(day)}
-            onChange={(e) => {
-              const v = (e.currentTarget as HTMLInputElement).value;
-              if (parseDay(v)) go({ date: v });
-            }}
-          />
-        </label>
+        <DayJump day={formatDate(day)} go={(date) => go({ date })} />
         <div class="segmented" role="group" aria-label="Rows">
           <button type="button" aria-pressed={by === "station"} onClick={() => go({ by: "station" })}>
             Per station
