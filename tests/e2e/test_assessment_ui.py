@@ -41,7 +41,8 @@ def test_an_assessment_from_the_patients_page_and_its_range_confirmed(
     expect(said.get_by_test_id("instruction-seconds")).to_have_text(re.compile(r"— [1-4] s"))
     expect(said).to_contain_text("Open your hand as far as you can", timeout=10_000)
     expect(status).to_contain_text("completed", timeout=60_000)
-    expect(said).to_have_count(0)  # nothing to do once it is over
+    # nothing to do once it is over (the stream says so once the run's end is stored)
+    expect(said).to_have_count(0, timeout=20_000)
     screen.close()
     waiting = card.get_by_test_id("unconfirmed-ranges")
     expect(waiting).to_contain_text("glove, active")

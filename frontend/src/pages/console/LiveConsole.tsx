@@ -125,7 +125,7 @@ export function LiveConsole({ live, station }: { live: LiveSession; station: Sta
 
       {ended ? <EndedPanel live={live} session={info.session} status={status} station={station} /> : null}
 
-      {!ended ? <PatientInstruction instruction={info.instruction} /> : null}
+      {status === "running" && !ended ? <PatientInstruction instruction={info.instruction} /> : null}
 
       {info.active ? (
         <ActiveFeedback
