@@ -7,6 +7,8 @@ carries the running test's instruction to the patient."""
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +22,21 @@ from tests.api_helpers import ApiRig, api_rig
 
 V = "/api/v1"
 PATIENT = {"flexion_capacity_n_m": [0.02, 0.05, 0.04, 0.05, 0.02], "extension_capacity_n_m": 0.01}
+
+
+@contextmanager
+def _assessment_rig(tmp_path: Path, seed: int, therapist: str,
+                    code: str) -> Iterator[tuple[ApiRig, dict[str, str], int]]:  # fmt: skip
+    """A server whose station's simulated glove has :data:`PATIENT` in it; a therapist's
+    headers and a patient of theirs."""
+    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
+                 unattended_pause_s=600.0) as rig:  # fmt: skip
+        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
+                             json={"driver": {"type": "simulated", "seed": seed,
+                                              "patient": PATIENT}})  # fmt: skip
+        assert r.status_code == 200, r.text
+        _, headers = rig.therapist(therapist)
+        yield rig, headers, rig.patient(headers, code)
 
 
 def _start(rig: ApiRig, headers: dict[str, str], patient_id: int, **params: Any) -> Any:
@@ -50,15 +67,7 @@ def _count(rig: ApiRig, model: type[SessionRun | RangeOfMotionRecord | Resistanc
 def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirmed(
     tmp_path: Path,
 ) -> None:
-    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
-                 unattended_pause_s=600.0) as rig:  # fmt: skip
-        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
-                             json={"driver": {"type": "simulated", "seed": 3,
-                                              "patient": PATIENT}})  # fmt: skip
-        assert r.status_code == 200, r.text
-        _, headers = rig.therapist("t.assess")
-        pid = rig.patient(headers, "P-ASSESS")
-
+    with _assessment_rig(tmp_path, 3, "t.assess", "P-ASSESS") as (rig, headers, pid):
         # No confirmed range: the passive test and the resistance index are refused, naming
         # the finger, and nothing is stored (not even a run).
         r = _start(rig, headers, pid, tests=["passive_range"])
@@ -135,14 +144,7 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
 def test_an_assessments_telemetry_tells_the_patient_what_to_do_in_order(tmp_path: Path) -> None:
     """The instruction comes from the protocol running: flex, relax, extend, relax, each
     with its seconds counting down, then the passive test's name, with nothing to do."""
-    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
-                 unattended_pause_s=600.0) as rig:  # fmt: skip
-        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
-                             json={"driver": {"type": "simulated", "seed": 4,
-                                              "patient": PATIENT}})  # fmt: skip
-        assert r.status_code == 200, r.text
-        _, headers = rig.therapist("t.cue")
-        pid = rig.patient(headers, "P-CUE")
+    with _assessment_rig(tmp_path, 4, "t.cue", "P-CUE") as (rig, headers, pid):
         r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers, json={
             "flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4], "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2],
             "source": "goniometer, passive"})  # fmt: skip
