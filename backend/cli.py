@@ -48,8 +48,9 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message}\n")
 
 
-def _number(kind: type[float] | type[int], low: float, high: float, *, open_low: bool = False
-            ) -> Callable[[str], float]:  # fmt: skip
+def _number(
+    kind: type[float] | type[int], low: float, high: float, *, open_low: bool = False
+) -> Callable[[str], float]:
     """An argparse type: a finite ``kind`` in the range, or an error naming the range."""
     rng = f"{'(' if open_low else '['}{low:g}, {high:g}]"
     what = "an integer" if kind is int else "a number"
@@ -86,9 +87,15 @@ def _setting(text: str) -> tuple[str, float]:
 
 
 def _add_set(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--set", type=_setting, action="append", default=[], metavar="NAME=VALUE",
-                        dest="overrides", help="change one of the controller's documented "
-                        "settings (repeatable; docs/bench.md)")  # fmt: skip
+    parser.add_argument(
+        "--set",
+        type=_setting,
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        dest="overrides",
+        help="change one of the controller's documented settings (repeatable; docs/bench.md)",
+    )
 
 
 def _overrides(args: argparse.Namespace) -> dict[str, float]:
@@ -122,19 +129,39 @@ def build_parser() -> argparse.ArgumentParser:
     tracking.add_argument("--nodes", type=_number(int, 1, 1000), default=10)
     tracking.add_argument("--finger", choices=[*FINGERS, "all"], default="all")
     tracking.add_argument("--trajectory", choices=list(TRAJECTORIES), default="paper-sine")
-    tracking.add_argument("--duration", type=POSITIVE_SECONDS, default=2000.0,
-                          help="simulated seconds (default 2000, as the paper)")  # fmt: skip
-    tracking.add_argument("--dt", type=_number(float, 0.0, 1.0, open_low=True), default=0.01,
-                          help="control period, s (default 0.01, as the paper)")  # fmt: skip
-    tracking.add_argument("--plant", type=Path, default=None,
-                          help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    tracking.add_argument(
+        "--duration",
+        type=POSITIVE_SECONDS,
+        default=2000.0,
+        help="simulated seconds (default 2000, as the paper)",
+    )
+    tracking.add_argument(
+        "--dt",
+        type=_number(float, 0.0, 1.0, open_low=True),
+        default=0.01,
+        help="control period, s (default 0.01, as the paper)",
+    )
+    tracking.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        help="plant TOML file (default: the calibrated paper twin)",
+    )
     tracking.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     tracking.add_argument("--json", action="store_true", help="print one JSON object")
-    tracking.add_argument("--samples", type=Path, default=None, metavar="FILE.csv",
-                          help="also write every step as the session samples CSV")  # fmt: skip
-    tracking.add_argument("--supervised", action="store_true",
-                          help="step the loop through the safety supervisor on the simulated "
-                          "glove, as a session does, and report its alarms")  # fmt: skip
+    tracking.add_argument(
+        "--samples",
+        type=Path,
+        default=None,
+        metavar="FILE.csv",
+        help="also write every step as the session samples CSV",
+    )
+    tracking.add_argument(
+        "--supervised",
+        action="store_true",
+        help="step the loop through the safety supervisor on the simulated "
+        "glove, as a session does, and report its alarms",
+    )
     _add_set(tracking)
 
     robust = bench_cmds.add_parser(
@@ -145,25 +172,45 @@ def build_parser() -> argparse.ArgumentParser:
     robust.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
     robust.add_argument("--plant", type=Path, default=None, help="base plant TOML file")
     robust.add_argument("--json", action="store_true", help="print one JSON object")
-    robust.add_argument("--hand-model", choices=["identify", "nominal"], default="identify",
-                        help="identify each hand first, as a session does (default), or "
-                        "start from the nominal model")  # fmt: skip
+    robust.add_argument(
+        "--hand-model",
+        choices=["identify", "nominal"],
+        default="identify",
+        help="identify each hand first, as a session does (default), or "
+        "start from the nominal model",
+    )
     _add_set(robust)
 
-    sweep = bench_cmds.add_parser("sweep", help="quasi-static pressure sweeps: range reached "
-                                  "(Table 2) and the hysteresis loop")  # fmt: skip
-    sweep.add_argument("--plant", type=Path, default=None,
-                       help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    sweep = bench_cmds.add_parser(
+        "sweep",
+        help="quasi-static pressure sweeps: range reached (Table 2) and the hysteresis loop",
+    )
+    sweep.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        help="plant TOML file (default: the calibrated paper twin)",
+    )
     sweep.add_argument("--finger", choices=[*FINGERS, "all"], default="all")
     sweep.add_argument("--json", action="store_true", help="print one JSON object")
 
-    identify = bench_cmds.add_parser("identify", help="record the identification protocol on "
-                                     "a twin, through the safety supervisor")  # fmt: skip
-    identify.add_argument("--plant", type=Path, default=None,
-                          help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    identify = bench_cmds.add_parser(
+        "identify",
+        help="record the identification protocol on a twin, through the safety supervisor",
+    )
+    identify.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        help="plant TOML file (default: the calibrated paper twin)",
+    )
     identify.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
-    identify.add_argument("--samples", type=Path, required=True,
-                          help="CSV file to write, in the session samples' columns")  # fmt: skip
+    identify.add_argument(
+        "--samples",
+        type=Path,
+        required=True,
+        help="CSV file to write, in the session samples' columns",
+    )
 
     reproduce = bench_cmds.add_parser("reproduce", help="regenerate Figures 15-18 and Table 3")
     reproduce.add_argument("--out", type=Path, required=True, help="output directory")
@@ -171,22 +218,36 @@ def build_parser() -> argparse.ArgumentParser:
 
     twin = commands.add_parser("twin", help="the digital twin")
     twin_cmds = twin.add_subparsers(dest="twin_command", required=True, parser_class=_Parser)
-    fit = twin_cmds.add_parser("fit", help="fit a plant TOML to session recordings "
-                               "(identification sessions' samples CSV)")  # fmt: skip
+    fit = twin_cmds.add_parser(
+        "fit", help="fit a plant TOML to session recordings (identification sessions' samples CSV)"
+    )
     fit.add_argument("recordings", type=Path, nargs="+", metavar="RECORDING.csv")
     fit.add_argument("--out", type=Path, required=True, help="plant TOML file to write")
-    fit.add_argument("--base", type=Path, default=None, help="plant TOML whose geometry and "
-                     "unfitted fields are kept (default: the calibrated paper twin)")  # fmt: skip
+    fit.add_argument(
+        "--base",
+        type=Path,
+        default=None,
+        help="plant TOML whose geometry and "
+        "unfitted fields are kept (default: the calibrated paper twin)",
+    )
     fit.add_argument("--json", action="store_true", help="print the fit's report as JSON")
 
     glove = commands.add_parser("glove", help="tools for the serial glove")
     glove_cmds = glove.add_subparsers(dest="glove_command", required=True, parser_class=_Parser)
     emulate = glove_cmds.add_parser("emulate", help="emulate the glove's firmware on a pty")
-    emulate.add_argument("--plant", type=Path, default=None,
-                         help="plant TOML file (default: the calibrated paper twin)")  # fmt: skip
+    emulate.add_argument(
+        "--plant",
+        type=Path,
+        default=None,
+        help="plant TOML file (default: the calibrated paper twin)",
+    )
     emulate.add_argument("--seed", type=_number(int, 0, 2**63 - 1), default=0)
-    emulate.add_argument("--rate", type=_number(float, 0.0, 10_000.0, open_low=True),
-                         default=1000.0, help="frames per second, Hz (default 1000)")  # fmt: skip
+    emulate.add_argument(
+        "--rate",
+        type=_number(float, 0.0, 10_000.0, open_low=True),
+        default=1000.0,
+        help="frames per second, Hz (default 1000)",
+    )
     glove_id = glove_cmds.add_parser(
         "identify",
         help="record the identification protocol on the serial glove worn by "
@@ -194,41 +255,70 @@ def build_parser() -> argparse.ArgumentParser:
     )
     glove_id.add_argument("--port", required=True, help="the glove's serial device")
     glove_id.add_argument("--baudrate", type=_number(int, 9600, 12_000_000), default=1_000_000)
-    glove_id.add_argument("--samples", type=Path, required=True, metavar="FILE.csv",
-                          help="CSV file to write, in the session samples' columns")  # fmt: skip
-    for chamber, cap, top in (("a", CHAMBER_A_MAX_KPA, IDENTIFICATION_MAX_A_KPA),
-                              ("b", CHAMBER_B_MAX_KPA, IDENTIFICATION_MAX_B_KPA)):  # fmt: skip
-        glove_id.add_argument(f"--max-{chamber}-kpa", type=_number(float, 10.0, cap),
-                              default=top, help=f"chamber {chamber.upper()}'s top, kPa "
-                              f"(default {top:g})")  # fmt: skip
+    glove_id.add_argument(
+        "--samples",
+        type=Path,
+        required=True,
+        metavar="FILE.csv",
+        help="CSV file to write, in the session samples' columns",
+    )
+    for chamber, cap, top in (
+        ("a", CHAMBER_A_MAX_KPA, IDENTIFICATION_MAX_A_KPA),
+        ("b", CHAMBER_B_MAX_KPA, IDENTIFICATION_MAX_B_KPA),
+    ):
+        glove_id.add_argument(
+            f"--max-{chamber}-kpa",
+            type=_number(float, 10.0, cap),
+            default=top,
+            help=f"chamber {chamber.upper()}'s top, kPa (default {top:g})",
+        )
     for edge in ("flexion", "extension"):
-        glove_id.add_argument(f"--{edge}-rad", type=_number(float, 0.0, 2.5), nargs=5,
-                              default=None, metavar="RAD", help=f"the patient's {edge} range, "
-                              "thumb to little, rad (default: Table 2's)")  # fmt: skip
-    glove_id.add_argument("--seed", type=_number(int, 0, 2**31 - 1), default=0,
-                          help="seed of the validation part's levels")  # fmt: skip
+        glove_id.add_argument(
+            f"--{edge}-rad",
+            type=_number(float, 0.0, 2.5),
+            nargs=5,
+            default=None,
+            metavar="RAD",
+            help=f"the patient's {edge} range, thumb to little, rad (default: Table 2's)",
+        )
+    glove_id.add_argument(
+        "--seed",
+        type=_number(int, 0, 2**31 - 1),
+        default=0,
+        help="seed of the validation part's levels",
+    )
 
     db = commands.add_parser("db", help="the database")
     db_cmds = db.add_subparsers(dest="db_command", required=True, parser_class=_Parser)
-    db_cmds.add_parser("upgrade", help="migrate the database to this version (DATABASE_URL, "
-                       "or an SQLite file in PAMDASH_DATA_DIR, default ./data)")  # fmt: skip
+    db_cmds.add_parser(
+        "upgrade",
+        help="migrate the database to this version (DATABASE_URL, "
+        "or an SQLite file in PAMDASH_DATA_DIR, default ./data)",
+    )
 
     serve = commands.add_parser("serve", help="run the server (API, dashboard, 3D hand)")
     serve.add_argument("--host", default=None, help="address to listen on (default 127.0.0.1)")
-    serve.add_argument("--port", type=_number(int, 1, 65535), default=None,
-                       help="port (default 8000)")  # fmt: skip
-    serve.add_argument("--demo", action="store_true",
-                       help="also create a demo therapist and a demo patient")  # fmt: skip
+    serve.add_argument(
+        "--port", type=_number(int, 1, 65535), default=None, help="port (default 8000)"
+    )
+    serve.add_argument(
+        "--demo", action="store_true", help="also create a demo therapist and a demo patient"
+    )
 
     users = commands.add_parser("users", help="accounts")
     users_cmds = users.add_subparsers(dest="users_command", required=True, parser_class=_Parser)
-    create = users_cmds.add_parser("create", help="create an account; its password is generated "
-                                   "and printed once, or read from stdin")  # fmt: skip
+    create = users_cmds.add_parser(
+        "create",
+        help="create an account; its password is generated and printed once, or read from stdin",
+    )
     create.add_argument("--username", required=True)
     create.add_argument("--full-name", required=True)
     create.add_argument("--role", choices=["admin", "therapist"], required=True)
-    create.add_argument("--password-stdin", action="store_true",
-                        help="read the password from the first line of stdin")  # fmt: skip
+    create.add_argument(
+        "--password-stdin",
+        action="store_true",
+        help="read the password from the first line of stdin",
+    )
     return parser
 
 
@@ -271,43 +361,53 @@ def _tracking(args: argparse.Namespace) -> int:
         "initial_s": [0.0, min(WINDOW_S, end_s)],
         "stable_s": [max(end_s - stable_s, 0.0), end_s],
         "oscillation": f"stable window, error and chamber-A command high-passed at "
-                       f"{OSCILLATION_CUTOFF_HZ:g} Hz (zero-phase Butterworth)",
-    }  # fmt: skip
+        f"{OSCILLATION_CUTOFF_HZ:g} Hz (zero-phase Butterworth)",
+    }
     if args.json:
-        print(json.dumps({
-            "controller": args.controller,
-            "plant": plant.source,
-            "trajectory": args.trajectory,
-            "nodes": args.nodes,
-            "seed": args.seed,
-            "dt": args.dt,
-            "duration_s": args.duration,
-            "settings": overrides,
-            "supervised": args.supervised,
-            "wall_s": run.wall_s,
-            "windows": windows,
-            "fingers": stats,
-            **({} if alarms is None else {"alarms": alarms}),
-        }))  # fmt: skip
+        print(
+            json.dumps(
+                {
+                    "controller": args.controller,
+                    "plant": plant.source,
+                    "trajectory": args.trajectory,
+                    "nodes": args.nodes,
+                    "seed": args.seed,
+                    "dt": args.dt,
+                    "duration_s": args.duration,
+                    "settings": overrides,
+                    "supervised": args.supervised,
+                    "wall_s": run.wall_s,
+                    "windows": windows,
+                    "fingers": stats,
+                    **({} if alarms is None else {"alarms": alarms}),
+                }
+            )
+        )
         return 0
     changed = "".join(f", {k}={v:g}" for k, v in overrides.items())
     how = ", supervised" if args.supervised else ""
-    print(f"{args.controller}{changed} on {plant.source}, {args.trajectory}, {args.duration:g} s "
-          f"at dt {args.dt:g} s, seed {args.seed}{how}: {run.wall_s:.2f} s wall; stable window "
-          f"{windows['stable_s'][0]:g}-{end_s:g} s")  # fmt: skip
+    print(
+        f"{args.controller}{changed} on {plant.source}, {args.trajectory}, {args.duration:g} s "
+        f"at dt {args.dt:g} s, seed {args.seed}{how}: {run.wall_s:.2f} s wall; stable window "
+        f"{windows['stable_s'][0]:g}-{end_s:g} s"
+    )
     print(f"{'finger':<8}{'window':<9}{'max/rad':>10}{'mean/rad':>10}{'rmse/rad':>10}")
     for name, s in stats.items():
         for window, values in (("whole", s), ("initial", s["initial"]), ("stable", s["stable"])):
             assert isinstance(values, dict)
-            print(f"{name:<8}{window:<9}{values['max_error_rad']:>10.4f}"
-                  f"{values['mean_error_rad']:>10.4f}{values['rmse_rad']:>10.4f}")  # fmt: skip
+            print(
+                f"{name:<8}{window:<9}{values['max_error_rad']:>10.4f}"
+                f"{values['mean_error_rad']:>10.4f}{values['rmse_rad']:>10.4f}"
+            )
     print(f"above {OSCILLATION_CUTOFF_HZ:g} Hz, stable window:")
     print(f"{'finger':<8}{'error rms/rad':>14}{'cmd A rms/kPa':>15}{'dominant/Hz':>13}")
     for name, s in stats.items():
         osc = s["oscillation"]
         if isinstance(osc, dict):
-            print(f"{name:<8}{osc['hf_rms_rad']:>14.4f}{osc['hf_command_rms_kpa']:>15.2f}"
-                  f"{osc['dominant_hz']:>13.2f}")  # fmt: skip
+            print(
+                f"{name:<8}{osc['hf_rms_rad']:>14.4f}{osc['hf_command_rms_kpa']:>15.2f}"
+                f"{osc['dominant_hz']:>13.2f}"
+            )
         else:
             print(f"{name:<8}  (window too short)")
     if alarms is not None:
@@ -328,8 +428,7 @@ def _robustness(args: argparse.Namespace) -> int:
         def advance(_done: int, _total: int) -> None:
             bar.update(1)
 
-        result = robustness(name, args.plants, args.seed, base, advance, overrides,
-                            args.hand_model)  # fmt: skip
+        result = robustness(name, args.plants, args.seed, base, advance, overrides, args.hand_model)
     if args.json:
         print(json.dumps(result))
         return 0
@@ -376,9 +475,11 @@ def _sweep(args: argparse.Namespace) -> int:
         return 0
     print(f"{'finger':<8}{'flexion/deg':>12}{'extension/deg':>15}{'gap at 90 kPa/deg':>19}")
     for name, r in fingers.items():
-        print(f"{name:<8}{math.degrees(r['flexion_at_max_rad']):>12.1f}"
-              f"{math.degrees(r['extension_at_max_rad']):>15.1f}"
-              f"{math.degrees(r['hysteresis_gap_rad']):>19.1f}")  # fmt: skip
+        print(
+            f"{name:<8}{math.degrees(r['flexion_at_max_rad']):>12.1f}"
+            f"{math.degrees(r['extension_at_max_rad']):>15.1f}"
+            f"{math.degrees(r['hysteresis_gap_rad']):>19.1f}"
+        )
     return 0
 
 
@@ -401,11 +502,18 @@ def _identify(args: argparse.Namespace) -> int:
     glove.connect()
     supervisor = SafetySupervisor(glove, clock=clock)
     n = schedule.t_s.shape[0]
-    with tqdm(total=n, desc="identification protocol", unit="period", file=sys.stderr,
-              leave=False) as bar:  # fmt: skip
+    with tqdm(
+        total=n, desc="identification protocol", unit="period", file=sys.stderr, leave=False
+    ) as bar:
         try:
-            rec = record_protocol(glove, supervisor, schedule, clock, str(args.samples),
-                                  progress=lambda k: bar.update(k - bar.n))  # fmt: skip
+            rec = record_protocol(
+                glove,
+                supervisor,
+                schedule,
+                clock,
+                str(args.samples),
+                progress=lambda k: bar.update(k - bar.n),
+            )
         except ProtocolStoppedError as exc:
             raise ValueError(str(exc)) from None
         finally:
@@ -429,19 +537,22 @@ def _twin_fit(args: argparse.Namespace) -> int:
 
     base = _plant(args.base)
     recordings = [read_recording(p) for p in args.recordings]
-    with tqdm(total=len(FINGERS), desc="fitting", unit="finger", file=sys.stderr,
-              leave=False) as bar:  # fmt: skip
+    with tqdm(
+        total=len(FINGERS), desc="fitting", unit="finger", file=sys.stderr, leave=False
+    ) as bar:
         fit = fit_twin(recordings, base, progress=lambda _finger: bar.update(1))
     header = [
         f"Fitted by `pamdash twin fit` to {', '.join(fit.sources)}",
         f"(base: {base.source}; geometry and every field not marked fitted are the base's).",
         f"Held back: the last {100 * fit.holdout_fraction:g} % of each recording; prediction",
         "RMS there, from the commands (angle rad, chamber pressure kPa):",
-        *(f"  {name}: {r.holdout_angle_rms_rad:.4f} rad, {r.holdout_pressure_rms_kpa:.2f} kPa"
-          + (f"; not determined: {', '.join(r.undetermined)}" if r.undetermined else "")
-          for name, r in fit.fingers.items()),
+        *(
+            f"  {name}: {r.holdout_angle_rms_rad:.4f} rad, {r.holdout_pressure_rms_kpa:.2f} kPa"
+            + (f"; not determined: {', '.join(r.undetermined)}" if r.undetermined else "")
+            for name, r in fit.fingers.items()
+        ),
         "Every field is documented in docs/plant.md.",
-    ]  # fmt: skip
+    ]
     text = plant_toml(fit.plant, header, fit_notes(fit))
     PlantConfig.from_mapping(tomllib.loads(text), str(args.out))  # what is written loads
     _write_atomically(args.out, text)
@@ -451,8 +562,10 @@ def _twin_fit(args: argparse.Namespace) -> int:
     print(f"wrote {args.out} ({fit.wall_s:.1f} s)")
     print(f"{'finger':<8}{'angle rms/rad':>14}{'pressure rms/kPa':>18}  not determined")
     for name, r in fit.fingers.items():
-        print(f"{name:<8}{r.holdout_angle_rms_rad:>14.4f}{r.holdout_pressure_rms_kpa:>18.2f}"
-              f"  {', '.join(r.undetermined) or '-'}")  # fmt: skip
+        print(
+            f"{name:<8}{r.holdout_angle_rms_rad:>14.4f}{r.holdout_pressure_rms_kpa:>18.2f}"
+            f"  {', '.join(r.undetermined) or '-'}"
+        )
     return 0
 
 
@@ -480,9 +593,10 @@ def _glove_identify(args: argparse.Namespace) -> int:
     flexion, extension = table2_arrays()
     limits = SafetyLimits(
         flexion_limit_rad=flexion if args.flexion_rad is None else np.array(args.flexion_rad),
-        extension_limit_rad=extension if args.extension_rad is None
+        extension_limit_rad=extension
+        if args.extension_rad is None
         else np.array(args.extension_rad),
-    )  # fmt: skip
+    )
     schedule = identification_commands(args.max_a_kpa, args.max_b_kpa, seed=int(args.seed))
     glove = make_driver(SerialGloveConfig(port=args.port, baudrate=args.baudrate))
     try:
@@ -491,8 +605,10 @@ def _glove_identify(args: argparse.Namespace) -> int:
         raise ValueError(f"the glove on {args.port} did not start: {exc}") from None
     supervisor = SafetySupervisor(glove, limits)
     signal.signal(signal.SIGINT, lambda *_: supervisor.emergency_stop("Ctrl-C"))
-    print(f"identification protocol on {args.port}: {schedule.duration_s:g} s; Ctrl-C vents",
-          flush=True)  # fmt: skip
+    print(
+        f"identification protocol on {args.port}: {schedule.duration_s:g} s; Ctrl-C vents",
+        flush=True,
+    )
     try:
         rec = record_protocol(glove, supervisor, schedule, MonotonicClock(), str(args.samples))
         stopped = None
@@ -504,8 +620,11 @@ def _glove_identify(args: argparse.Namespace) -> int:
         write_sample_csv(args.samples, SampleBlock(rec.t_s, rec.channels))
     n = 0 if rec is None else rec.t_s.shape[0]
     if stopped is not None:
-        print(f"pamdash: stopped: {stopped}; wrote the {n} samples recorded until then to "
-              f"{args.samples}", file=sys.stderr)  # fmt: skip
+        print(
+            f"pamdash: stopped: {stopped}; wrote the {n} samples recorded until then to "
+            f"{args.samples}",
+            file=sys.stderr,
+        )
         return 1
     print(f"wrote {n} samples ({schedule.duration_s:g} s) to {args.samples}")
     return 0
@@ -576,17 +695,26 @@ def _serve(args: argparse.Namespace) -> int:
     engine = _engine_or_exit()
     made = first_start(engine, demo=args.demo)
     engine.dispose()
-    print(f"pamdash {settings.host}:{settings.port}: open http://{settings.host}:{settings.port}/",
-          flush=True)  # fmt: skip
+    print(
+        f"pamdash {settings.host}:{settings.port}: open http://{settings.host}:{settings.port}/",
+        flush=True,
+    )
     for account in made:
         if sys.stdout.isatty():  # the terminal that asked: shown there, once
-            print(f"  new account {account.username!r}, password {account.password!r} "
-                  "(shown only now: note it)", flush=True)  # fmt: skip
+            print(
+                f"  new account {account.username!r}, password {account.password!r} "
+                "(shown only now: note it)",
+                flush=True,
+            )
         else:  # a log (docker compose logs, systemd): never the password itself
-            path = _write_secret(settings.data_dir, f"password-{account.username}.txt",
-                                 account.password)  # fmt: skip
-            print(f"  new account {account.username!r}: its password is in {path} "
-                  "(readable by this user only; delete it once noted)", flush=True)  # fmt: skip
+            path = _write_secret(
+                settings.data_dir, f"password-{account.username}.txt", account.password
+            )
+            print(
+                f"  new account {account.username!r}: its password is in {path} "
+                "(readable by this user only; delete it once noted)",
+                flush=True,
+            )
     uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
     return 0
 
@@ -605,8 +733,10 @@ def _users_create(args: argparse.Namespace) -> int:
         if db.scalar(select(User).where(User.username == args.username)) is not None:
             raise ValueError(f"username {args.username!r} is taken")
         create_user(db, args.username, args.full_name, args.role, password)
-    print(f"created {args.role} {args.username!r}"
-          + (f", password {password!r} (shown only now)" if generated else ""))  # fmt: skip
+    print(
+        f"created {args.role} {args.username!r}"
+        + (f", password {password!r} (shown only now)" if generated else "")
+    )
     return 0
 
 

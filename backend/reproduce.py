@@ -39,12 +39,18 @@ def _tracking_figure(runs: dict[str, TrackingRun], which: str, title: str, path:
     fig, (ax_angle, ax_err) = plt.subplots(2, 1, figsize=(9, 6), sharex=True)
     first = next(iter(runs.values()))
     w = _window(first, which)
-    ax_angle.plot(first.t_s[w], first.desired_rad[w, finger], color="black", lw=2.0,
-                  label="desired")  # fmt: skip
+    ax_angle.plot(
+        first.t_s[w], first.desired_rad[w, finger], color="black", lw=2.0, label="desired"
+    )
     for (label, run), style in zip(runs.items(), STYLES, strict=False):
         ax_angle.plot(run.t_s[w], run.measured_rad[w, finger], ls=style, lw=1.2, label=label)
-        ax_err.plot(run.t_s[w], run.desired_rad[w, finger] - run.measured_rad[w, finger],
-                    ls=style, lw=1.2, label=label)  # fmt: skip
+        ax_err.plot(
+            run.t_s[w],
+            run.desired_rad[w, finger] - run.measured_rad[w, finger],
+            ls=style,
+            lw=1.2,
+            label=label,
+        )
     ax_angle.set_ylabel("bending angle / rad")
     ax_err.set_ylabel("error / rad")
     ax_err.set_xlabel("time / s")
@@ -123,16 +129,28 @@ def reproduce(out: Path, duration_s: float = 2000.0) -> Iterator[str]:
 
     by_nodes = {f"RBFNNO, {n} nodes": run("rbfnno", "paper-sine", n) for n in NODE_COUNTS}
     yield from report("paper-sine", by_nodes)
-    _tracking_figure(by_nodes, "initial", "Fig. 15: initial tracking (first 20 s) by hidden nodes",
-                     out / "fig15_nodes_initial.png")  # fmt: skip
-    _tracking_figure(by_nodes, "stable", "Fig. 16: stable tracking (last 20 s) by hidden nodes",
-                     out / "fig16_nodes_stable.png")  # fmt: skip
+    _tracking_figure(
+        by_nodes,
+        "initial",
+        "Fig. 15: initial tracking (first 20 s) by hidden nodes",
+        out / "fig15_nodes_initial.png",
+    )
+    _tracking_figure(
+        by_nodes,
+        "stable",
+        "Fig. 16: stable tracking (last 20 s) by hidden nodes",
+        out / "fig16_nodes_stable.png",
+    )
     results["nodes"] = {k: statistics_dict(r.statistics()) for k, r in by_nodes.items()}
 
     algorithms = {name: run(name, "paper-sine") for name in ALGORITHMS}
     yield from report("paper-sine", algorithms)
-    _tracking_figure(algorithms, "initial", "Fig. 17: algorithms compared (first 20 s)",
-                     out / "fig17_algorithms.png")  # fmt: skip
+    _tracking_figure(
+        algorithms,
+        "initial",
+        "Fig. 17: algorithms compared (first 20 s)",
+        out / "fig17_algorithms.png",
+    )
     results["paper_sine"] = {k: statistics_dict(r.statistics()) for k, r in algorithms.items()}
 
     passive_runs = {name: run(name, "passive") for name in ALGORITHMS}

@@ -24,8 +24,7 @@ class Settings(BaseSettings):
     (``KEY=value`` lines); the environment wins over it.
     """
 
-    model_config = SettingsConfigDict(env_prefix="PAMDASH_", env_file="pamdash.env",
-                                      extra="ignore")  # fmt: skip
+    model_config = SettingsConfigDict(env_prefix="PAMDASH_", env_file="pamdash.env", extra="ignore")
 
     data_dir: Path = Path("data")
     """Where the SQLite database and other local files live."""

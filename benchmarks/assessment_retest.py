@@ -41,13 +41,16 @@ def main() -> None:
         plant_file.write_text(plant_toml(paper))
         for seed in SEEDS:
             clock = VirtualClock()
-            glove = SimulatedGlove(SimulatedGloveConfig(plant=plant_file, seed=seed,
-                                                        patient=PATIENT), clock)  # fmt: skip
+            glove = SimulatedGlove(
+                SimulatedGloveConfig(plant=plant_file, seed=seed, patient=PATIENT), clock
+            )
             glove.connect()
-            protocol, _, limits = make_assessment(TESTS, flex, ext, np.ones(N_FINGERS, bool),
-                                                  pam_model(paper), DEFAULT_CONTROLLER)  # fmt: skip
-            out = run_assessment(glove, SafetySupervisor(glove, limits, clock=clock), protocol,
-                                 clock)  # fmt: skip
+            protocol, _, limits = make_assessment(
+                TESTS, flex, ext, np.ones(N_FINGERS, bool), pam_model(paper), DEFAULT_CONTROLLER
+            )
+            out = run_assessment(
+                glove, SafetySupervisor(glove, limits, clock=clock), protocol, clock
+            )
             glove.disconnect()
             took.append(clock.now())
             r = [x for x in out.resistance or [] if x is not None]
@@ -66,8 +69,10 @@ def main() -> None:
     print(f"{'quantity':<26}" + "".join(f"{f:>28}" for f in FINGERS))
     for name, runs in rows.items():
         a = np.array(runs)
-        cells = [f"{m:.4g} ±{s:.2g} (Δ{d:.2g})" for m, s, d in
-                 zip(a.mean(0), a.std(0, ddof=1), a.max(0) - a.min(0), strict=True)]  # fmt: skip
+        cells = [
+            f"{m:.4g} ±{s:.2g} (Δ{d:.2g})"
+            for m, s, d in zip(a.mean(0), a.std(0, ddof=1), a.max(0) - a.min(0), strict=True)
+        ]
         print(f"{name:<26}" + "".join(f"{c:>28}" for c in cells))
 
 

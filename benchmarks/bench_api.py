@@ -139,12 +139,16 @@ def report(results: list[Result], wall_s: float, seconds: float) -> None:
             continue
         lat = np.asarray([r.latency_s for r in rs]) * 1e3
         p50, p99 = np.percentile(lat, [50, 99])
-        print(f"{kind:<5} {len(rs):>5} requests  latency p50 {p50:7.2f} ms  p99 {p99:7.2f} ms"
-              f"  max {lat.max():8.2f} ms")  # fmt: skip
+        print(
+            f"{kind:<5} {len(rs):>5} requests  latency p50 {p50:7.2f} ms  p99 {p99:7.2f} ms"
+            f"  max {lat.max():8.2f} ms"
+        )
     good = sum(1 for r in results if r.status == ok[r.kind])
-    print(f"sent {len(results)} in {seconds:g} s ({len(results) / seconds:.1f}/s scheduled); "
-          f"all answered after {wall_s:.2f} s: {len(results) / wall_s:.1f} requests/s, "
-          f"{good / wall_s:.1f} successful/s")  # fmt: skip
+    print(
+        f"sent {len(results)} in {seconds:g} s ({len(results) / seconds:.1f}/s scheduled); "
+        f"all answered after {wall_s:.2f} s: {len(results) / wall_s:.1f} requests/s, "
+        f"{good / wall_s:.1f} successful/s"
+    )
     codes = Counter((r.kind, r.status) for r in results)
     print("status codes: " + ", ".join(f"{k} {s}: {n}" for (k, s), n in sorted(codes.items())))
     errors = [r for r in results if r.status != ok[r.kind]]
@@ -158,8 +162,9 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
     parser.add_argument("--duration", type=float, default=20.0, help="seconds of load")
     parser.add_argument("--rate", type=float, default=100.0, help="requests per second")
-    parser.add_argument("--baseline", type=float, default=10.0,
-                        help="seconds of loop timing before the load")  # fmt: skip
+    parser.add_argument(
+        "--baseline", type=float, default=10.0, help="seconds of loop timing before the load"
+    )
     args = parser.parse_args()
     print(f"{machine()}; {args.rate:g} requests/s for {args.duration:g} s")
     with server() as srv:

@@ -77,8 +77,14 @@ def ivp_wall(controller: Controller, plant: PlantConfig, duration_s: float, dt_s
         update_ripple(params, state, ripple[k], step)
         update_setpoints(params, state, pa, pb)
 
-        sol = solve_ivp(rhs, (0.0, step), state[:, :N_CONTINUOUS].ravel().copy(),
-                        method="RK45", rtol=1e-6, atol=1e-9)  # fmt: skip
+        sol = solve_ivp(
+            rhs,
+            (0.0, step),
+            state[:, :N_CONTINUOUS].ravel().copy(),
+            method="RK45",
+            rtol=1e-6,
+            atol=1e-9,
+        )
         state[:, :N_CONTINUOUS] = sol.y[:, -1].reshape(N_FINGERS, N_CONTINUOUS)
     return time.perf_counter() - start
 
@@ -90,23 +96,31 @@ def main() -> None:
     parser.add_argument("--dt", type=float, default=0.01)
     args = parser.parse_args()
     plant = PlantConfig.paper_twin()
-    print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")  # fmt: skip
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
     start = time.perf_counter()
     compiled_wall(plant, 1.0, args.dt)
     print(f"compile (first run, 1 s simulated): {time.perf_counter() - start:.2f} s")
     wall = compiled_wall(plant, args.duration, args.dt)
-    print(f"compiled loop: {args.duration:g} s simulated in {wall:.3f} s wall "
-          f"= {args.duration / wall:,.0f}x real time")  # fmt: skip
+    print(
+        f"compiled loop: {args.duration:g} s simulated in {wall:.3f} s wall "
+        f"= {args.duration / wall:,.0f}x real time"
+    )
     short = compiled_wall(plant, args.ivp_duration, args.dt)
     setup = ControllerSetup(
         pam_model(plant), desired_samples(trajectory_named("paper-sine"), args.dt)
     )
     ivp = ivp_wall(make_controller("rbfnno", setup), plant, args.ivp_duration, args.dt)
-    print(f"solve_ivp loop: {args.ivp_duration:g} s simulated in {ivp:.2f} s wall "
-          f"= {args.ivp_duration / ivp:,.1f}x real time")  # fmt: skip
-    print(f"compiled loop over the same {args.ivp_duration:g} s: {short:.4f} s wall; "
-          f"ratio solve_ivp / compiled = {ivp / short:,.0f}")  # fmt: skip
+    print(
+        f"solve_ivp loop: {args.ivp_duration:g} s simulated in {ivp:.2f} s wall "
+        f"= {args.ivp_duration / ivp:,.1f}x real time"
+    )
+    print(
+        f"compiled loop over the same {args.ivp_duration:g} s: {short:.4f} s wall; "
+        f"ratio solve_ivp / compiled = {ivp / short:,.0f}"
+    )
 
 
 if __name__ == "__main__":

@@ -68,13 +68,22 @@ def main() -> None:
     emg = EmgSourceSpec(name=player.name)
     target = np.full(5, 1.0)
     model = pam_model(PlantConfig.paper_twin())
-    active = ActiveSpec(target, args.bursts + 1, movement_s=2.0, hold_s=0.5, start_after_s=600.0,
-                        intent="emg", emg=emg, full_kpa=full_assistance_kpa(model, target),
-                        model=model)  # fmt: skip
+    active = ActiveSpec(
+        target,
+        args.bursts + 1,
+        movement_s=2.0,
+        hold_s=0.5,
+        start_after_s=600.0,
+        intent="emg",
+        emg=emg,
+        full_kpa=full_assistance_kpa(model, target),
+        model=model,
+    )
     centres = PassiveTrajectory(peak_rad=target, period_s=5.0)
     setup = ControllerSetup(model, desired_samples(centres, 0.01))
-    spec = LoopSpec(SimulatedGloveConfig(), "pamdash", setup, centres, SafetyLimits(), 0.01,
-                    active=active)  # fmt: skip
+    spec = LoopSpec(
+        SimulatedGloveConfig(), "pamdash", setup, centres, SafetyLimits(), 0.01, active=active
+    )
     stop = mp.Event()
     load = mp.Process(target=_busy, args=(stop,), daemon=True) if args.load else None
     if load is not None:
@@ -110,12 +119,14 @@ def main() -> None:
     lat = np.array(latencies) * 1e3
     delay = EmgIntent(player.rate_hz, 1, emg.settings)
     stated = (delay.envelope.delay_s + emg.settings.min_on_s) * 1e3
-    print(f"{len(lat)} of {len(onsets)} onsets switched the assistance on"
-          f"{' (CPU-bound process beside it)' if args.load else ''}; onset due → assistance: "
-          f"p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
-          f"max {lat.max():.1f} ms; stated delays before that: envelope "
-          f"{delay.envelope.delay_s * 1e3:.1f} ms + min_on_s {emg.settings.min_on_s * 1e3:.0f} ms "
-          f"= {stated:.0f} ms")  # fmt: skip
+    print(
+        f"{len(lat)} of {len(onsets)} onsets switched the assistance on"
+        f"{' (CPU-bound process beside it)' if args.load else ''}; onset due → assistance: "
+        f"p50 {np.percentile(lat, 50):.1f} ms, p99 {np.percentile(lat, 99):.1f} ms, "
+        f"max {lat.max():.1f} ms; stated delays before that: envelope "
+        f"{delay.envelope.delay_s * 1e3:.1f} ms + min_on_s {emg.settings.min_on_s * 1e3:.0f} ms "
+        f"= {stated:.0f} ms"
+    )
     for e in events:
         if isinstance(e, SafetyEvent) and (e.latched or e.alarm.value.startswith("source_")):
             print(f"{e.alarm.value} at {e.timestamp_s:.2f}: {e.message}")

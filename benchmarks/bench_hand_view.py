@@ -98,9 +98,11 @@ def main() -> None:
         views.stop_all()
     cost_ms = 1000.0 * np.array(costs_s)
     print(f"machine: {platform.machine()}, Python {platform.python_version()}")
-    print(f"show() at {DISPLAY_HZ:g} Hz, one browser watching, {cost_ms.size} calls:"
-          f" p50 {np.percentile(cost_ms, 50):.3f} ms,"
-          f" p99 {np.percentile(cost_ms, 99):.3f} ms")  # fmt: skip
+    print(
+        f"show() at {DISPLAY_HZ:g} Hz, one browser watching, {cost_ms.size} calls:"
+        f" p50 {np.percentile(cost_ms, 50):.3f} ms,"
+        f" p99 {np.percentile(cost_ms, 99):.3f} ms"
+    )
     print(f"Chromium, software WebGL, 480x360: {fps:.1f} frames/s")
 
 

@@ -101,17 +101,20 @@ def timing(rate_hz: float, kind: str, duration_s: float) -> str:
         loop.run(duration_s)
     t = loop.timing()
     faulted = f", safety: {sup.fault.alarm.value}" if sup.fault else ""
-    return (f"{rate_hz:>6.0f} Hz {kind:<10} thread   periods {t.periods:>6}  lateness p50 "
-            f"{t.p50_s * 1e3:6.3f} ms  p99 {t.p99_s * 1e3:6.3f} ms  max {t.max_s * 1e3:7.3f} ms"
-            f"  missed {t.missed}{faulted}")  # fmt: skip
+    return (
+        f"{rate_hz:>6.0f} Hz {kind:<10} thread   periods {t.periods:>6}  lateness p50 "
+        f"{t.p50_s * 1e3:6.3f} ms  p99 {t.p99_s * 1e3:6.3f} ms  max {t.max_s * 1e3:7.3f} ms"
+        f"  missed {t.missed}{faulted}"
+    )
 
 
 def timing_in_process(rate_hz: float, kind: str, duration_s: float) -> str:
     period = 1.0 / rate_hz
     traj = PassiveTrajectory(period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, period))
-    proc = LoopProcess(LoopSpec(SimulatedGloveConfig(), "rbfnno-ff", setup, traj,
-                                SafetyLimits(), period))  # fmt: skip
+    proc = LoopProcess(
+        LoopSpec(SimulatedGloveConfig(), "rbfnno-ff", setup, traj, SafetyLimits(), period)
+    )
     proc.start()
     with load(kind):
         time.sleep(duration_s)
@@ -119,9 +122,11 @@ def timing_in_process(rate_hz: float, kind: str, duration_s: float) -> str:
     proc.stop()
     t = proc.final_timing
     assert t is not None
-    return (f"{rate_hz:>6.0f} Hz {kind:<10} process  periods {t.periods:>6}  lateness p50 "
-            f"{t.p50_s * 1e3:6.3f} ms  p99 {t.p99_s * 1e3:6.3f} ms  max {t.max_s * 1e3:7.3f} ms"
-            f"  missed {t.missed}")  # fmt: skip
+    return (
+        f"{rate_hz:>6.0f} Hz {kind:<10} process  periods {t.periods:>6}  lateness p50 "
+        f"{t.p50_s * 1e3:6.3f} ms  p99 {t.p99_s * 1e3:6.3f} ms  max {t.max_s * 1e3:7.3f} ms"
+        f"  missed {t.missed}"
+    )
 
 
 def estop_latency(stops: int) -> str:
@@ -167,8 +172,10 @@ def main() -> None:
     parser.add_argument("--loads", default="idle,processes,thread")
     parser.add_argument("--hosts", default="thread,process")
     args = parser.parse_args()
-    print(f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {args.duration:g} s per run")  # fmt: skip
+    print(
+        f"machine: {platform.machine()}, {os.cpu_count()} cores, Python "
+        f"{platform.python_version()}, {args.duration:g} s per run"
+    )
     for rate in (float(r) for r in args.rates.split(",")):
         for kind in args.loads.split(","):
             for host in args.hosts.split(","):

@@ -57,16 +57,24 @@ def main() -> None:
             validate.append(time.perf_counter() - t0)
     ok = np.isfinite(take.angles_rad)
     err = np.degrees(np.sqrt(np.mean((take.angles_rad[ok] - truth[ok]) ** 2)))
-    print(f"take: {args.duration:g} s at {args.rate:g} Hz = {n} frames x 16 markers, "
-          f"{len(data) / 1e6:.2f} MB, 40 occlusions")  # fmt: skip
-    print(f"read_c3d from a file : median {statistics.median(from_file) * 1e3:.1f} ms, "
-          f"min {min(from_file) * 1e3:.1f} ms  (goal < 1000 ms)")  # fmt: skip
+    print(
+        f"take: {args.duration:g} s at {args.rate:g} Hz = {n} frames x 16 markers, "
+        f"{len(data) / 1e6:.2f} MB, 40 occlusions"
+    )
+    print(
+        f"read_c3d from a file : median {statistics.median(from_file) * 1e3:.1f} ms, "
+        f"min {min(from_file) * 1e3:.1f} ms  (goal < 1000 ms)"
+    )
     print(f"read_c3d from bytes  : median {statistics.median(from_bytes) * 1e3:.1f} ms")
     print(f"  of which check_c3d : median {statistics.median(validate) * 1e3:.2f} ms")
-    print(f"result: {len(take.bad)} gaps left, {take.notes[0]}; angle RMS error "
-          f"{err:.2f} deg (0.2 mm noise)")  # fmt: skip
-    print(f"machine: {platform.processor() or platform.machine()}, {platform.system()}, "
-          f"Python {platform.python_version()}, numpy {np.__version__}")  # fmt: skip
+    print(
+        f"result: {len(take.bad)} gaps left, {take.notes[0]}; angle RMS error "
+        f"{err:.2f} deg (0.2 mm noise)"
+    )
+    print(
+        f"machine: {platform.processor() or platform.machine()}, {platform.system()}, "
+        f"Python {platform.python_version()}, numpy {np.__version__}"
+    )
 
 
 if __name__ == "__main__":

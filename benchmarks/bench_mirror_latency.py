@@ -37,15 +37,22 @@ def main() -> None:
     parser.add_argument("--cutoff-hz", type=float, default=4.0)
     args = parser.parse_args()
     name = f"bench-{uuid.uuid4().hex[:8]}"
-    outlet = pylsl.StreamOutlet(pylsl.StreamInfo(name, "FingerAngles", 5, 100.0,
-                                                 pylsl.cf_float32, name))  # fmt: skip
+    outlet = pylsl.StreamOutlet(
+        pylsl.StreamInfo(name, "FingerAngles", 5, 100.0, pylsl.cf_float32, name)
+    )
     flex, ext = table2_arrays()
     traj = PassiveTrajectory(peak_rad=flex * 0.9, period_s=10.0)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, 0.01))
     mapping = MirrorMapping(np.full(5, 2.5), np.full(5, 0.3), flex, ext)
-    spec = LoopSpec(SimulatedGloveConfig(), "rbfnno", setup, traj, SafetyLimits(), 0.01,
-                    mirror=MirrorSpec(LslSourceSpec(name=name), mapping,
-                                      cutoff_hz=args.cutoff_hz))  # fmt: skip
+    spec = LoopSpec(
+        SimulatedGloveConfig(),
+        "rbfnno",
+        setup,
+        traj,
+        SafetyLimits(),
+        0.01,
+        mirror=MirrorSpec(LslSourceSpec(name=name), mapping, cutoff_hz=args.cutoff_hz),
+    )
     proc = LoopProcess(spec)
     proc.start()
     latencies = []
@@ -80,10 +87,12 @@ def main() -> None:
         proc.stop()
     lat = np.array(latencies) * 1e3
     delay_ms = LowPassFilter(args.cutoff_hz).delay_s * 1e3
-    print(f"{len(lat)} of {args.trials} steps seen; LSL sample → setpoint moved: "
-          f"p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, "
-          f"max {lat.max():.2f} ms; the filter's stated delay at {args.cutoff_hz:g} Hz: "
-          f"{delay_ms:.1f} ms (on top, for a slow movement)")  # fmt: skip
+    print(
+        f"{len(lat)} of {args.trials} steps seen; LSL sample → setpoint moved: "
+        f"p50 {np.percentile(lat, 50):.2f} ms, p99 {np.percentile(lat, 99):.2f} ms, "
+        f"max {lat.max():.2f} ms; the filter's stated delay at {args.cutoff_hz:g} Hz: "
+        f"{delay_ms:.1f} ms (on top, for a slow movement)"
+    )
 
 
 if __name__ == "__main__":

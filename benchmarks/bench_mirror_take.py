@@ -54,14 +54,21 @@ def run(period_s: float, fraction: float, seconds: float, seed: int) -> tuple[np
     mcp, pip = grasp(t, period_s)
     healthy = mcp + pip
     neutral = np.percentile(healthy, 1.0, axis=0)
-    mapping = MirrorMapping(healthy.max(axis=0) - neutral, np.zeros(5), flex * fraction,
-                            ext * fraction, healthy_neutral_rad=neutral)  # fmt: skip
+    mapping = MirrorMapping(
+        healthy.max(axis=0) - neutral,
+        np.zeros(5),
+        flex * fraction,
+        ext * fraction,
+        healthy_neutral_rad=neutral,
+    )
     trajectory = RecordedTrajectory(t, mapping.map(healthy), rate_hz=1.0 / DT_S, cutoff_hz=4.0)
-    setup = ControllerSetup(pam_model(plant), desired_samples(trajectory, DT_S),
-                            flexion_rad=flex, extension_rad=ext)  # fmt: skip
+    setup = ControllerSetup(
+        pam_model(plant), desired_samples(trajectory, DT_S), flexion_rad=flex, extension_rad=ext
+    )
     limits = SafetyLimits(flexion_limit_rad=flex, extension_limit_rad=ext)
-    rig = virtual_rig(make_controller("pamdash", setup), trajectory, limits, DT_S, plant=plant,
-                      seed=seed)  # fmt: skip
+    rig = virtual_rig(
+        make_controller("pamdash", setup), trajectory, limits, DT_S, plant=plant, seed=seed
+    )
     rec = _Samples()
     rig.loop.samples.attach(rec)
     rig.loop.warm_up()
@@ -83,12 +90,15 @@ def main() -> None:
     periods = [float(p) for p in args.periods.split(",")]
     fractions = [float(f) for f in args.fractions.split(",")]
     cases = list(itertools.product(periods, fractions))
-    print(f"{'period s':>8} {'range':>6}  RMSE rad ({', '.join(FINGERS)})"
-          f"   chamber A at 180 kPa")  # fmt: skip
+    print(f"{'period s':>8} {'range':>6}  RMSE rad ({', '.join(FINGERS)})   chamber A at 180 kPa")
     for period, fraction in tqdm(cases, desc="takes", unit="take"):
         rmse, cap = run(period, fraction, args.seconds, args.seed)
-        tqdm.write(f"{period:8.1f} {fraction:6.2f}  " + " ".join(f"{x:.3f}" for x in rmse)
-                   + "   " + " ".join(f"{x:4.0%}" for x in cap))  # fmt: skip
+        tqdm.write(
+            f"{period:8.1f} {fraction:6.2f}  "
+            + " ".join(f"{x:.3f}" for x in rmse)
+            + "   "
+            + " ".join(f"{x:4.0%}" for x in cap)
+        )
 
 
 if __name__ == "__main__":

@@ -174,8 +174,9 @@ async def _phase(
     )
     timed: list[Timed] = [*(await asyncio.gather(*loads)), Timed(), Timed()]
     reads, flood = timed[:2]
-    return Overload(name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads,
-                    flood)  # fmt: skip
+    return Overload(
+        name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads, flood
+    )
 
 
 def main() -> None:
@@ -192,9 +193,11 @@ def main() -> None:
         help="the server's per-address limit, requests/s (0: off)",
     )
     args = parser.parse_args()
-    print(f"{machine()}; {args.viewers} viewers, {args.rate:g} GET/s, {args.flooders} "
-          f"flooders ({args.body_mb:g} MB bodies, bogus logins), rate limit "
-          f"{args.rate_limit:g}/s per address")  # fmt: skip
+    print(
+        f"{machine()}; {args.viewers} viewers, {args.rate:g} GET/s, {args.flooders} "
+        f"flooders ({args.body_mb:g} MB bodies, bogus logins), rate limit "
+        f"{args.rate_limit:g}/s per address"
+    )
     spawn = mp.get_context("spawn")
     with (
         server(rate_limit_per_s=args.rate_limit) as srv,

@@ -137,12 +137,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0] if __doc__ else None)
     parser.add_argument("--duration", type=float, default=10.0, help="seconds (default 10)")
     parser.add_argument("--rate", type=float, default=1000.0, help="frames/s (default 1000)")
-    parser.add_argument("--in-process", action="store_true",
-                        help="run the emulator in a thread of this process")  # fmt: skip
+    parser.add_argument(
+        "--in-process", action="store_true", help="run the emulator in a thread of this process"
+    )
     args = parser.parse_args()
 
-    print(f"machine: {platform.platform()}, {os.cpu_count()} cores, "
-          f"Python {platform.python_version()}")  # fmt: skip
+    print(
+        f"machine: {platform.platform()}, {os.cpu_count()} cores, "
+        f"Python {platform.python_version()}"
+    )
     where = "a thread of this process" if args.in_process else "its own process"
     print(f"emulator at {args.rate:g} Hz in {where}; {args.duration:g} s, one COMMAND per read")
     emulator = emulator_thread if args.in_process else emulator_process
@@ -156,9 +159,11 @@ def main() -> None:
         f"reads: {r['reads']:.0f}, of which {r['batched_reads']:.0f} returned the newest of "
         "several frames"
     )
-    print(f"command -> acknowledging frame latency over {r['latencies']:.0f} commands: "
-          f"p50 {r['latency_p50_ms']:.3f} ms, p99 {r['latency_p99_ms']:.3f} ms, "
-          f"max {r['latency_max_ms']:.3f} ms")  # fmt: skip
+    print(
+        f"command -> acknowledging frame latency over {r['latencies']:.0f} commands: "
+        f"p50 {r['latency_p50_ms']:.3f} ms, p99 {r['latency_p99_ms']:.3f} ms, "
+        f"max {r['latency_max_ms']:.3f} ms"
+    )
 
 
 if __name__ == "__main__":

@@ -32,8 +32,14 @@ def _chunk(run_id: int, k: int) -> SampleChunk:
     rng = np.random.default_rng(k)
     t = np.arange(100) / 100.0 + k
     block = SampleBlock(t, {name: rng.normal(0.5, 0.1, (100, 5)) for name, _ in CHANNELS})
-    return SampleChunk(run_id=run_id, first_sequence=100 * k, count=100, t_first_s=t[0],
-                       t_last_s=t[-1], payload=encode(block))  # fmt: skip
+    return SampleChunk(
+        run_id=run_id,
+        first_sequence=100 * k,
+        count=100,
+        t_first_s=t[0],
+        t_last_s=t[-1],
+        payload=encode(block),
+    )
 
 
 def measure(mode: str, directory: Path) -> tuple[float, float, float, float]:
@@ -52,9 +58,13 @@ def measure(mode: str, directory: Path) -> tuple[float, float, float, float]:
     chunk_ms: list[float] = []
     audit_ms: list[float] = []
     for k in range(COMMITS):
-        for times, row in ((chunk_ms, _chunk(run_id, k)),
-                           (audit_ms, AuditEntry(username="bench", action="read",
-                                                 resource="patient", detail=str(k)))):  # fmt: skip
+        for times, row in (
+            (chunk_ms, _chunk(run_id, k)),
+            (
+                audit_ms,
+                AuditEntry(username="bench", action="read", resource="patient", detail=str(k)),
+            ),
+        ):
             t0 = time.perf_counter()
             with Session(engine) as db, db.begin():
                 db.add(row)

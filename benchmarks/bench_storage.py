@@ -52,26 +52,40 @@ def main() -> None:
                 block = SampleBlock(run.t_s[rows], {k: v[rows] for k, v in channels.items()})
                 data = encode(block)
                 payload += len(data)
-                session.add(SampleChunk(run_id=run_id, first_sequence=first + 1,
-                                        count=rows.stop - rows.start, t_first_s=run.t_s[rows][0],
-                                        t_last_s=run.t_s[rows][-1], payload=data))  # fmt: skip
+                session.add(
+                    SampleChunk(
+                        run_id=run_id,
+                        first_sequence=first + 1,
+                        count=rows.stop - rows.start,
+                        t_first_s=run.t_s[rows][0],
+                        t_last_s=run.t_s[rows][-1],
+                        payload=data,
+                    )
+                )
         engine.dispose()
         plain = Path(tmp) / "rows.db"
         with sqlite3.connect(plain) as db:
-            db.execute("CREATE TABLE sample (t_s REAL, finger INTEGER, desired_rad REAL, "
-                       "measured_rad REAL, command_a_kpa REAL, command_b_kpa REAL, "
-                       "pressure_a_kpa REAL, pressure_b_kpa REAL)")  # fmt: skip
+            db.execute(
+                "CREATE TABLE sample (t_s REAL, finger INTEGER, desired_rad REAL, "
+                "measured_rad REAL, command_a_kpa REAL, command_b_kpa REAL, "
+                "pressure_a_kpa REAL, pressure_b_kpa REAL)"
+            )
             cols = [channels[k] for k in channels]
             db.executemany(
                 "INSERT INTO sample VALUES (?, ?, ?, ?, ?, ?, ?, ?)",
-                ((float(run.t_s[i]), f, *(float(c[i, f]) for c in cols))
-                 for i in range(n) for f in range(5)),
-            )  # fmt: skip
+                (
+                    (float(run.t_s[i]), f, *(float(c[i, f]) for c in cols))
+                    for i in range(n)
+                    for f in range(5)
+                ),
+            )
         chunk_bytes = os.path.getsize(chunked)
         row_bytes = os.path.getsize(plain)
     print(f"one session-hour: {n} samples × 5 fingers × 6 channels at {RATE_HZ} Hz")
-    print(f"compressed chunks: {payload / 1e6:.2f} MB of payload, {chunk_bytes / 1e6:.2f} MB "
-          f"SQLite file")  # fmt: skip
+    print(
+        f"compressed chunks: {payload / 1e6:.2f} MB of payload, {chunk_bytes / 1e6:.2f} MB "
+        f"SQLite file"
+    )
     print(f"row per sample and finger: {row_bytes / 1e6:.1f} MB SQLite file")
     print(f"ratio rows / chunks (files): {row_bytes / chunk_bytes:.1f}×")
 

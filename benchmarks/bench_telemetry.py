@@ -272,8 +272,9 @@ class ViewerLog:
     """The close code if the server closed the stream before the end of the phase."""
 
 
-async def _viewer(url: str, headers: dict[str, str], ready: asyncio.Event,
-                  window: list[float], log: ViewerLog) -> None:  # fmt: skip
+async def _viewer(
+    url: str, headers: dict[str, str], ready: asyncio.Event, window: list[float], log: ViewerLog
+) -> None:
     async with websockets.connect(url, additional_headers=headers, max_queue=None) as ws:
         ready.set()
         while True:

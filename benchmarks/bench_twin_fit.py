@@ -46,11 +46,15 @@ def main() -> None:
         t0, c0 = time.perf_counter(), time.process_time()
         assert pamdash(argv) == 0
         total, cpu = time.perf_counter() - t0, time.process_time() - c0
-        print(f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python "
-              f"{platform.python_version()}, load average {load:.1f} at the start")  # fmt: skip
+        print(
+            f"machine: {platform.machine()}, {os.cpu_count()} CPUs, Python "
+            f"{platform.python_version()}, load average {load:.1f} at the start"
+        )
         print(f"read {samples.stat().st_size / 1e6:.1f} MB CSV: {read_s:.2f} s")
-        print(f"pamdash twin fit, end to end: {total:.1f} s wall (goal < 60 s), {cpu:.1f} s CPU "
-              "over all threads")  # fmt: skip
+        print(
+            f"pamdash twin fit, end to end: {total:.1f} s wall (goal < 60 s), {cpu:.1f} s CPU "
+            "over all threads"
+        )
 
 
 if __name__ == "__main__":

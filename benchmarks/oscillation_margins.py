@@ -65,8 +65,10 @@ def largest_window_rms(run: TrackingRun, dt_s: float) -> tuple[FloatArray, Float
 def family(hands: int, duration_s: float) -> None:
     """pamdash's controller on ``hands`` hands of the robustness family, supervised."""
     rng = np.random.default_rng(0)
-    print(f"{platform.node()}, {time.strftime('%Y-%m-%d')}: pamdash on {hands} hands of the "
-          f"robustness family, passive protocol, {duration_s:g} s each, supervised")  # fmt: skip
+    print(
+        f"{platform.node()}, {time.strftime('%Y-%m-%d')}: pamdash on {hands} hands of the "
+        f"robustness family, passive protocol, {duration_s:g} s each, supervised"
+    )
     latched_hands = 0
     for k in range(hands):
         plant = varied_plant(PlantConfig.paper_twin(), rng)
@@ -77,12 +79,16 @@ def family(hands: int, duration_s: float) -> None:
         latched = [e for _, e in result.alarms if e.latched]
         latched_hands += bool(latched)
         run = result.run
-        past = np.maximum(run.true_angle_rad - run.desired_rad.max(axis=0),
-                          run.desired_rad.min(axis=0) - run.true_angle_rad).max()  # fmt: skip
-        print(f"  hand {k:>2}: error {error.max():.4f} rad, chamber A {pressure[:, 0].max():.2f} "
-              f"kPa, B {pressure[:, 1].max():.2f} kPa; true angle past the prescription "
-              f"{max(past, 0.0):.3f} rad; events {len(result.alarms)} {kinds}"
-              f"{'; LATCHED ' + latched[0].message if latched else ''}")  # fmt: skip
+        past = np.maximum(
+            run.true_angle_rad - run.desired_rad.max(axis=0),
+            run.desired_rad.min(axis=0) - run.true_angle_rad,
+        ).max()
+        print(
+            f"  hand {k:>2}: error {error.max():.4f} rad, chamber A {pressure[:, 0].max():.2f} "
+            f"kPa, B {pressure[:, 1].max():.2f} kPa; true angle past the prescription "
+            f"{max(past, 0.0):.3f} rad; events {len(result.alarms)} {kinds}"
+            f"{'; LATCHED ' + latched[0].message if latched else ''}"
+        )
     print(f"hands with a latched alarm: {latched_hands} of {hands}")
 
 
@@ -96,9 +102,11 @@ def main() -> None:
         family(args.family, args.duration)
         return
     limits = SafetyLimits()
-    print(f"{platform.node()}, {time.strftime('%Y-%m-%d')}: passive protocol (25 s cycle), "
-          f"{args.duration:g} s, supervised; thresholds {limits.oscillation_error_rad:g} rad, "
-          f"{limits.oscillation_pressure_kpa:g} kPa")  # fmt: skip
+    print(
+        f"{platform.node()}, {time.strftime('%Y-%m-%d')}: passive protocol (25 s cycle), "
+        f"{args.duration:g} s, supervised; thresholds {limits.oscillation_error_rad:g} rad, "
+        f"{limits.oscillation_pressure_kpa:g} kPa"
+    )
     for label in args.controller or list(RUNS):
         name, settings = RUNS[label]
         experiment = TrackingExperiment(
@@ -110,16 +118,22 @@ def main() -> None:
         latched = [(t, e) for t, e in result.alarms if e.latched]
         first = f"{latched[0][1].alarm.value} at {latched[0][0]:.2f} s" if latched else "none"
         print(f"\n{label}: loop {result.run.wall_s:.1f} s wall; latched: {first}")
-        print(f"  largest 1.5 s RMS above 1 Hz, supervised (to the end, vented or not): "
-              f"error {error.max():.4f} rad ({FINGERS[int(error.argmax())]}), "
-              f"chamber A {pressure[:, 0].max():.2f} kPa, "
-              f"B {pressure[:, 1].max():.2f} kPa")  # fmt: skip
-        print(f"  the same, unsupervised (compiled bench): error {free_error.max():.4f} rad, "
-              f"chamber A {free_pressure[:, 0].max():.2f} kPa, "
-              f"B {free_pressure[:, 1].max():.2f} kPa")  # fmt: skip
+        print(
+            f"  largest 1.5 s RMS above 1 Hz, supervised (to the end, vented or not): "
+            f"error {error.max():.4f} rad ({FINGERS[int(error.argmax())]}), "
+            f"chamber A {pressure[:, 0].max():.2f} kPa, "
+            f"B {pressure[:, 1].max():.2f} kPa"
+        )
+        print(
+            f"  the same, unsupervised (compiled bench): error {free_error.max():.4f} rad, "
+            f"chamber A {free_pressure[:, 0].max():.2f} kPa, "
+            f"B {free_pressure[:, 1].max():.2f} kPa"
+        )
         for i, finger in enumerate(FINGERS):
-            print(f"  {finger:<7} error {error[i]:.4f} rad  A {pressure[i, 0]:6.2f} kPa  "
-                  f"B {pressure[i, 1]:6.2f} kPa")  # fmt: skip
+            print(
+                f"  {finger:<7} error {error[i]:.4f} rad  A {pressure[i, 0]:6.2f} kPa  "
+                f"B {pressure[i, 1]:6.2f} kPa"
+            )
         for t, e in result.alarms[:8]:
             print(f"  {t:8.2f} s {e.alarm.value:<16} {e.message}")
 

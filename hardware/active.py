@@ -168,8 +168,11 @@ def min_jerk(tau: float) -> float:
 def min_jerk3(tau: float) -> tuple[float, float, float]:
     """The blend and its first two τ-derivatives."""
     t = min(max(tau, 0.0), 1.0)
-    return (t**3 * (10.0 - 15.0 * t + 6.0 * t * t), 30.0 * t * t * (1.0 - t) ** 2,
-            60.0 * t * (1.0 - t) * (1.0 - 2.0 * t))  # fmt: skip
+    return (
+        t**3 * (10.0 - 15.0 * t + 6.0 * t * t),
+        30.0 * t * t * (1.0 - t) ** 2,
+        60.0 * t * (1.0 - t) * (1.0 - 2.0 * t),
+    )
 
 
 class ActiveTrajectory(Trajectory):
@@ -236,8 +239,15 @@ class ActiveTrajectory(Trajectory):
 
     def status(self) -> ActiveStatus:
         ratio = None if self.intent is None or not self.intent.ready else self.intent.ratio
-        return ActiveStatus(self.phase, self.repetitions, self.successes, self.level.copy(),
-                            self.target.copy(), ratio, self.last)  # fmt: skip
+        return ActiveStatus(
+            self.phase,
+            self.repetitions,
+            self.successes,
+            self.level.copy(),
+            self.target.copy(),
+            ratio,
+            self.last,
+        )
 
     # -- input ----------------------------------------------------------------------
 
@@ -358,9 +368,17 @@ class ActiveTrajectory(Trajectory):
         nxt = np.where(self.trained, learnt, 0.0)
         self.repetitions += 1
         self.successes += int(np.all(ok))
-        self.last = RepetitionResult(self.repetitions, self.level.copy(), nxt, reached,
-                                     self.target.copy(), short, ok, self._initiated,
-                                     now - self._t0)  # fmt: skip
+        self.last = RepetitionResult(
+            self.repetitions,
+            self.level.copy(),
+            nxt,
+            reached,
+            self.target.copy(),
+            short,
+            ok,
+            self._initiated,
+            now - self._t0,
+        )
         self.level = nxt
 
     def _advance(self, now: float) -> None:

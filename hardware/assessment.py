@@ -123,8 +123,14 @@ class _ActiveRange(_Phase):
 class _PassiveRange(_Phase):
     """Chamber A's ramp, a vented pause, chamber B's ramp; each finger to its plateau."""
 
-    def __init__(self, dt: float, max_a_kpa: float, max_b_kpa: float,
-                 supervisor: SafetySupervisor, outcome: AssessmentOutcome) -> None:  # fmt: skip
+    def __init__(
+        self,
+        dt: float,
+        max_a_kpa: float,
+        max_b_kpa: float,
+        supervisor: SafetySupervisor,
+        outcome: AssessmentOutcome,
+    ) -> None:
         self.dt = dt
         self.tops = (max_a_kpa, max_b_kpa)
         self.rises = (PASSIVE_RISE_A_KPA_S, PASSIVE_RISE_B_KPA_S)
@@ -174,17 +180,20 @@ class _PassiveRange(_Phase):
             self.settle_until = t + PASSIVE_SETTLE_S
             return ProtocolStep(ZEROS, ZEROS)
         rise = self.rises[self.chamber] * self.dt
-        self.pressure = np.where(self.done, 0.0, np.minimum(self.pressure + rise,
-                                                            self.tops[self.chamber]))  # fmt: skip
+        self.pressure = np.where(
+            self.done, 0.0, np.minimum(self.pressure + rise, self.tops[self.chamber])
+        )
         a, b = (self.pressure, ZEROS) if self.chamber == 0 else (ZEROS, self.pressure)
         return ProtocolStep(a, b, intent=RELAX)
 
     def _finish(self) -> None:
         flex, ext = (np.clip(r, 0.0, None) for r in self.reach)
-        self.outcome.passive_flexion_rad = [None if self.resisted[i] else float(flex[i])
-                                            for i in range(N_FINGERS)]  # fmt: skip
-        self.outcome.passive_extension_rad = [None if self.resisted[i] else float(ext[i])
-                                              for i in range(N_FINGERS)]  # fmt: skip
+        self.outcome.passive_flexion_rad = [
+            None if self.resisted[i] else float(flex[i]) for i in range(N_FINGERS)
+        ]
+        self.outcome.passive_extension_rad = [
+            None if self.resisted[i] else float(ext[i]) for i in range(N_FINGERS)
+        ]
         self.outcome.notes += [
             f"{FINGERS[i]}: pushed against the glove in the passive test; no passive range"
             for i in np.flatnonzero(self.resisted)
@@ -192,9 +201,17 @@ class _PassiveRange(_Phase):
 
 
 class _Resistance(_Phase):
-    def __init__(self, dt: float, plan: StretchPlan, tested: np.ndarray, controller: str,
-                 setup: ControllerSetup, model: PamModel, supervisor: SafetySupervisor,
-                 outcome: AssessmentOutcome) -> None:  # fmt: skip
+    def __init__(
+        self,
+        dt: float,
+        plan: StretchPlan,
+        tested: np.ndarray,
+        controller: str,
+        setup: ControllerSetup,
+        model: PamModel,
+        supervisor: SafetySupervisor,
+        outcome: AssessmentOutcome,
+    ) -> None:
         self.dt = dt
         self.plan = plan
         self.tested = tested
@@ -231,28 +248,43 @@ class _Resistance(_Phase):
         self.angle[k] = angles
         self.pressure[k] = frame.pressures_kpa
         self.resisted |= self.supervisor.yielding
-        pa, pb = self.controller.step(angles, self.velocity, p.angle_rad[k], p.velocity_rad_s[k],
-                                      p.acceleration_rad_s2[k], self.dt)  # fmt: skip
+        pa, pb = self.controller.step(
+            angles,
+            self.velocity,
+            p.angle_rad[k],
+            p.velocity_rad_s[k],
+            p.acceleration_rad_s2[k],
+            self.dt,
+        )
         off = ~self.tested
         desired = np.where(off, np.nan, p.angle_rad[k])
         return ProtocolStep(np.where(off, 0.0, pa), np.where(off, 0.0, pb), desired, RELAX)
 
     def _finish(self) -> None:
         p = self.plan
-        index = resistance_index(self.model, self.dt, self.angle, self.pressure[:, :, 0],
-                                 self.pressure[:, :, 1], p.slow, p.fast)  # fmt: skip
+        index = resistance_index(
+            self.model,
+            self.dt,
+            self.angle,
+            self.pressure[:, :, 0],
+            self.pressure[:, :, 1],
+            p.slow,
+            p.fast,
+        )
         out: list[ResistanceIndex | None] = []
         for i in range(N_FINGERS):
             if not self.tested[i]:
                 out.append(None)
             elif self.resisted[i]:
                 out.append(None)
-                self.outcome.notes.append(f"{FINGERS[i]}: pushed against the glove in the "
-                                          "resistance test; no index")  # fmt: skip
+                self.outcome.notes.append(
+                    f"{FINGERS[i]}: pushed against the glove in the resistance test; no index"
+                )
             else:
                 if index[i] is None:
-                    self.outcome.notes.append(f"{FINGERS[i]}: did not follow the stretch at "
-                                              "two distinct speeds; no index")  # fmt: skip
+                    self.outcome.notes.append(
+                        f"{FINGERS[i]}: did not follow the stretch at two distinct speeds; no index"
+                    )
                 out.append(index[i])
         self.outcome.resistance = out
 
@@ -317,12 +349,20 @@ class AssessmentProtocol(Protocol):
             if t == "active_range":
                 phases.append(_ActiveRange(self.dt, self.outcome))
             elif t == "passive_range":
-                phases.append(_PassiveRange(self.dt, *self.passive_tops, supervisor,
-                                            self.outcome))  # fmt: skip
+                phases.append(_PassiveRange(self.dt, *self.passive_tops, supervisor, self.outcome))
             else:
-                phases.append(_Resistance(self.dt, self.plan, self.resistance_fingers,
-                                          self.controller, self.setup, self.model, supervisor,
-                                          self.outcome))  # fmt: skip
+                phases.append(
+                    _Resistance(
+                        self.dt,
+                        self.plan,
+                        self.resistance_fingers,
+                        self.controller,
+                        self.setup,
+                        self.model,
+                        supervisor,
+                        self.outcome,
+                    )
+                )
         self._phases = phases
         self._relaxed = [Instruction(t) for t in self.tests]
 
@@ -351,9 +391,11 @@ def assessment_limits(flexion_rad: FloatArray, extension_rad: FloatArray) -> Saf
     """The supervisor's limits for an assessment: the confirmed range plus
     :data:`PASSIVE_MARGIN_RAD`, and yielding to a patient who pushes against the glove."""
     margin = PASSIVE_MARGIN_RAD
-    return SafetyLimits(flexion_limit_rad=np.asarray(flexion_rad) + margin,
-                        extension_limit_rad=np.asarray(extension_rad) + margin,
-                        yield_to_push=True)  # fmt: skip
+    return SafetyLimits(
+        flexion_limit_rad=np.asarray(flexion_rad) + margin,
+        extension_limit_rad=np.asarray(extension_rad) + margin,
+        yield_to_push=True,
+    )
 
 
 def make_assessment(
@@ -373,16 +415,23 @@ def make_assessment(
     flex = np.asarray(flexion_rad, dtype=np.float64)
     tested = np.asarray(resistance_fingers, dtype=bool)
     plan = stretch_plan(np.where(tested, flex, 0.0))
-    setup = ControllerSetup(model, np.stack([plan.angle_rad, plan.velocity_rad_s], axis=2),
-                            nodes=nodes, seed=seed, flexion_rad=flex,
-                            extension_rad=np.asarray(extension_rad))  # fmt: skip
-    protocol = AssessmentProtocol(tests, flex, tested, controller, setup, model,
-                                  passive_max_a_kpa, passive_max_b_kpa)  # fmt: skip
+    setup = ControllerSetup(
+        model,
+        np.stack([plan.angle_rad, plan.velocity_rad_s], axis=2),
+        nodes=nodes,
+        seed=seed,
+        flexion_rad=flex,
+        extension_rad=np.asarray(extension_rad),
+    )
+    protocol = AssessmentProtocol(
+        tests, flex, tested, controller, setup, model, passive_max_a_kpa, passive_max_b_kpa
+    )
     return protocol, setup, assessment_limits(flex, extension_rad)
 
 
-def run_assessment(driver: GloveDriver, supervisor: SafetySupervisor,
-                   protocol: AssessmentProtocol, clock: Clock) -> AssessmentOutcome:  # fmt: skip
+def run_assessment(
+    driver: GloveDriver, supervisor: SafetySupervisor, protocol: AssessmentProtocol, clock: Clock
+) -> AssessmentOutcome:
     """Run ``protocol`` on ``driver`` (connected) in this thread, stopping at a fault.
 
     Raises:

@@ -51,8 +51,9 @@ class FingerFlexCalibration(BaseModel):
             raise ValueError(f"need at least {degree + 1} (raw, angle) points for degree {degree}")
         poly = Polynomial.fit(r, a, degree).convert()
         coef = [float(c) for c in poly.coef] + [0.0] * (degree + 1 - poly.coef.size)
-        return FingerFlexCalibration(coefficients=coef, raw_min=float(r.min()),
-                                     raw_max=float(r.max()))  # fmt: skip
+        return FingerFlexCalibration(
+            coefficients=coef, raw_min=float(r.min()), raw_max=float(r.max())
+        )
 
     def angle(self, raw: FloatArray | float) -> FloatArray:
         return np.asarray(Polynomial(self.coefficients)(np.asarray(raw, dtype=np.float64)))
@@ -84,8 +85,11 @@ class FlexCalibration(BaseModel):
         return out
 
     @staticmethod
-    def linear(counts_per_rad: float = 1000.0, zero_counts: float = 1000.0,
-               span_rad: tuple[float, float] = (-1.0, 2.5)) -> FlexCalibration:  # fmt: skip
+    def linear(
+        counts_per_rad: float = 1000.0,
+        zero_counts: float = 1000.0,
+        span_rad: tuple[float, float] = (-1.0, 2.5),
+    ) -> FlexCalibration:
         """A two-point line for every finger (the emulator's default sensor)."""
         raw = np.array([zero_counts + counts_per_rad * s for s in span_rad])
         f = FingerFlexCalibration.fit(raw, np.array(span_rad))
@@ -97,10 +101,12 @@ class RangeOfMotion(BaseModel):
 
     model_config = _STRICT
 
-    flexion_rad: Annotated[list[Annotated[float, Field(ge=0.0, le=2.5)]],
-                           Field(min_length=5, max_length=5)]  # fmt: skip
-    extension_rad: Annotated[list[Annotated[float, Field(ge=0.0, le=1.0)]],
-                             Field(min_length=5, max_length=5)]  # fmt: skip
+    flexion_rad: Annotated[
+        list[Annotated[float, Field(ge=0.0, le=2.5)]], Field(min_length=5, max_length=5)
+    ]
+    extension_rad: Annotated[
+        list[Annotated[float, Field(ge=0.0, le=1.0)]], Field(min_length=5, max_length=5)
+    ]
 
     def as_dict(self) -> dict[str, dict[str, float]]:
         return {

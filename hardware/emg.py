@@ -53,8 +53,9 @@ def find_emg_stream(spec: EmgSourceSpec) -> Any:
     import pylsl  # type: ignore[import-untyped]  # noqa: PLC0415
 
     try:
-        info = resolve_lsl_stream(name=spec.name, stream_type=spec.stream_type,
-                                  timeout_s=spec.timeout_s)  # fmt: skip
+        info = resolve_lsl_stream(
+            name=spec.name, stream_type=spec.stream_type, timeout_s=spec.timeout_s
+        )
     except ParameterError as exc:
         raise EmgStreamError("name" if exc.field == "name" else "stream_type", str(exc)) from None
     except SourceError as exc:

@@ -95,8 +95,10 @@ class _InverseFlex:
 
     def counts(self, angles_rad: FloatArray) -> tuple[int, ...]:
         """Raw readings of five angles, rad; clamped to the calibrated range, as ``raw()``."""
-        raw = [np.interp(a, grid, table) for a, (grid, table) in zip(angles_rad, self._tables,
-                                                                      strict=True)]  # fmt: skip
+        raw = [
+            np.interp(a, grid, table)
+            for a, (grid, table) in zip(angles_rad, self._tables, strict=True)
+        ]
         # A dropped-out sensor (NaN) reads the ADC's rail, far off any calibration.
         counts = np.nan_to_num(np.rint(raw), nan=_COUNTS_MAX)
         return tuple(int(c) for c in np.clip(counts, 0, _COUNTS_MAX))

@@ -90,8 +90,9 @@ class StartupIdentification:
         if self._k < self.periods:
             return None
         bias = float(self.schedule.command_b_kpa[0, 0])
-        self.result = fit_hand_model(self.model, self.schedule, self._measured, self._sent_a,
-                                     self._sent_b, bias)  # fmt: skip
+        self.result = fit_hand_model(
+            self.model, self.schedule, self._measured, self._sent_a, self._sent_b, bias
+        )
         if self.on_result is not None:
             self.on_result(self.result)
         return self.build(self.result)

@@ -89,8 +89,9 @@ def record_protocol(
             is vented), or the glove stopped answering.
     """
     dt = float(schedule.t_s[1] - schedule.t_s[0])
-    run = ProtocolRun(driver, ExcitationProtocol(schedule), supervisor, dt, clock,
-                      stop_on_fault=True)  # fmt: skip
+    run = ProtocolRun(
+        driver, ExcitationProtocol(schedule), supervisor, dt, clock, stop_on_fault=True
+    )
     collect = _Collector(progress, max(round(1.0 / dt), 1))
     run.samples.attach(collect)
     try:

@@ -255,10 +255,18 @@ class PeriodicLoop(ABC):
                 self.supervisor.start_watchdog()
             k += 1
 
-    def _publish(self, t_s: float, desired: FloatArray, angles: FloatArray, pressures: FloatArray,
-                 cmd: SupervisedCommand | None, late_s: float, tracking: bool = True,
-                 progress: float | None = None,
-                 instruction: Instruction | None = None) -> LoopSample:  # fmt: skip
+    def _publish(
+        self,
+        t_s: float,
+        desired: FloatArray,
+        angles: FloatArray,
+        pressures: FloatArray,
+        cmd: SupervisedCommand | None,
+        late_s: float,
+        tracking: bool = True,
+        progress: float | None = None,
+        instruction: Instruction | None = None,
+    ) -> LoopSample:
         zeros = np.zeros(N_FINGERS)
         self._sequence += 1
         sample = LoopSample(
@@ -394,8 +402,7 @@ class ControlLoop(PeriodicLoop):
         if not self._have_previous:
             self._previous[:] = finite
             self._have_previous = True
-        estimate_velocity(finite, self._previous, self._velocity, self.period_s,
-                          VELOCITY_FILTER_S)  # fmt: skip
+        estimate_velocity(finite, self._previous, self._velocity, self.period_s, VELOCITY_FILTER_S)
         if active is not None:
             # The setpoint of the next period follows from this frame (intention, scoring).
             active.observe(angles, frame.pressures_kpa)
@@ -403,16 +410,18 @@ class ControlLoop(PeriodicLoop):
             if active.restart:  # a movement begins: what the controller learnt waiting goes
                 active.restart = False
                 self.controller.reset()
-        pa, pb = self.controller.step(angles, self._velocity, desired, desired_vel, desired_acc,
-                                      self.period_s)  # fmt: skip
+        pa, pb = self.controller.step(
+            angles, self._velocity, desired, desired_vel, desired_acc, self.period_s
+        )
         if active is not None:
             # Assist as needed: the glove's chambers under the ceilings of the assistance
             # level; the supervisor checks what is sent, as for every mode.
             pa = np.minimum(pa, active.limit_a_kpa)
             pb = np.minimum(pb, active.limit_b_kpa)
         sent = sup.command(pa, pb, angles, np.asarray(frame.pressures_kpa))
-        return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
-                             progress=self._progress())  # fmt: skip
+        return self._publish(
+            t_s, desired, angles, frame.pressures_kpa, sent, late_s, progress=self._progress()
+        )
 
     def _read(self, t_s: float, desired: FloatArray, late_s: float) -> SensorFrame | LoopSample:
         """This period's frame; if the glove does not answer, the link is lost (the
@@ -421,8 +430,9 @@ class ControlLoop(PeriodicLoop):
             return self.driver.read_frame()
         except HardwareError as exc:
             self.supervisor.link_lost(str(exc))
-            return self._publish(t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)),
-                                 None, late_s)  # fmt: skip
+            return self._publish(
+                t_s, desired, np.full(N_FINGERS, np.nan), np.zeros((N_FINGERS, 2)), None, late_s
+            )
 
     def _tick_paused(self, k: int, t_s: float, late_s: float) -> LoopSample:
         sup = self.supervisor
@@ -440,8 +450,15 @@ class ControlLoop(PeriodicLoop):
         self._have_previous = False
         if self.startup is not None:
             self.startup.restart()
-        return self._publish(t_s, desired, np.asarray(frame.angles_rad), frame.pressures_kpa, None,
-                             late_s, progress=self._progress())  # fmt: skip
+        return self._publish(
+            t_s,
+            desired,
+            np.asarray(frame.angles_rad),
+            frame.pressures_kpa,
+            None,
+            late_s,
+            progress=self._progress(),
+        )
 
     def _tick_identifying(self, k: int, t_s: float, late_s: float) -> LoopSample:
         """A period of the start-up identification: its protocol's pressures through the
@@ -463,8 +480,9 @@ class ControlLoop(PeriodicLoop):
         if identified is not None:
             self.controller = identified
             self._have_previous = False
-        return self._publish(t_s, desired, angles, frame.pressures_kpa, sent, late_s,
-                             tracking=False)  # fmt: skip
+        return self._publish(
+            t_s, desired, angles, frame.pressures_kpa, sent, late_s, tracking=False
+        )
 
     def _progress(self) -> float | None:
         if not math.isfinite(self._end_s):

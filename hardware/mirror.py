@@ -97,8 +97,9 @@ def open_source(spec: LslSourceSpec | GloveSourceSpec) -> AngleSource:
         HardwareError: (``SourceError``) it cannot be found or has the wrong layout.
     """
     if isinstance(spec, LslSourceSpec):
-        return LslAngleSource(name=spec.name, stream_type=spec.stream_type,
-                              timeout_s=spec.timeout_s)  # fmt: skip
+        return LslAngleSource(
+            name=spec.name, stream_type=spec.stream_type, timeout_s=spec.timeout_s
+        )
     return GloveAngleSource(make_driver(spec.driver))
 
 
@@ -182,8 +183,9 @@ class MirrorTrajectory(Trajectory):
         if self.state == "live" and silent > pol.hold_after_s:
             self.state = "hold"
             self._target = self._setpoint.copy()
-            self.notify(Alarm.SOURCE_HOLD,
-                        f"no sample from the healthy hand for {silent:.2f} s: holding")  # fmt: skip
+            self.notify(
+                Alarm.SOURCE_HOLD, f"no sample from the healthy hand for {silent:.2f} s: holding"
+            )
         if self.state == "hold" and silent > pol.ramp_after_s:
             self.state = "ramp"
             self._ramp_from = self._setpoint.copy()
@@ -211,8 +213,9 @@ class MirrorTrajectory(Trajectory):
         self._last_eval = now
         self._take_in(now)
         self._follow_policy(now)
-        step = np.clip(self._target - self._setpoint, -self.max_rate_rad_s * dt,
-                       self.max_rate_rad_s * dt)  # fmt: skip
+        step = np.clip(
+            self._target - self._setpoint, -self.max_rate_rad_s * dt, self.max_rate_rad_s * dt
+        )
         self._setpoint = self._setpoint + step
         # Acceleration is taken as zero: differentiating a live signal twice amplifies
         # its noise into the controller's Eq. (36) feed-forward term.

@@ -58,10 +58,20 @@ RING_MEAN, RING_MS, RING_HALVES, RING_FIRST, RING_LAST = range(5)
 
 
 @njit(cache=True)
-def _detector_step(coef: FloatArray, thresholds: FloatArray, state: FloatArray, delays: FloatArray,
-                   ring: FloatArray, counters: np.ndarray, x: FloatArray,
-                   block_len: int, max_half_period: float, tripped: np.ndarray,
-                   rms: FloatArray, half_period: FloatArray) -> bool:  # fmt: skip
+def _detector_step(
+    coef: FloatArray,
+    thresholds: FloatArray,
+    state: FloatArray,
+    delays: FloatArray,
+    ring: FloatArray,
+    counters: np.ndarray,
+    x: FloatArray,
+    block_len: int,
+    max_half_period: float,
+    tripped: np.ndarray,
+    rms: FloatArray,
+    half_period: FloatArray,
+) -> bool:
     """One sample ``x`` of every channel; at a block's end, whether any channel trips.
 
     ``coef`` is ``(sections, 5)`` of ``(b0, b1, b2, a1, a2)``, ``delays`` ``(channels,
@@ -174,8 +184,9 @@ class OscillationDetector:
         ):
             raise ParameterError("thresholds", "must be positive and finite, one per channel")
         self.period_s = period_s
-        sos = signal.butter(FILTER_ORDER, OSCILLATION_CUTOFF_HZ, btype="highpass",
-                            fs=1.0 / period_s, output="sos")  # fmt: skip
+        sos = signal.butter(
+            FILTER_ORDER, OSCILLATION_CUTOFF_HZ, btype="highpass", fs=1.0 / period_s, output="sos"
+        )
         self._coef = np.ascontiguousarray(sos[:, [0, 1, 2, 4, 5]])
         self.block_len = max(round(BLOCK_S / period_s), 1)
         self._max_half_period = 0.5 / (OSCILLATION_CUTOFF_HZ * period_s)
@@ -199,9 +210,19 @@ class OscillationDetector:
     def update(self, x: FloatArray) -> bool:
         """One sample of every channel; whether any channel trips now (see :attr:`tripped`)."""
         tripped = _detector_step(
-            self._coef, self.thresholds, self._state, self._delays, self._ring, self._counters, x,
-            self.block_len, self._max_half_period, self.tripped, self.rms, self._half_period,
-        )  # fmt: skip
+            self._coef,
+            self.thresholds,
+            self._state,
+            self._delays,
+            self._ring,
+            self._counters,
+            x,
+            self.block_len,
+            self._max_half_period,
+            self.tripped,
+            self.rms,
+            self._half_period,
+        )
         return bool(tripped)
 
     def frequency_hz(self, channel: int) -> float:

@@ -121,11 +121,13 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     stop = threading.Event()
     forwarders = [
-        threading.Thread(target=_forward, args=(loop.samples.subscribe(4096), samples, stop),
-                         daemon=True),
-        threading.Thread(target=_forward, args=(supervisor.events.subscribe(4096), events, stop),
-                         daemon=True),
-    ]  # fmt: skip
+        threading.Thread(
+            target=_forward, args=(loop.samples.subscribe(4096), samples, stop), daemon=True
+        ),
+        threading.Thread(
+            target=_forward, args=(supervisor.events.subscribe(4096), events, stop), daemon=True
+        ),
+    ]
 
     def listen() -> None:
         while True:
@@ -176,14 +178,18 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
             conn.send(("stopped", loop.timing()))
 
 
-def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any
-             ) -> StartupIdentification | None:  # fmt: skip
+def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any) -> StartupIdentification | None:
     """The start-up identification ``spec`` asks for; its result joins the events queue."""
     if spec.identify_target_rad is None:
         return None
     model = setup.model
-    schedule = startup_schedule(model, np.asarray(spec.identify_target_rad), spec.period_s,
-                                setup.limits.bias_kpa, setup.hysteresis_n_m)  # fmt: skip
+    schedule = startup_schedule(
+        model,
+        np.asarray(spec.identify_target_rad),
+        spec.period_s,
+        setup.limits.bias_kpa,
+        setup.hysteresis_n_m,
+    )
 
     def build(hand: HandModel) -> Controller:
         return make_controller(spec.controller, with_hand_model(setup, hand))
@@ -195,9 +201,14 @@ def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any
     return StartupIdentification(schedule, model, build, tell)
 
 
-def _build_loop(spec: LoopSpec, driver: GloveDriver, supervisor: SafetySupervisor,
-                source: AngleSource | None, emg: LslEmgSource | None,
-                events: Any) -> PeriodicLoop:  # fmt: skip
+def _build_loop(
+    spec: LoopSpec,
+    driver: GloveDriver,
+    supervisor: SafetySupervisor,
+    source: AngleSource | None,
+    emg: LslEmgSource | None,
+    events: Any,
+) -> PeriodicLoop:
     """The protocol's run, or the control loop of the spec's controller and trajectory."""
     if spec.protocol is not None:
         return ProtocolRun(driver, spec.protocol, supervisor, spec.period_s)
@@ -211,15 +222,28 @@ def _build_loop(spec: LoopSpec, driver: GloveDriver, supervisor: SafetySuperviso
 
     if spec.mirror is not None and source is not None:
         m = spec.mirror
-        trajectory = MirrorTrajectory(source, m.mapping, MonotonicClock(), m.cutoff_hz, m.policy,
-                                      m.max_rate_rad_s, notify=supervisor.notify,
-                                      pause=pause_loop)  # fmt: skip
+        trajectory = MirrorTrajectory(
+            source,
+            m.mapping,
+            MonotonicClock(),
+            m.cutoff_hz,
+            m.policy,
+            m.max_rate_rad_s,
+            notify=supervisor.notify,
+            pause=pause_loop,
+        )
     if spec.active is not None:
-        trajectory = ActiveTrajectory(spec.active, MonotonicClock(), emg,
-                                      notify=supervisor.notify, pause=pause_loop)  # fmt: skip
-    loop = ControlLoop(driver, make_controller(spec.controller, spec.setup), trajectory,
-                       supervisor, spec.period_s,
-                       startup=_startup(spec, spec.setup, events))  # fmt: skip
+        trajectory = ActiveTrajectory(
+            spec.active, MonotonicClock(), emg, notify=supervisor.notify, pause=pause_loop
+        )
+    loop = ControlLoop(
+        driver,
+        make_controller(spec.controller, spec.setup),
+        trajectory,
+        supervisor,
+        spec.period_s,
+        startup=_startup(spec, spec.setup, events),
+    )
     loops.append(loop)
     return loop
 
@@ -262,8 +286,12 @@ class LoopProcess:
         self._conn, child = ctx.Pipe()
         self._samples: Any = ctx.Queue(queue_size)
         self._events: Any = ctx.Queue(queue_size)
-        self._proc = ctx.Process(target=_child_main, args=(spec, child, self._samples,
-                                 self._events), name="control-loop", daemon=True)  # fmt: skip
+        self._proc = ctx.Process(
+            target=_child_main,
+            args=(spec, child, self._samples, self._events),
+            name="control-loop",
+            daemon=True,
+        )
         self._lock = threading.Lock()
         self._ended = False
         self.final_timing: LoopTiming | None = None

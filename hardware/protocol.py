@@ -208,15 +208,26 @@ class Frame(_Message):
         return _hpa_to_kpa(self.pressures_hpa)
 
     def payload_values(self) -> tuple[int, ...]:
-        return (self.timestamp_us, *self.flex_counts, *self.pressures_hpa, int(self.status),
-                self.acked_sequence)  # fmt: skip
+        return (
+            self.timestamp_us,
+            *self.flex_counts,
+            *self.pressures_hpa,
+            int(self.status),
+            self.acked_sequence,
+        )
 
     @classmethod
     def from_payload_values(cls, sequence: int, values: tuple[int, ...]) -> Self:
         flex_end = 1 + N_FINGERS
         pressure_end = flex_end + N_CHAMBERS
-        return cls(sequence, values[0], values[1:flex_end], values[flex_end:pressure_end],
-                   Status(values[pressure_end]), values[pressure_end + 1])  # fmt: skip
+        return cls(
+            sequence,
+            values[0],
+            values[1:flex_end],
+            values[flex_end:pressure_end],
+            Status(values[pressure_end]),
+            values[pressure_end + 1],
+        )
 
 
 Message = Command | Vent | Heartbeat | Frame
@@ -320,8 +331,9 @@ class PacketDecoder:
             size = len(self._buffer)
             self._buffer.clear()
             self._synced = False
-            raise ProtocolError(f"no packet delimiter in {size} bytes (longest packet is "
-                                f"{MAX_ENCODED_BYTES})")  # fmt: skip
+            raise ProtocolError(
+                f"no packet delimiter in {size} bytes (longest packet is {MAX_ENCODED_BYTES})"
+            )
 
 
 class SequenceUnwrapper:

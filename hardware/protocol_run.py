@@ -135,8 +135,15 @@ class ProtocolRun(PeriodicLoop):
             sup.link_lost(str(exc))
             self._halt(f"the glove stopped answering: {exc}")
             lost = np.full(N_FINGERS, math.nan)
-            return self._publish(t_s, NO_ANGLE, lost, np.zeros((N_FINGERS, 2)), None, late_s,
-                                 progress=self._progress())  # fmt: skip
+            return self._publish(
+                t_s,
+                NO_ANGLE,
+                lost,
+                np.zeros((N_FINGERS, 2)),
+                None,
+                late_s,
+                progress=self._progress(),
+            )
         t_s = self.clock.now() - self._t0  # when it was read: the fit replays real intervals
         ok = sup.check_frame(frame)
         angles = np.asarray(frame.angles_rad)
@@ -160,9 +167,16 @@ class ProtocolRun(PeriodicLoop):
         if sent is not None:
             self._k += 1
         self._fault_halts()
-        return self._publish(t_s, step.desired_rad, angles, pressures, sent, late_s,
-                             progress=self._progress(),
-                             instruction=step.instruction)  # fmt: skip
+        return self._publish(
+            t_s,
+            step.desired_rad,
+            angles,
+            pressures,
+            sent,
+            late_s,
+            progress=self._progress(),
+            instruction=step.instruction,
+        )
 
     def _fault_halts(self) -> None:
         fault = self.supervisor.fault

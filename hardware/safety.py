@@ -213,12 +213,15 @@ class SafetyLimits:
     yield_s: float = 2.0
 
     def __post_init__(self) -> None:
-        require_finite_in_range("max_a_kpa", self.max_a_kpa, 0.0, CHAMBER_A_MAX_KPA,
-                                low_inclusive=False)  # fmt: skip
-        require_finite_in_range("max_b_kpa", self.max_b_kpa, 0.0, CHAMBER_B_MAX_KPA,
-                                low_inclusive=False)  # fmt: skip
-        require_finite_in_range("max_rise_kpa_s", self.max_rise_kpa_s, 0.0, 1e5,
-                                low_inclusive=False)  # fmt: skip
+        require_finite_in_range(
+            "max_a_kpa", self.max_a_kpa, 0.0, CHAMBER_A_MAX_KPA, low_inclusive=False
+        )
+        require_finite_in_range(
+            "max_b_kpa", self.max_b_kpa, 0.0, CHAMBER_B_MAX_KPA, low_inclusive=False
+        )
+        require_finite_in_range(
+            "max_rise_kpa_s", self.max_rise_kpa_s, 0.0, 1e5, low_inclusive=False
+        )
         for name in ("flexion_limit_rad", "extension_limit_rad"):
             arr = np.asarray(getattr(self, name), dtype=np.float64)
             if arr.shape != (N_FINGERS,) or not np.all(np.isfinite(arr)) or np.any(arr < 0):
@@ -226,10 +229,22 @@ class SafetyLimits:
             object.__setattr__(self, name, arr)
         require_finite_in_range("angle_margin_rad", self.angle_margin_rad, 0.0, 0.5)
         require_finite_in_range("overshoot_margin_rad", self.overshoot_margin_rad, 0.0, 0.5)
-        positive = ("max_angle_rate_rad_s", "jump_tolerance_rad", "stuck_s", "stuck_command_kpa",
-                    "stale_s", "mismatch_kpa", "mismatch_s", "oscillation_error_rad",
-                    "oscillation_pressure_kpa", "overshoot_hold_s", "push_rad", "push_window_s",
-                    "push_min_kpa", "yield_s")  # fmt: skip
+        positive = (
+            "max_angle_rate_rad_s",
+            "jump_tolerance_rad",
+            "stuck_s",
+            "stuck_command_kpa",
+            "stale_s",
+            "mismatch_kpa",
+            "mismatch_s",
+            "oscillation_error_rad",
+            "oscillation_pressure_kpa",
+            "overshoot_hold_s",
+            "push_rad",
+            "push_window_s",
+            "push_min_kpa",
+            "yield_s",
+        )
         for name in positive:
             require_finite_in_range(name, getattr(self, name), 0.0, 1e6, low_inclusive=False)
         if self.missed_deadlines < 1 or self.stall_periods < 2:
@@ -247,14 +262,31 @@ FAULT_MISMATCH = 6
 
 
 @njit(cache=True)
-def _finger_fault(angles: FloatArray, pressures: FloatArray, prev_angles: FloatArray,
-                  have_prev: bool, dt: float, now: float, hard_flexion: FloatArray,
-                  hard_extension: FloatArray, angle_low: float, angle_high: float,
-                  pressure_low: float, pressure_high: float, max_rate: float, jump_tolerance: float,
-                  last_a: FloatArray, last_b: FloatArray, frozen_since: FloatArray,
-                  frozen_command: FloatArray, stuck_s: float, stuck_kpa: float,
-                  mismatch_since: FloatArray, mismatch_kpa: float,
-                  mismatch_s: float) -> tuple[int, int]:  # fmt: skip
+def _finger_fault(
+    angles: FloatArray,
+    pressures: FloatArray,
+    prev_angles: FloatArray,
+    have_prev: bool,
+    dt: float,
+    now: float,
+    hard_flexion: FloatArray,
+    hard_extension: FloatArray,
+    angle_low: float,
+    angle_high: float,
+    pressure_low: float,
+    pressure_high: float,
+    max_rate: float,
+    jump_tolerance: float,
+    last_a: FloatArray,
+    last_b: FloatArray,
+    frozen_since: FloatArray,
+    frozen_command: FloatArray,
+    stuck_s: float,
+    stuck_kpa: float,
+    mismatch_since: FloatArray,
+    mismatch_kpa: float,
+    mismatch_s: float,
+) -> tuple[int, int]:
     """The per-finger checks of one frame, in order; the first that fails, and on which
     finger: ``(FAULT_..., finger)``, ``(FAULT_NONE, -1)`` if none. Each check looks at every
     finger before the next check runs. Updates the stuck-sensor state (``frozen_since``,
@@ -262,8 +294,11 @@ def _finger_fault(angles: FloatArray, pressures: FloatArray, prev_angles: FloatA
     reach them. Angles rad, pressures ``(5, 2)`` kPa, times s."""
     n = angles.shape[0]
     for i in range(n):
-        if not (math.isfinite(angles[i]) and math.isfinite(pressures[i, 0])
-                and math.isfinite(pressures[i, 1])):  # fmt: skip
+        if not (
+            math.isfinite(angles[i])
+            and math.isfinite(pressures[i, 0])
+            and math.isfinite(pressures[i, 1])
+        ):
             return FAULT_NOT_FINITE, i
     for i in range(n):
         a = angles[i]
@@ -312,8 +347,15 @@ COMMAND_NOT_FINITE = 2
 
 
 @njit(cache=True)
-def _cap_and_rise(a: FloatArray, b: FloatArray, last_a: FloatArray, last_b: FloatArray,
-                  max_a: float, max_b: float, rise: float) -> int:  # fmt: skip
+def _cap_and_rise(
+    a: FloatArray,
+    b: FloatArray,
+    last_a: FloatArray,
+    last_b: FloatArray,
+    max_a: float,
+    max_b: float,
+    rise: float,
+) -> int:
     """Chamber pressures ``a``, ``b`` (kPa) clipped to ``[0, cap]`` and to at most ``rise``
     above the last command, in place. Returns ``COMMAND_NOT_FINITE`` (nothing changed) if
     any is NaN or infinite, else ``COMMAND_CAPPED`` if any was above its cap, else
@@ -330,10 +372,24 @@ def _cap_and_rise(a: FloatArray, b: FloatArray, last_a: FloatArray, last_b: Floa
 
 
 @njit(cache=True)
-def _hold_kernel(a: FloatArray, b: FloatArray, last_a: FloatArray, last_b: FloatArray,
-                 angles: FloatArray, upper: FloatArray, lower: FloatArray, setpoint: FloatArray,
-                 measured: FloatArray, level: FloatArray, holding: np.ndarray, since: FloatArray,
-                 now: float, hold_s: float, backoff: float, band: float) -> int:  # fmt: skip
+def _hold_kernel(
+    a: FloatArray,
+    b: FloatArray,
+    last_a: FloatArray,
+    last_b: FloatArray,
+    angles: FloatArray,
+    upper: FloatArray,
+    lower: FloatArray,
+    setpoint: FloatArray,
+    measured: FloatArray,
+    level: FloatArray,
+    holding: np.ndarray,
+    since: FloatArray,
+    now: float,
+    hold_s: float,
+    backoff: float,
+    band: float,
+) -> int:
     """Hold pressure in the direction of an edge a finger reached, in place on ``a``, ``b``.
 
     Chamber A holds at the flexion edge ``upper``, chamber B at the extension edge
@@ -397,10 +453,14 @@ class SafetySupervisor:
         self.reset_count = 0
         lim = self.limits
         self._oscillation = OscillationDetector(
-            np.concatenate([np.full(N_FINGERS, lim.oscillation_error_rad),
-                            np.full(2 * N_FINGERS, lim.oscillation_pressure_kpa)]),
+            np.concatenate(
+                [
+                    np.full(N_FINGERS, lim.oscillation_error_rad),
+                    np.full(2 * N_FINGERS, lim.oscillation_pressure_kpa),
+                ]
+            ),
             period_s,
-        )  # fmt: skip
+        )
         self._watched = np.full(3 * N_FINGERS, np.nan)
         self._hard_flexion = lim.flexion_limit_rad + lim.angle_margin_rad
         self._hard_extension = lim.extension_limit_rad + lim.angle_margin_rad
@@ -553,14 +613,50 @@ class SafetySupervisor:
         zeros = np.zeros(N_FINGERS)
         pressures = np.zeros((N_FINGERS, 2))
         nan2 = np.full((N_FINGERS, 2), math.nan)
-        _finger_fault(zeros, pressures, zeros, True, self.period_s, 0.0, zeros + 1.0,
-                      zeros + 1.0, -1.0, 1.0, -1.0, 1.0, 1.0, 1.0, zeros, zeros,
-                      np.full(N_FINGERS, math.nan), pressures.copy(), 1.0, 1.0, nan2.copy(),
-                      1.0, 1.0)  # fmt: skip
+        _finger_fault(
+            zeros,
+            pressures,
+            zeros,
+            True,
+            self.period_s,
+            0.0,
+            zeros + 1.0,
+            zeros + 1.0,
+            -1.0,
+            1.0,
+            -1.0,
+            1.0,
+            1.0,
+            1.0,
+            zeros,
+            zeros,
+            np.full(N_FINGERS, math.nan),
+            pressures.copy(),
+            1.0,
+            1.0,
+            nan2.copy(),
+            1.0,
+            1.0,
+        )
         _cap_and_rise(zeros.copy(), zeros.copy(), zeros, zeros, 1.0, 1.0, 1.0)
-        _hold_kernel(zeros.copy(), zeros.copy(), zeros, zeros, zeros, zeros + 1.0, zeros - 1.0,
-                     zeros, nan2, nan2.copy(), np.zeros((N_FINGERS, 2), dtype=np.bool_),
-                     nan2.copy(), 0.0, math.inf, 1.0, 1.0)  # fmt: skip
+        _hold_kernel(
+            zeros.copy(),
+            zeros.copy(),
+            zeros,
+            zeros,
+            zeros,
+            zeros + 1.0,
+            zeros - 1.0,
+            zeros,
+            nan2,
+            nan2.copy(),
+            np.zeros((N_FINGERS, 2), dtype=np.bool_),
+            nan2.copy(),
+            0.0,
+            math.inf,
+            1.0,
+            1.0,
+        )
 
     # -- per-period checks -----------------------------------------------------
 
@@ -574,8 +670,10 @@ class SafetySupervisor:
             self._last_tick_s = self.clock.now()
             self._missed_in_row = self._missed_in_row + 1 if missed else 0
             if self._missed_in_row >= self.limits.missed_deadlines and not self.faulted:
-                self.trip(Alarm.DEADLINE_MISSED,
-                          f"{self._missed_in_row} control deadlines missed in a row")  # fmt: skip
+                self.trip(
+                    Alarm.DEADLINE_MISSED,
+                    f"{self._missed_in_row} control deadlines missed in a row",
+                )
 
     def check_frame(self, frame: SensorFrame, desired_rad: FloatArray | None = None) -> bool:
         """Plausibility of one frame, and of the tracking that led to it (``oscillation``,
@@ -608,8 +706,9 @@ class SafetySupervisor:
                 self._prev = frame
             return not self.faulted
 
-    def _check_oscillation(self, angles: FloatArray, pressures: FloatArray,
-                           desired_rad: FloatArray | None) -> None:  # fmt: skip
+    def _check_oscillation(
+        self, angles: FloatArray, pressures: FloatArray, desired_rad: FloatArray | None
+    ) -> None:
         """Feed the detector one sample: each finger's error (when the setpoint is known)
         and each driven chamber's pressure; trip on the first channel that oscillates.
 
@@ -629,8 +728,11 @@ class SafetySupervisor:
         c = int(np.flatnonzero(det.tripped)[0])
         finger, kind = c % N_FINGERS, c // N_FINGERS
         what = ("tracking error", "chamber A pressure", "chamber B pressure")[kind]
-        unit, limit = ("rad", self.limits.oscillation_error_rad) if kind == 0 else (
-            "kPa", self.limits.oscillation_pressure_kpa)  # fmt: skip
+        unit, limit = (
+            ("rad", self.limits.oscillation_error_rad)
+            if kind == 0
+            else ("kPa", self.limits.oscillation_pressure_kpa)
+        )
         self.trip(
             Alarm.OSCILLATION,
             f"{FINGERS[finger]}: {what} oscillating at {det.frequency_hz(c):.1f} Hz, "
@@ -657,35 +759,67 @@ class SafetySupervisor:
         lo, hi = lim.angle_bounds_rad
         plo, phi = lim.pressure_bounds_kpa
         code, i = _finger_fault(
-            angles, pressures, prev_angles, prev is not None, dt, now, self._hard_flexion,
-            self._hard_extension, lo, hi, plo, phi, lim.max_angle_rate_rad_s,
-            lim.jump_tolerance_rad, self._last_a, self._last_b, self._frozen_since,
-            self._frozen_command, lim.stuck_s, lim.stuck_command_kpa, self._mismatch_since,
-            lim.mismatch_kpa, lim.mismatch_s,
-        )  # fmt: skip
+            angles,
+            pressures,
+            prev_angles,
+            prev is not None,
+            dt,
+            now,
+            self._hard_flexion,
+            self._hard_extension,
+            lo,
+            hi,
+            plo,
+            phi,
+            lim.max_angle_rate_rad_s,
+            lim.jump_tolerance_rad,
+            self._last_a,
+            self._last_b,
+            self._frozen_since,
+            self._frozen_command,
+            lim.stuck_s,
+            lim.stuck_command_kpa,
+            self._mismatch_since,
+            lim.mismatch_kpa,
+            lim.mismatch_s,
+        )
         if code == FAULT_NONE:
             return
         alarm, message = {
             FAULT_NOT_FINITE: (Alarm.SENSOR_NOT_FINITE, "sensor reads NaN or infinity"),
-            FAULT_OUT_OF_RANGE: (Alarm.SENSOR_OUT_OF_RANGE,
-                                 f"reading {angles[i]:.3f} rad, {pressures[i]} kPa is implausible"),
-            FAULT_HARD_LIMIT: (Alarm.ANGLE_HARD_LIMIT,
-                               f"{angles[i]:.3f} rad is beyond the range plus margin"),
-            FAULT_JUMP: (Alarm.SENSOR_JUMP, f"angle jumped {angles[i] - prev_angles[i]:+.3f} "
-                                            f"rad in {dt * 1e3:.1f} ms"),
-            FAULT_STUCK: (Alarm.SENSOR_STUCK,
-                          f"reading frozen at {angles[i]:.3f} rad for "
-                          f"{now - self._frozen_since[i]:.2f} s while the command moved"),
-            FAULT_MISMATCH: (Alarm.PRESSURE_MISMATCH,
-                             f"chambers read {pressures[i]} kPa against "
-                             f"{np.array([self._last_a[i], self._last_b[i]])} commanded for "
-                             f"{lim.mismatch_s:g} s"),
-        }[code]  # fmt: skip
+            FAULT_OUT_OF_RANGE: (
+                Alarm.SENSOR_OUT_OF_RANGE,
+                f"reading {angles[i]:.3f} rad, {pressures[i]} kPa is implausible",
+            ),
+            FAULT_HARD_LIMIT: (
+                Alarm.ANGLE_HARD_LIMIT,
+                f"{angles[i]:.3f} rad is beyond the range plus margin",
+            ),
+            FAULT_JUMP: (
+                Alarm.SENSOR_JUMP,
+                f"angle jumped {angles[i] - prev_angles[i]:+.3f} rad in {dt * 1e3:.1f} ms",
+            ),
+            FAULT_STUCK: (
+                Alarm.SENSOR_STUCK,
+                f"reading frozen at {angles[i]:.3f} rad for "
+                f"{now - self._frozen_since[i]:.2f} s while the command moved",
+            ),
+            FAULT_MISMATCH: (
+                Alarm.PRESSURE_MISMATCH,
+                f"chambers read {pressures[i]} kPa against "
+                f"{np.array([self._last_a[i], self._last_b[i]])} commanded for "
+                f"{lim.mismatch_s:g} s",
+            ),
+        }[code]
         self.trip(alarm, f"{FINGERS[i]}: {message}", i)
 
-    def command(self, pressure_a_kpa: FloatArray, pressure_b_kpa: FloatArray,
-                angles_rad: FloatArray, measured_kpa: FloatArray | None = None,
-                ) -> SupervisedCommand | None:  # fmt: skip
+    def command(
+        self,
+        pressure_a_kpa: FloatArray,
+        pressure_b_kpa: FloatArray,
+        angles_rad: FloatArray,
+        measured_kpa: FloatArray | None = None,
+    ) -> SupervisedCommand | None:
         """Limit the controller's pressures and send them; vent instead while faulted.
 
         ``measured_kpa`` ``(5, 2)``, the chamber pressures of the frame, lets the
@@ -704,8 +838,9 @@ class SafetySupervisor:
                 raise ValueError(f"pressure commands must be {N_FINGERS} per chamber, kPa")
             since = self.period_s if self._last_command_s is None else now - self._last_command_s
             rise = lim.max_rise_kpa_s * max(since, self.period_s)
-            outcome = _cap_and_rise(a, b, self._last_a, self._last_b, lim.max_a_kpa,
-                                    lim.max_b_kpa, rise)  # fmt: skip
+            outcome = _cap_and_rise(
+                a, b, self._last_a, self._last_b, lim.max_a_kpa, lim.max_b_kpa, rise
+            )
             if outcome == COMMAND_NOT_FINITE:
                 self.trip(Alarm.COMMAND_NOT_FINITE, "the controller asked for NaN or infinity")
                 return None
@@ -730,10 +865,20 @@ class SafetySupervisor:
             self._last_command_s = now
             return command
 
-    def _hold(self, a: FloatArray, b: FloatArray, angles: FloatArray, upper: FloatArray,
-              lower: FloatArray, measured_kpa: FloatArray | None, level: FloatArray,
-              holding: np.ndarray, now: float, since: FloatArray | None = None,
-              hold_s: float = math.inf) -> int:  # fmt: skip
+    def _hold(
+        self,
+        a: FloatArray,
+        b: FloatArray,
+        angles: FloatArray,
+        upper: FloatArray,
+        lower: FloatArray,
+        measured_kpa: FloatArray | None,
+        level: FloatArray,
+        holding: np.ndarray,
+        now: float,
+        since: FloatArray | None = None,
+        hold_s: float = math.inf,
+    ) -> int:
         """Hold pressure at the edges ``upper`` (flexion, chamber A) and ``lower`` (extension,
         chamber B), ``(5,)`` rad, in place on ``a`` and ``b``: :func:`_hold_kernel`, with this
         period's setpoint. Returns :func:`_hold_kernel`'s late channel (-1 for none)."""
@@ -741,29 +886,64 @@ class SafetySupervisor:
         measured = self._no_pressures if measured_kpa is None else measured_kpa
         timer = self._no_timer if since is None else since
         late = _hold_kernel(
-            a, b, self._last_a, self._last_b, angles, upper, lower, setpoint,
-            np.ascontiguousarray(measured, dtype=np.float64), level, holding, timer, now, hold_s,
-            RANGE_BACKOFF_KPA_PER_RAD, HOLD_RELEASE_BAND_RAD,
-        )  # fmt: skip
+            a,
+            b,
+            self._last_a,
+            self._last_b,
+            angles,
+            upper,
+            lower,
+            setpoint,
+            np.ascontiguousarray(measured, dtype=np.float64),
+            level,
+            holding,
+            timer,
+            now,
+            hold_s,
+            RANGE_BACKOFF_KPA_PER_RAD,
+            HOLD_RELEASE_BAND_RAD,
+        )
         return int(late)
 
-    def _hold_at_range(self, a: FloatArray, b: FloatArray, angles: FloatArray,
-                       measured_kpa: FloatArray | None, now: float) -> None:  # fmt: skip
+    def _hold_at_range(
+        self,
+        a: FloatArray,
+        b: FloatArray,
+        angles: FloatArray,
+        measured_kpa: FloatArray | None,
+        now: float,
+    ) -> None:
         """At the edge of the patient's range, hold (``angle_soft_limit``)."""
         lim = self.limits
         held = self._range_holding
-        self._hold(a, b, angles, lim.flexion_limit_rad, self._lowest_extension, measured_kpa,
-                   self._range_level, held, now)  # fmt: skip
+        self._hold(
+            a,
+            b,
+            angles,
+            lim.flexion_limit_rad,
+            self._lowest_extension,
+            measured_kpa,
+            self._range_level,
+            held,
+            now,
+        )
         new = held & ~self._soft_limit_active
         if new.any():
             for _, j in zip(*np.nonzero(new.T), strict=True):  # chamber A's first, as B's
                 i = int(j)
-                self._emit(Alarm.ANGLE_SOFT_LIMIT, f"{FINGERS[i]}: at the edge of its range, "
-                           "holding", i)  # fmt: skip
+                self._emit(
+                    Alarm.ANGLE_SOFT_LIMIT, f"{FINGERS[i]}: at the edge of its range, holding", i
+                )
         self._soft_limit_active[:] = held
 
-    def _hold_to_prescription(self, a: FloatArray, b: FloatArray, angles: FloatArray,
-                              measured_kpa: FloatArray | None, now: float) -> bool:  # fmt: skip
+    def _hold_to_prescription(
+        self,
+        a: FloatArray,
+        b: FloatArray,
+        angles: FloatArray,
+        measured_kpa: FloatArray | None,
+        now: float,
+    ) -> bool:
         """Past the prescribed peak or rest by the margin: hold (``overshoot_hold``, as at the
         range's edge), and trip ``overshoot`` if the finger stays past it for
         ``overshoot_hold_s``. Returns whether it tripped."""
@@ -773,25 +953,42 @@ class SafetySupervisor:
         peak, rest = self._prescription
         upper, lower = self._prescription_edges
         held = self._overshoot_held
-        late = self._hold(a, b, angles, upper, lower, measured_kpa, self._prescription_level, held,
-                          now, self._overshoot_since, lim.overshoot_hold_s)  # fmt: skip
+        late = self._hold(
+            a,
+            b,
+            angles,
+            upper,
+            lower,
+            measured_kpa,
+            self._prescription_level,
+            held,
+            now,
+            self._overshoot_since,
+            lim.overshoot_hold_s,
+        )
         new = held & ~self._overshoot_holding
         if new.any():
             for col, j in zip(*np.nonzero(new.T), strict=True):
                 i = int(j)
                 edge, target = ("peak", peak) if col == 0 else ("rest", rest)
-                self._emit(Alarm.OVERSHOOT_HOLD,
-                           f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
-                           f"prescribed {edge} ({target[i]:.3f} rad), holding", i)  # fmt: skip
+                self._emit(
+                    Alarm.OVERSHOOT_HOLD,
+                    f"{FINGERS[i]}: {abs(angles[i] - target[i]):.3f} rad past its "
+                    f"prescribed {edge} ({target[i]:.3f} rad), holding",
+                    i,
+                )
         self._overshoot_holding[:] = held
         if late < 0:
             return False
         col, i = divmod(late, N_FINGERS)
         edge, target = ("peak", peak) if col == 0 else ("rest", rest)
-        self.trip(Alarm.OVERSHOOT,
-                  f"{FINGERS[i]}: still {abs(angles[i] - target[i]):.3f} rad past its "
-                  f"prescribed {edge} ({target[i]:.3f} rad) after "
-                  f"{lim.overshoot_hold_s:g} s of holding", i)  # fmt: skip
+        self.trip(
+            Alarm.OVERSHOOT,
+            f"{FINGERS[i]}: still {abs(angles[i] - target[i]):.3f} rad past its "
+            f"prescribed {edge} ({target[i]:.3f} rad) after "
+            f"{lim.overshoot_hold_s:g} s of holding",
+            i,
+        )
         return True
 
     @property
@@ -800,8 +997,14 @@ class SafetySupervisor:
         with self._lock:
             return np.asarray(self.clock.now() < self._yield_until)
 
-    def _yield_to_push(self, a: FloatArray, b: FloatArray, angles: FloatArray,
-                       measured_kpa: FloatArray | None, now: float) -> None:  # fmt: skip
+    def _yield_to_push(
+        self,
+        a: FloatArray,
+        b: FloatArray,
+        angles: FloatArray,
+        measured_kpa: FloatArray | None,
+        now: float,
+    ) -> None:
         """A patient pushing against the glove makes it yield: vent that finger (in place
         on ``a``, ``b``) for ``yield_s``, rather than fight (``patient_push``).
 
@@ -834,18 +1037,31 @@ class SafetySupervisor:
                 & (measured >= oldest[:, 3:] - PUSH_PRESSURE_DROP_KPA)  # not venting
                 & (measured >= sent - PUSH_PRESSURE_DROP_KPA * 2)  # nor still filling
             )
-            against_a = ((moved <= -lim.push_rad) & (recent <= earlier) & held[:, 0]
-                         & (a >= oldest[:, 1]) & (b <= oldest[:, 2]))  # fmt: skip
-            against_b = ((moved >= lim.push_rad) & (recent >= earlier) & held[:, 1]
-                         & (b >= oldest[:, 2]) & (a <= oldest[:, 1]))  # fmt: skip
+            against_a = (
+                (moved <= -lim.push_rad)
+                & (recent <= earlier)
+                & held[:, 0]
+                & (a >= oldest[:, 1])
+                & (b <= oldest[:, 2])
+            )
+            against_b = (
+                (moved >= lim.push_rad)
+                & (recent >= earlier)
+                & held[:, 1]
+                & (b >= oldest[:, 2])
+                & (a <= oldest[:, 1])
+            )
         pushing = (against_a | against_b) & (now >= self._yield_until)
         for i in np.flatnonzero(pushing):
             chamber = "A" if against_a[i] else "B"
-            self._emit(Alarm.PATIENT_PUSH,
-                       f"{FINGERS[i]}: the patient pushed {abs(moved[i]):.2f} rad against "
-                       f"chamber {chamber} ({measured[i, 0 if chamber == 'A' else 1]:.0f} kPa) "
-                       f"in {lim.push_window_s:g} s; venting that finger for "
-                       f"{lim.yield_s:g} s", int(i))  # fmt: skip
+            self._emit(
+                Alarm.PATIENT_PUSH,
+                f"{FINGERS[i]}: the patient pushed {abs(moved[i]):.2f} rad against "
+                f"chamber {chamber} ({measured[i, 0 if chamber == 'A' else 1]:.0f} kPa) "
+                f"in {lim.push_window_s:g} s; venting that finger for "
+                f"{lim.yield_s:g} s",
+                int(i),
+            )
         self._yield_until[pushing] = now + lim.yield_s
         yielding = now < self._yield_until
         a[yielding] = 0.0

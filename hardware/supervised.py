@@ -138,8 +138,9 @@ def run_supervised(
     if not 1 <= n <= MAX_STEPS:
         raise ParameterError("duration_s", f"must be 1 to {MAX_STEPS} periods of dt_s")
     controller, trajectory = experiment.build()
-    rig = virtual_rig(controller, trajectory, limits, dt, plant=experiment.plant,
-                      seed=experiment.seed)  # fmt: skip
+    rig = virtual_rig(
+        controller, trajectory, limits, dt, plant=experiment.plant, seed=experiment.seed
+    )
     recorder = _Recorder(n, rig.glove)
     rig.loop.samples.attach(recorder)
     rig.loop.warm_up()

@@ -99,8 +99,9 @@ def stretch_plan(
     ``fast_rad_s``, hold 1 s. Each stretch spans the same angle on every tested finger's
     range, so the fingers finish together."""
     if not 0.0 < slow_rad_s < fast_rad_s <= 3.0:
-        raise ParameterError("speeds", f"need 0 < slow < fast <= 3 rad/s, got {slow_rad_s:g}, "
-                             f"{fast_rad_s:g}")  # fmt: skip
+        raise ParameterError(
+            "speeds", f"need 0 < slow < fast <= 3 rad/s, got {slow_rad_s:g}, {fast_rad_s:g}"
+        )
     flex = np.asarray(flexion_rad, dtype=np.float64)
     top, bottom, rest = TOP_FRACTION * flex, BOTTOM_FRACTION * flex, np.zeros_like(flex)
 
@@ -109,9 +110,16 @@ def stretch_plan(
 
     slow = _constant_leg(top, bottom, slow_rad_s, dt_s)
     fast = _constant_leg(top, bottom, fast_rad_s, dt_s)
-    legs = [_smoothstep_leg(rest, top, 2.0, dt_s), hold(top, 2.0), slow, hold(bottom, 1.0),
-            _smoothstep_leg(bottom, top, 2.0, dt_s), hold(top, 2.0), fast,
-            hold(bottom, 1.0)]  # fmt: skip
+    legs = [
+        _smoothstep_leg(rest, top, 2.0, dt_s),
+        hold(top, 2.0),
+        slow,
+        hold(bottom, 1.0),
+        _smoothstep_leg(bottom, top, 2.0, dt_s),
+        hold(top, 2.0),
+        fast,
+        hold(bottom, 1.0),
+    ]
     angle = np.concatenate(legs)
     starts = np.cumsum([0] + [x.shape[0] for x in legs])
     marks = []
@@ -159,8 +167,9 @@ def smoothed_derivative(x: FloatArray, dt_s: float, window_s: float = 0.1) -> Fl
     w = max(round(window_s / dt_s), 1)
     kernel = np.ones(w) / w
     pad = np.pad(x, ((w, w), (0, 0)), mode="edge")
-    smooth = np.stack([np.convolve(pad[:, i], kernel, mode="same") for i in range(x.shape[1])],
-                      axis=1)[w:-w]  # fmt: skip
+    smooth = np.stack(
+        [np.convolve(pad[:, i], kernel, mode="same") for i in range(x.shape[1])], axis=1
+    )[w:-w]
     return np.asarray(np.gradient(smooth, dt_s, axis=0), dtype=np.float64)
 
 
@@ -180,8 +189,11 @@ def resistance_index(
     omega = smoothed_derivative(angle_rad, dt_s)
     alpha = smoothed_derivative(omega, dt_s)
     torque_p = model.pressure_torque(pressure_a_kpa, pressure_b_kpa)
-    glove = (model.inertia(angle_rad) * alpha + model.damping_n_m_s_rad * omega
-             + model.restoring_torque(angle_rad))  # fmt: skip
+    glove = (
+        model.inertia(angle_rad) * alpha
+        + model.damping_n_m_s_rad * omega
+        + model.restoring_torque(angle_rad)
+    )
     extra = torque_p - glove
     out: list[ResistanceIndex | None] = []
     used = slow | fast
@@ -195,12 +207,14 @@ def resistance_index(
         design = np.column_stack([np.ones(ok.sum()), angle_rad[ok, i], omega[ok, i]])
         (_, k, c), *_ = np.linalg.lstsq(design, extra[ok, i], rcond=None)
         per_kpa = float(model.torque_a_n_m_per_kpa[i])
-        out.append(ResistanceIndex(
-            stiffness_n_m_rad=float(k),
-            velocity_n_m_s_rad=float(c),
-            slow_kpa=-float(np.mean(extra[slow & ok, i])) / per_kpa,
-            fast_kpa=-float(np.mean(extra[fast & ok, i])) / per_kpa,
-            slow_rad_s=v_slow,
-            fast_rad_s=v_fast,
-        ))  # fmt: skip
+        out.append(
+            ResistanceIndex(
+                stiffness_n_m_rad=float(k),
+                velocity_n_m_s_rad=float(c),
+                slow_kpa=-float(np.mean(extra[slow & ok, i])) / per_kpa,
+                fast_kpa=-float(np.mean(extra[fast & ok, i])) / per_kpa,
+                slow_rad_s=v_slow,
+                fast_rad_s=v_fast,
+            )
+        )
     return out

@@ -72,8 +72,9 @@ class AssistanceLaw:
 
     def __post_init__(self) -> None:
         require_finite_in_range("forgetting", self.forgetting, 0.0, 1.0, high_inclusive=False)
-        require_finite_in_range("error_gain", self.error_gain, 0.0, 1.0 + self.forgetting,
-                                high_inclusive=False)  # fmt: skip
+        require_finite_in_range(
+            "error_gain", self.error_gain, 0.0, 1.0 + self.forgetting, high_inclusive=False
+        )
         require_finite_in_range("tolerance", self.tolerance, 0.0, 0.5)
         require_finite_in_range("floor", self.floor, 0.0, 1.0)
         require_finite_in_range("initial", self.initial, self.floor, 1.0)
@@ -137,8 +138,9 @@ class YieldRule:
         require_finite_in_range("hold_s", self.hold_s, 0.0, 5.0)
 
 
-def resistance_rad(model: PamModel, load: FingerLoadCalibration, angle_rad: FloatArray,
-                   pressure_kpa: FloatArray) -> FloatArray:  # fmt: skip
+def resistance_rad(
+    model: PamModel, load: FingerLoadCalibration, angle_rad: FloatArray, pressure_kpa: FloatArray
+) -> FloatArray:
     """How far each finger stays behind the angle its measured chamber pressures alone
     would hold it at (Eq. 21 static, with the finger's passive stiffness on the side the
     pressures push to), in the direction they push, rad, ``(5,)``; above zero something

@@ -101,8 +101,9 @@ class EmgSettings:
         require_finite_in_range("switch_hold_s", self.switch_hold_s, 0.3, 10.0)
 
 
-def check_stream(rate_hz: float, channels: int, expected_channels: int,
-                 settings: EmgSettings) -> None:  # fmt: skip
+def check_stream(
+    rate_hz: float, channels: int, expected_channels: int, settings: EmgSettings
+) -> None:
     """Refuse a stream the pipeline cannot filter as stated.
 
     Raises:
@@ -145,8 +146,12 @@ class EmgEnvelope:
     def delay_s(self) -> float:
         """The envelope's delay behind the muscle's activity, s: half the RMS window plus
         the band-pass's group delay, averaged over 50-150 Hz (where most EMG power is)."""
-        b, a = butter(BUTTER_ORDER, [self.settings.band_low_hz, self.settings.band_high_hz],
-                      btype="bandpass", fs=self.rate_hz)  # fmt: skip
+        b, a = butter(
+            BUTTER_ORDER,
+            [self.settings.band_low_hz, self.settings.band_high_hz],
+            btype="bandpass",
+            fs=self.rate_hz,
+        )
         _, gd = group_delay((b, a), w=np.linspace(50.0, 150.0, 21), fs=self.rate_hz)
         return 0.5 * self.window / self.rate_hz + float(np.mean(gd)) / self.rate_hz
 
@@ -271,8 +276,13 @@ class EmgIntent:
         return self.detector.update(t, ratio)
 
 
-def simulate_emg(activation: FloatArray, rate_hz: float, rng: np.random.Generator,
-                 rest_rms: float = 10e-6, active_rms: float = 100e-6) -> FloatArray:  # fmt: skip
+def simulate_emg(
+    activation: FloatArray,
+    rate_hz: float,
+    rng: np.random.Generator,
+    rest_rms: float = 10e-6,
+    active_rms: float = 100e-6,
+) -> FloatArray:
     """A simulated patient's surface EMG, V, ``(n, channels)`` for ``activation`` (n,) or
     (n, channels) in [0, 1].
 
@@ -282,8 +292,9 @@ def simulate_emg(activation: FloatArray, rate_hz: float, rng: np.random.Generato
     """
     act = np.asarray(activation, dtype=np.float64)
     act = act[:, None] if act.ndim == 1 else act
-    sos = butter(BUTTER_ORDER, [20.0, min(450.0, 0.45 * rate_hz)], btype="bandpass",
-                 fs=rate_hz, output="sos")  # fmt: skip
+    sos = butter(
+        BUTTER_ORDER, [20.0, min(450.0, 0.45 * rate_hz)], btype="bandpass", fs=rate_hz, output="sos"
+    )
     noise = sosfilt(sos, rng.standard_normal((act.shape[0] + 200, act.shape[1])), axis=0)[200:]
     noise /= np.std(noise, axis=0, keepdims=True)
     return np.asarray(noise * (rest_rms + active_rms * np.clip(act, 0.0, 1.0)))

@@ -137,9 +137,13 @@ class HandModel:
             determined = tuple(bool(r["determined"]) for r in rows)
             k, h, residual, moved = (
                 np.array([math.nan if r[key] is None else float(r[key]) for r in rows])
-                for key in ("flexion_stiffness_n_m_rad", "hysteresis_n_m", "residual_rad",
-                            "moved_rad")
-            )  # fmt: skip
+                for key in (
+                    "flexion_stiffness_n_m_rad",
+                    "hysteresis_n_m",
+                    "residual_rad",
+                    "moved_rad",
+                )
+            )
             notes = tuple(str(r["note"]) for r in rows)
         except (KeyError, TypeError, ValueError) as exc:
             raise ParameterError(
@@ -185,11 +189,16 @@ def startup_schedule(
         torque = model.restoring_torque(th) + k_nominal * th + hyst
         level = np.clip(torque / model.torque_a_n_m_per_kpa, 0.0, CHAMBER_A_MAX_KPA - bias_kpa)
         levels[j] = np.where(target > 0.0, level, 0.0)
-    a = np.concatenate([
-        np.zeros((round(REST_S / dt_s), N_FINGERS)),
-        np.repeat(levels, per, axis=0),
-        np.zeros((round(VENT_S / dt_s), N_FINGERS)),
-    ]) + bias_kpa  # fmt: skip
+    a = (
+        np.concatenate(
+            [
+                np.zeros((round(REST_S / dt_s), N_FINGERS)),
+                np.repeat(levels, per, axis=0),
+                np.zeros((round(VENT_S / dt_s), N_FINGERS)),
+            ]
+        )
+        + bias_kpa
+    )
     t = np.arange(a.shape[0], dtype=np.float64) * dt_s
     a = _rise_limited(a, t, PROTOCOL_RISE_KPA_S)
     return ExcitationSchedule(t, a, np.full_like(a, bias_kpa), float(t[-1] + dt_s))
@@ -225,8 +234,11 @@ def fit_hand_model(
     a held or capped command is what the finger felt).
     """
     n = schedule.t_s.shape[0]
-    for name, arr in (("measured_rad", measured_rad), ("sent_a_kpa", sent_a_kpa),
-                      ("sent_b_kpa", sent_b_kpa)):  # fmt: skip
+    for name, arr in (
+        ("measured_rad", measured_rad),
+        ("sent_a_kpa", sent_a_kpa),
+        ("sent_b_kpa", sent_b_kpa),
+    ):
         if np.shape(arr) != (n, N_FINGERS):
             raise ParameterError(name, f"must be ({n}, {N_FINGERS}), got {np.shape(arr)}")
     theta = hold_means(schedule, measured_rad)

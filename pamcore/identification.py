@@ -152,25 +152,33 @@ def identification_commands(
     """
     a_max = np.broadcast_to(np.asarray(max_a_kpa, dtype=np.float64), (N_FINGERS,))
     b_max = np.broadcast_to(np.asarray(max_b_kpa, dtype=np.float64), (N_FINGERS,))
-    for name, arr, cap in (("max_a_kpa", a_max, CHAMBER_A_MAX_KPA),
-                           ("max_b_kpa", b_max, CHAMBER_B_MAX_KPA)):  # fmt: skip
+    for name, arr, cap in (
+        ("max_a_kpa", a_max, CHAMBER_A_MAX_KPA),
+        ("max_b_kpa", b_max, CHAMBER_B_MAX_KPA),
+    ):
         for v in arr:
             require_finite_in_range(name, float(v), 10.0, cap)
     require_finite_in_range("dt_s", dt_s, 0.001, 0.02)
     require_finite_in_range("rise_kpa_s", rise_kpa_s, 10.0, 600.0)
 
-    def chamber(top: FloatArray, steps: Sequence[float], levels: int, sweep_s: float,
-                ) -> FloatArray:  # fmt: skip
+    def chamber(
+        top: FloatArray,
+        steps: Sequence[float],
+        levels: int,
+        sweep_s: float,
+    ) -> FloatArray:
         frac = np.array([f for s in steps for f in (s, 0.0)])[:, None]
         stair = np.r_[np.arange(levels + 1), np.arange(levels - 1, -1, -1)] / levels
         sweep = np.r_[
             _ramp([0, 1, 0], sweep_s / 2, dt_s), _ramp([0, 0.5, 0.25, 0.75, 0], sweep_s / 4, dt_s)
         ]
-        return np.concatenate([
-            _holds(frac * top, 2.5, dt_s),
-            _holds(stair[:, None] * top, 3.0, dt_s),
-            sweep[:, None] * top,
-        ])  # fmt: skip
+        return np.concatenate(
+            [
+                _holds(frac * top, 2.5, dt_s),
+                _holds(stair[:, None] * top, 3.0, dt_s),
+                sweep[:, None] * top,
+            ]
+        )
 
     rest = np.zeros((round(2.0 / dt_s), N_FINGERS))
     part_a = chamber(a_max, (1 / 3, 2 / 3, 1.0, 0.5, 1 / 6), 6, 20.0)
@@ -186,8 +194,9 @@ def identification_commands(
     a = np.concatenate([a, _holds(np.where(use_a, level * a_max, 0.0), 2.5, dt_s), rest])
     b = np.concatenate([b, _holds(np.where(use_a, 0.0, level * b_max), 2.5, dt_s), rest])
     t = np.arange(a.shape[0], dtype=np.float64) * dt_s
-    return ExcitationSchedule(t, _rise_limited(a, t, rise_kpa_s),
-                              _rise_limited(b, t, rise_kpa_s), fit_until)  # fmt: skip
+    return ExcitationSchedule(
+        t, _rise_limited(a, t, rise_kpa_s), _rise_limited(b, t, rise_kpa_s), fit_until
+    )
 
 
 def _rise_limited(command: FloatArray, t_s: FloatArray, rate_kpa_s: float) -> FloatArray:
@@ -397,8 +406,10 @@ def check_recording(rec: Recording) -> None:
 def check_excitation(recordings: Sequence[Recording]) -> None:
     """Raise :class:`RecordingError` for a finger whose chambers the recordings never drove."""
     for i, finger in enumerate(FINGERS):
-        for name, need in (("command_a_kpa", MIN_EXCITATION_A_KPA),
-                           ("command_b_kpa", MIN_EXCITATION_B_KPA)):  # fmt: skip
+        for name, need in (
+            ("command_a_kpa", MIN_EXCITATION_A_KPA),
+            ("command_b_kpa", MIN_EXCITATION_B_KPA),
+        ):
             top = max(float(r.channels[name][:, i].max()) for r in recordings)
             if top < need:
                 files = ", ".join(r.source for r in recordings)
@@ -596,8 +607,9 @@ def _finger_data(recordings: Sequence[Recording], i: int, holdout: float) -> _Da
 class _Replay:
     """One finger's kernel parameters, with a subset of fields set from a scaled vector."""
 
-    def __init__(self, row: FloatArray, fields: Sequence[str], reference: FloatArray,
-                 substeps: int) -> None:  # fmt: skip
+    def __init__(
+        self, row: FloatArray, fields: Sequence[str], reference: FloatArray, substeps: int
+    ) -> None:
         self.row = row.copy()
         self.fields = list(fields)
         self.reference = reference
@@ -610,8 +622,9 @@ class _Replay:
         p[:, FASTEST_RATE] = fastest_rate(p)  # the kernels size their sub-steps by it
         return p
 
-    def pressures(self, x: FloatArray, d: _Data, fit: bool
-                  ) -> tuple[list[FloatArray], list[FloatArray]]:  # fmt: skip
+    def pressures(
+        self, x: FloatArray, d: _Data, fit: bool
+    ) -> tuple[list[FloatArray], list[FloatArray]]:
         """Replayed chamber pressures of each recording, A and B (the fit part, or all)."""
         p = self.params(x)
         out_a: list[FloatArray] = []
@@ -646,8 +659,9 @@ class _Replay:
         return out
 
 
-def _residual(simulated: list[FloatArray], measured: list[FloatArray], d: _Data, fit: bool
-              ) -> FloatArray:  # fmt: skip
+def _residual(
+    simulated: list[FloatArray], measured: list[FloatArray], d: _Data, fit: bool
+) -> FloatArray:
     sim = np.concatenate(simulated) if fit else d.part(simulated, fit=False)
     meas = d.part(measured, fit=fit)
     r = sim - meas
@@ -689,8 +703,7 @@ def _bounds(fields: Sequence[str], start: FloatArray) -> tuple[FloatArray, Float
     lo, hi = [], []
     for name, ref in zip(fields, start, strict=True):
         meta = FingerPlantConfig.model_fields[name].metadata
-        field_lo = next((float(m.ge) for m in meta if getattr(m, "ge", None) is not None),
-                        0.0)  # fmt: skip
+        field_lo = next((float(m.ge) for m in meta if getattr(m, "ge", None) is not None), 0.0)
         field_hi = next(float(m.le) for m in meta if getattr(m, "le", None) is not None)
         lo.append(max(field_lo, ref / 20.0) / ref)
         hi.append(min(field_hi, ref * 20.0) / ref)
@@ -699,16 +712,21 @@ def _bounds(fields: Sequence[str], start: FloatArray) -> tuple[FloatArray, Float
 
 def _reference(fields: Sequence[str], base: FingerPlantConfig) -> FloatArray:
     """The base's values, as the unit of each scaled parameter (a floor keeps zeros out)."""
-    floor = {"valve_deadband_kpa": 0.5, "hysteresis_torque_n_m": 5e-4,
-             "finger_flexion_stiffness_n_m_rad": 1e-3}  # fmt: skip
+    floor = {
+        "valve_deadband_kpa": 0.5,
+        "hysteresis_torque_n_m": 5e-4,
+        "finger_flexion_stiffness_n_m_rad": 1e-3,
+    }
     return np.array([max(float(getattr(base, n)), floor.get(n, 1e-9)) for n in fields])
 
 
-def _least_squares(fun: Callable[[FloatArray], FloatArray], x0: FloatArray,
-                   bounds: tuple[FloatArray, FloatArray]) -> Any:  # fmt: skip
+def _least_squares(
+    fun: Callable[[FloatArray], FloatArray], x0: FloatArray, bounds: tuple[FloatArray, FloatArray]
+) -> Any:
     x0 = np.clip(x0, bounds[0] + 1e-9, bounds[1] - 1e-9)
-    return least_squares(fun, x0, bounds=bounds, x_scale=1.0, diff_step=1e-3, xtol=1e-4,
-                         ftol=1e-6, max_nfev=60)  # fmt: skip
+    return least_squares(
+        fun, x0, bounds=bounds, x_scale=1.0, diff_step=1e-3, xtol=1e-4, ftol=1e-6, max_nfev=60
+    )
 
 
 @dataclass(frozen=True)
@@ -725,9 +743,13 @@ class _StageResult:
 Residual = Callable[["_Replay", FloatArray], FloatArray]
 
 
-def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, substeps: int,
-               residual: Residual,
-               ) -> _StageResult:  # fmt: skip
+def _fit_stage(
+    row: FloatArray,
+    fields: Sequence[str],
+    cfg: FingerPlantConfig,
+    substeps: int,
+    residual: Residual,
+) -> _StageResult:
     """Fit ``fields``; refit once without those the data did not determine."""
     free = list(fields)
     reference = _reference(fields, cfg)
@@ -756,15 +778,20 @@ def _fit_stage(row: FloatArray, fields: Sequence[str], cfg: FingerPlantConfig, s
 def _apply(row: FloatArray, stage: _StageResult, cfg: FingerPlantConfig) -> FloatArray:
     """``row`` with the stage's determined values in place."""
     out = row.copy()
-    for name, xv, rv, ok in zip(stage.fields, stage.x, _reference(stage.fields, cfg),
-                                stage.determined, strict=True):  # fmt: skip
+    for name, xv, rv, ok in zip(
+        stage.fields, stage.x, _reference(stage.fields, cfg), stage.determined, strict=True
+    ):
         if ok:
             out[_FIELD_INDEX[name]] = xv * rv
     return out
 
 
-def _fit_finger(i: int, recordings: Sequence[Recording], base: PlantConfig, holdout: float,
-                ) -> tuple[FingerPlantConfig, FingerFit]:  # fmt: skip
+def _fit_finger(
+    i: int,
+    recordings: Sequence[Recording],
+    base: PlantConfig,
+    holdout: float,
+) -> tuple[FingerPlantConfig, FingerFit]:
     cfg = base.fingers[i]
     d = _finger_data(recordings, i, holdout)
     dt = max(float(np.median(np.diff(t))) for t in d.t)
@@ -812,11 +839,14 @@ def _fit_finger(i: int, recordings: Sequence[Recording], base: PlantConfig, hold
     )
     hold_mech = _residual(final.angles_from_pressure(none, d, fit=False), d.angle, d, fit=False)
     params: dict[str, ParameterEstimate] = {}
-    for stage, what in ((press, "command -> measured chamber pressure"),
-                        (mech, "measured chamber pressure -> measured angle")):  # fmt: skip
+    for stage, what in (
+        (press, "command -> measured chamber pressure"),
+        (mech, "measured chamber pressure -> measured angle"),
+    ):
         ref = _reference(stage.fields, cfg)
-        for name, xv, rse, ok, rv in zip(stage.fields, stage.x, stage.relative_se,
-                                         stage.determined, ref, strict=True):  # fmt: skip
+        for name, xv, rse, ok, rv in zip(
+            stage.fields, stage.x, stage.relative_se, stage.determined, ref, strict=True
+        ):
             value = float(xv * rv) if ok else float(getattr(cfg, name))
             params[name] = ParameterEstimate(value, float(rse), bool(ok), what)
     noise = {
@@ -880,8 +910,14 @@ def fit_twin(
         results = list(pool.map(one, range(N_FINGERS)))
     plant = PlantConfig(base.rig, tuple(r[0] for r in results), "fitted")
     reports = {name: r[1] for name, r in zip(FINGERS, results, strict=True)}
-    return TwinFit(plant, base, reports, tuple(r.source for r in recordings), holdout_fraction,
-                   time.perf_counter() - start)  # fmt: skip
+    return TwinFit(
+        plant,
+        base,
+        reports,
+        tuple(r.source for r in recordings),
+        holdout_fraction,
+        time.perf_counter() - start,
+    )
 
 
 def _clip_to_field(name: str, value: float) -> float:
@@ -893,8 +929,9 @@ def _clip_to_field(name: str, value: float) -> float:
     return float(min(max(value, low), hi))
 
 
-def _unique_fractions(final: _Replay, mech: _StageResult, base: PlantConfig, i: int,
-                      angle_residual: Residual) -> dict[str, float]:  # fmt: skip
+def _unique_fractions(
+    final: _Replay, mech: _StageResult, base: PlantConfig, i: int, angle_residual: Residual
+) -> dict[str, float]:
     """For each kept candidate, the part of its effect on the angle (a 1 % change) that a
     combination of the fitted mechanics parameters cannot reproduce, as a fraction."""
     none = np.zeros(0)
@@ -971,8 +1008,11 @@ def fit_notes(fit: TwinFit) -> dict[tuple[str, str], str]:
                     f"fitted to {est.fitted_to} (standard error {100 * est.relative_se:.2g} %)"
                 )
             else:
-                se = "no information" if not math.isfinite(est.relative_se) else (
-                    f"standard error {100 * est.relative_se:.2g} %")  # fmt: skip
+                se = (
+                    "no information"
+                    if not math.isfinite(est.relative_se)
+                    else (f"standard error {100 * est.relative_se:.2g} %")
+                )
                 notes[(finger, name)] = (
                     f"not determined by the recordings ({se}): kept from the base"
                 )

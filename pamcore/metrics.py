@@ -194,8 +194,9 @@ def oscillation_statistics(
     """
     require_finite_in_range("dt_s", dt_s, 0.0, 1.0, low_inclusive=False)
     fs = 1.0 / dt_s
-    require_finite_in_range("cutoff_hz", cutoff_hz, 0.0, fs / 2.0, low_inclusive=False,
-                            high_inclusive=False)  # fmt: skip
+    require_finite_in_range(
+        "cutoff_hz", cutoff_hz, 0.0, fs / 2.0, low_inclusive=False, high_inclusive=False
+    )
     e = np.asarray(error_rad, dtype=np.float64)
     u = np.asarray(command_a_kpa, dtype=np.float64)
     sos = signal.butter(2, cutoff_hz, btype="highpass", fs=fs, output="sos")
@@ -203,8 +204,9 @@ def oscillation_statistics(
     if e.ndim != 2 or u.shape != e.shape or e.shape[0] < need:
         raise ParameterError("error_rad", f"must be (n >= {need}, fingers), as command_a_kpa")
     e_hf = signal.sosfiltfilt(sos, e, axis=0)
-    freq, power = signal.welch(e_hf, fs=fs, nperseg=min(e.shape[0], round(SPECTRUM_SEGMENT_S * fs)),
-                               axis=0)  # fmt: skip
+    freq, power = signal.welch(
+        e_hf, fs=fs, nperseg=min(e.shape[0], round(SPECTRUM_SEGMENT_S * fs)), axis=0
+    )
     above = freq >= cutoff_hz
     dominant = freq[above][np.argmax(power[above], axis=0)]
     rms_e = np.sqrt(np.mean(e_hf * e_hf, axis=0))

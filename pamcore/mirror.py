@@ -225,8 +225,9 @@ def stack_markers(markers: Mapping[str, FloatArray], marker_set: MarkerSet) -> F
     for k, name in enumerate(names):
         arr = np.asarray(markers[name], dtype=np.float64)
         if arr.shape != first.shape:
-            raise ParameterError(f"markers.{name}", f"must be {first.shape} like "
-                                 f"{names[0]}, got {arr.shape}")  # fmt: skip
+            raise ParameterError(
+                f"markers.{name}", f"must be {first.shape} like {names[0]}, got {arr.shape}"
+            )
         if np.any(np.isinf(arr)):
             raise ParameterError(f"markers.{name}", "must be finite or NaN (occluded), not inf")
         out[:, k, :] = arr
@@ -499,8 +500,9 @@ class LowPassFilter:
     """
 
     def __init__(self, cutoff_hz: float, n: int = N_FINGERS) -> None:
-        self.cutoff_hz = require_finite_in_range("cutoff_hz", cutoff_hz, 0.0, 1e6,
-                                                 low_inclusive=False)  # fmt: skip
+        self.cutoff_hz = require_finite_in_range(
+            "cutoff_hz", cutoff_hz, 0.0, 1e6, low_inclusive=False
+        )
         self.n = n
         self._y = np.full(n, np.nan)
 
@@ -547,11 +549,13 @@ class OneEuroFilter:
         d_cutoff_hz: float = 1.0,
         n: int = N_FINGERS,
     ) -> None:
-        self.min_cutoff_hz = require_finite_in_range("min_cutoff_hz", min_cutoff_hz, 0.0, 1e6,
-                                                     low_inclusive=False)  # fmt: skip
+        self.min_cutoff_hz = require_finite_in_range(
+            "min_cutoff_hz", min_cutoff_hz, 0.0, 1e6, low_inclusive=False
+        )
         self.beta = require_finite_in_range("beta", beta, 0.0, 1e6)
-        self.d_cutoff_hz = require_finite_in_range("d_cutoff_hz", d_cutoff_hz, 0.0, 1e6,
-                                                   low_inclusive=False)  # fmt: skip
+        self.d_cutoff_hz = require_finite_in_range(
+            "d_cutoff_hz", d_cutoff_hz, 0.0, 1e6, low_inclusive=False
+        )
         self.n = n
         self._x_raw = np.full(n, np.nan)
         self._y = np.full(n, np.nan)
@@ -636,8 +640,11 @@ class MirrorMapping:
 
     def __post_init__(self) -> None:
         set_ = object.__setattr__
-        set_(self, "healthy_flexion_rad", _five("healthy_flexion_rad", self.healthy_flexion_rad,
-                                                 positive=True))  # fmt: skip
+        set_(
+            self,
+            "healthy_flexion_rad",
+            _five("healthy_flexion_rad", self.healthy_flexion_rad, positive=True),
+        )
         for name in ("healthy_extension_rad", "affected_flexion_rad", "affected_extension_rad"):
             set_(self, name, _five(name, getattr(self, name)))
         neutral = np.array(self.healthy_neutral_rad, dtype=np.float64)

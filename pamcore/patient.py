@@ -139,9 +139,13 @@ class SimulatedPatient:
         """The torque to hold over the next ``dt_s`` s, then fatigue advanced by ``dt_s``."""
         torque = self.torque_n_m()
         p = self.parameters
-        self.fatigue = fatigue_step(self.fatigue, np.abs(self.intent), dt_s,
-                                    p.fatigue_time_constant_s,
-                                    p.recovery_time_constant_s)  # fmt: skip
+        self.fatigue = fatigue_step(
+            self.fatigue,
+            np.abs(self.intent),
+            dt_s,
+            p.fatigue_time_constant_s,
+            p.recovery_time_constant_s,
+        )
         return torque
 
     def rest(self) -> None:

@@ -180,8 +180,16 @@ def fastest_rate(params: FloatArray) -> FloatArray:
 
 
 @njit(cache=True)
-def _derivative(p: FloatArray, x: FloatArray, ripple_a: float, ripple_b: float,
-                set_a: float, set_b: float, voluntary: float, dx: FloatArray) -> None:  # fmt: skip
+def _derivative(
+    p: FloatArray,
+    x: FloatArray,
+    ripple_a: float,
+    ripple_b: float,
+    set_a: float,
+    set_b: float,
+    voluntary: float,
+    dx: FloatArray,
+) -> None:
     th = x[THETA]
     om = x[OMEGA]
     z = x[HYST_Z]
@@ -212,8 +220,9 @@ def _derivative(p: FloatArray, x: FloatArray, ripple_a: float, ripple_b: float,
 
 
 @njit(cache=True)
-def update_ripple(params: FloatArray, state: FloatArray, ripple_noise: FloatArray,
-                  dt: float) -> None:  # fmt: skip
+def update_ripple(
+    params: FloatArray, state: FloatArray, ripple_noise: FloatArray, dt: float
+) -> None:
     """Advance the Ornstein-Uhlenbeck pressure ripple of each chamber by ``dt``."""
     for i in range(state.shape[0]):
         p = params[i]
@@ -234,8 +243,9 @@ def _play(previous: float, command: float, half_width: float) -> float:
 
 
 @njit(cache=True)
-def update_setpoints(params: FloatArray, state: FloatArray, cmd_a: FloatArray,
-                     cmd_b: FloatArray) -> None:  # fmt: skip
+def update_setpoints(
+    params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray
+) -> None:
     """The pressure each valve regulates to: the command through the valve's dead band.
 
     A vented command (0 kPa) always vents: the exhaust opens fully whatever the band.
@@ -253,9 +263,23 @@ def _substeps(p: FloatArray, dt: float, substeps: int) -> int:
 
 
 @njit(cache=True)
-def _rk4_substep(p: FloatArray, x: FloatArray, ra: float, rb: float, dra: float, drb: float,
-                 sa: float, sb: float, tv: float, h: float, k1: FloatArray, k2: FloatArray,
-                 k3: FloatArray, k4: FloatArray, tmp: FloatArray) -> None:  # fmt: skip
+def _rk4_substep(
+    p: FloatArray,
+    x: FloatArray,
+    ra: float,
+    rb: float,
+    dra: float,
+    drb: float,
+    sa: float,
+    sb: float,
+    tv: float,
+    h: float,
+    k1: FloatArray,
+    k2: FloatArray,
+    k3: FloatArray,
+    k4: FloatArray,
+    tmp: FloatArray,
+) -> None:
     """One classical RK4 sub-step of length ``h`` of one finger's state ``x``, in place.
 
     The disturbance on the chambers (``ra``, ``rb``) rises by ``dra``, ``drb`` over the
@@ -277,8 +301,15 @@ def _rk4_substep(p: FloatArray, x: FloatArray, ra: float, rb: float, dra: float,
 
 
 @njit(cache=True)
-def plant_step(params: FloatArray, state: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
-               ripple_noise: FloatArray, dt: float, substeps: int) -> None:  # fmt: skip
+def plant_step(
+    params: FloatArray,
+    state: FloatArray,
+    cmd_a: FloatArray,
+    cmd_b: FloatArray,
+    ripple_noise: FloatArray,
+    dt: float,
+    substeps: int,
+) -> None:
     """Advance every finger by ``dt`` seconds (RK4, at least ``substeps`` sub-steps).
 
     A finger whose damping or pressure path is faster than ``substeps`` can follow gets
@@ -335,8 +366,13 @@ def quantise(value: float, resolution: float) -> float:
 
 
 @njit(cache=True)
-def plant_measure(params: FloatArray, state: FloatArray, sensor_noise: FloatArray,
-                  angle_out: FloatArray, pressure_out: FloatArray) -> None:  # fmt: skip
+def plant_measure(
+    params: FloatArray,
+    state: FloatArray,
+    sensor_noise: FloatArray,
+    angle_out: FloatArray,
+    pressure_out: FloatArray,
+) -> None:
     """What the rig's sensors read: noisy, quantised angles and chamber pressures.
 
     ``sensor_noise`` is ``(5,)`` standard normals.
@@ -419,9 +455,15 @@ class DigitalTwin:
 
 
 @njit(cache=True, nogil=True)
-def replay_commands(params: FloatArray, t_s: FloatArray, cmd_a: FloatArray, cmd_b: FloatArray,
-                    substeps: int, theta_out: FloatArray, pressure_out: FloatArray,
-                    ) -> None:  # fmt: skip
+def replay_commands(
+    params: FloatArray,
+    t_s: FloatArray,
+    cmd_a: FloatArray,
+    cmd_b: FloatArray,
+    substeps: int,
+    theta_out: FloatArray,
+    pressure_out: FloatArray,
+) -> None:
     """Replay recorded valve commands through :func:`plant_step`, from rest, noise-free.
 
     ``cmd_a``, ``cmd_b`` and ``theta_out`` are ``(n, f)`` for the ``f`` fingers of
@@ -449,9 +491,14 @@ def replay_commands(params: FloatArray, t_s: FloatArray, cmd_a: FloatArray, cmd_
 
 
 @njit(cache=True, nogil=True)
-def replay_pressures(params: FloatArray, t_s: FloatArray, pressure_a: FloatArray,
-                     pressure_b: FloatArray, substeps: int, theta_out: FloatArray,
-                     ) -> None:  # fmt: skip
+def replay_pressures(
+    params: FloatArray,
+    t_s: FloatArray,
+    pressure_a: FloatArray,
+    pressure_b: FloatArray,
+    substeps: int,
+    theta_out: FloatArray,
+) -> None:
     """The angle the mechanics of Eq. (21) give for recorded chamber pressures, from rest.
 
     The pressures (kPa, ``(n, f)``) are what the PAM feels, interpolated linearly

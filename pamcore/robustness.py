@@ -108,9 +108,15 @@ def run_on_plant(
     trajectory's peak or below its rest, over the whole run (0 if never).
     """
     run = TrackingExperiment(
-        controller, plant, "passive", DURATION_S, DT_S, seed=seed, settings=settings or {},
+        controller,
+        plant,
+        "passive",
+        DURATION_S,
+        DT_S,
+        seed=seed,
+        settings=settings or {},
         hand_model=hand_model,
-    ).run()  # fmt: skip
+    ).run()
     stable = run.t_s > run.t_s[-1] - STABLE_S
     err = (run.desired_rad - run.measured_rad)[stable]
     true_err = (run.desired_rad - run.true_angle_rad)[stable]

@@ -41,8 +41,9 @@ MAX_STEPS = 50_000_000
 
 
 @njit(cache=True)
-def estimate_velocity(angle: FloatArray, previous: FloatArray, velocity: FloatArray,
-                      dt: float, tau: float) -> None:  # fmt: skip
+def estimate_velocity(
+    angle: FloatArray, previous: FloatArray, velocity: FloatArray, dt: float, tau: float
+) -> None:
     """Filtered difference of the measured angle, in place: ``velocity`` and ``previous``."""
     a = dt / (tau + dt)
     for i in range(angle.shape[0]):
@@ -52,12 +53,27 @@ def estimate_velocity(angle: FloatArray, previous: FloatArray, velocity: FloatAr
 
 
 @njit(cache=False)  # takes a kernel as argument: numba cannot cache it
-def _closed_loop(kernel: Kernel, c_params: FloatArray, c_state: FloatArray, split: FloatArray,
-                 p_params: FloatArray, p_state: FloatArray, yd: FloatArray, yd_dot: FloatArray,
-                 yd_ddot: FloatArray, sensor_noise: FloatArray, ripple_noise: FloatArray,
-                 jitter: FloatArray, dt: float, substeps: int, vel_tau: float,
-                 true_angle: FloatArray, measured: FloatArray, pressure_cmd: FloatArray,
-                 pressure: FloatArray) -> None:  # fmt: skip
+def _closed_loop(
+    kernel: Kernel,
+    c_params: FloatArray,
+    c_state: FloatArray,
+    split: FloatArray,
+    p_params: FloatArray,
+    p_state: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    sensor_noise: FloatArray,
+    ripple_noise: FloatArray,
+    jitter: FloatArray,
+    dt: float,
+    substeps: int,
+    vel_tau: float,
+    true_angle: FloatArray,
+    measured: FloatArray,
+    pressure_cmd: FloatArray,
+    pressure: FloatArray,
+) -> None:
     n = yd.shape[0]
     nf = yd.shape[1]
     angle = np.zeros(nf)
@@ -104,8 +120,9 @@ class TrackingRun:
     ) -> dict[str, FingerStatistics]:
         """Per-finger error statistics of the measured angle (what the rig sees): whole run,
         first ``window_s``, last ``stable_window_s`` (``window_s`` unless given)."""
-        return tracking_statistics(self.t_s, self.desired_rad, self.measured_rad, window_s,
-                                   stable_window_s)  # fmt: skip
+        return tracking_statistics(
+            self.t_s, self.desired_rad, self.measured_rad, window_s, stable_window_s
+        )
 
     def oscillation(
         self, stable_window_s: float = WINDOW_S
@@ -169,11 +186,26 @@ def simulate(
 
     def invoke(c_state: FloatArray, state: FloatArray, rows: slice) -> None:
         _closed_loop(
-            controller.kernel, controller.params, c_state, controller.split, p_params, state,
-            yd[rows], yd_dot[rows], yd_ddot[rows], sensor[rows], ripple[rows], jitter[rows], dt_s,
-            plant.rig.substeps, VELOCITY_FILTER_S, true_angle[rows], measured[rows],
-            pressure_cmd[rows], pressure[rows],
-        )  # fmt: skip
+            controller.kernel,
+            controller.params,
+            c_state,
+            controller.split,
+            p_params,
+            state,
+            yd[rows],
+            yd_dot[rows],
+            yd_ddot[rows],
+            sensor[rows],
+            ripple[rows],
+            jitter[rows],
+            dt_s,
+            plant.rig.substeps,
+            VELOCITY_FILTER_S,
+            true_angle[rows],
+            measured[rows],
+            pressure_cmd[rows],
+            pressure[rows],
+        )
 
     # One period on copies first, so the timing below excludes compilation; the
     # real run then overwrites the row it wrote.

@@ -176,9 +176,13 @@ class RecordedTrajectory(Trajectory):
             raise ParameterError("times_s", "must be strictly increasing")
         require_finite_in_range("rate_hz", self.rate_hz, 0.0, 10_000.0, low_inclusive=False)
         require_finite_in_range(
-            "cutoff_hz", self.cutoff_hz, 0.0, self.rate_hz / 2.0, low_inclusive=False,
+            "cutoff_hz",
+            self.cutoff_hz,
+            0.0,
+            self.rate_hz / 2.0,
+            low_inclusive=False,
             high_inclusive=False,
-        )  # fmt: skip
+        )
         grid = np.arange(t[0], t[-1] + 0.5 / self.rate_hz, 1.0 / self.rate_hz)
         pos = np.column_stack([np.interp(grid, t, a[:, i]) for i in range(N_FINGERS)])
         sos = signal.butter(2, self.cutoff_hz, fs=self.rate_hz, output="sos")

@@ -53,9 +53,11 @@ class ResistingPatientGlove(SimulatedGlove):
     close, flexes when cued to open (a co-contraction, a spasm), with ``capacity_n_m``."""
 
     def __init__(self, clock: Clock, capacity_n_m: float, after_s: float) -> None:
-        patient = SimulatedPatientConfig(flexion_capacity_n_m=capacity_n_m,
-                                         extension_capacity_n_m=capacity_n_m,
-                                         fatigue_time_constant_s=NO_FATIGUE_S)  # fmt: skip
+        patient = SimulatedPatientConfig(
+            flexion_capacity_n_m=capacity_n_m,
+            extension_capacity_n_m=capacity_n_m,
+            fatigue_time_constant_s=NO_FATIGUE_S,
+        )
         super().__init__(SimulatedGloveConfig(patient=patient), clock)
         self.after_s = after_s
 
@@ -65,8 +67,9 @@ class ResistingPatientGlove(SimulatedGlove):
 
 
 def patient_glove(clock: Clock, capacity_n_m: float) -> SimulatedGlove:
-    patient = SimulatedPatientConfig(flexion_capacity_n_m=capacity_n_m,
-                                     fatigue_time_constant_s=NO_FATIGUE_S)  # fmt: skip
+    patient = SimulatedPatientConfig(
+        flexion_capacity_n_m=capacity_n_m, fatigue_time_constant_s=NO_FATIGUE_S
+    )
     return SimulatedGlove(SimulatedGloveConfig(patient=patient), clock)
 
 
@@ -76,8 +79,9 @@ def active_spec(target_rad: float = 1.0, repetitions: int = 10, **kw: Any) -> Ac
     kw.setdefault("hold_s", 1.0)
     kw.setdefault("start_after_s", 3.0)
     model = pam_model(PlantConfig.paper_twin())
-    return ActiveSpec(target, repetitions, full_kpa=full_assistance_kpa(model, target),
-                      model=model, **kw)  # fmt: skip
+    return ActiveSpec(
+        target, repetitions, full_kpa=full_assistance_kpa(model, target), model=model, **kw
+    )
 
 
 @dataclass
@@ -92,8 +96,12 @@ class ActiveRig:
         return run_collecting(self.loop, seconds)
 
 
-def active_rig(glove: SimulatedGlove, spec: ActiveSpec, emg: LslEmgSource | None = None,
-               controller: str = "pamdash") -> ActiveRig:  # fmt: skip
+def active_rig(
+    glove: SimulatedGlove,
+    spec: ActiveSpec,
+    emg: LslEmgSource | None = None,
+    controller: str = "pamdash",
+) -> ActiveRig:
     """The loop a session's process builds for active mode, around ``glove``."""
     clock = glove.clock
     glove.connect()
@@ -102,10 +110,15 @@ def active_rig(glove: SimulatedGlove, spec: ActiveSpec, emg: LslEmgSource | None
     supervisor = SafetySupervisor(glove, limits, clock, 0.01)
     trajectory = ActiveTrajectory(spec, clock, emg, notify=supervisor.notify)
     centres = PassiveTrajectory(peak_rad=spec.target_rad, period_s=2 * spec.movement_s + 1)
-    setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(centres, 0.01),
-                            flexion_rad=flexion, extension_rad=extension)  # fmt: skip
-    loop = ControlLoop(glove, make_controller(controller, setup), trajectory, supervisor, 0.01,
-                       clock)  # fmt: skip
+    setup = ControllerSetup(
+        pam_model(PlantConfig.paper_twin()),
+        desired_samples(centres, 0.01),
+        flexion_rad=flexion,
+        extension_rad=extension,
+    )
+    loop = ControlLoop(
+        glove, make_controller(controller, setup), trajectory, supervisor, 0.01, clock
+    )
     trajectory.pause = loop.pause
     return ActiveRig(glove, supervisor, loop, trajectory, limits)
 
@@ -130,10 +143,18 @@ class EmgPlayer:
     stream that goes quiet).
     """
 
-    def __init__(self, duration_s: float, bursts: Sequence[Triple] = (),
-                 spikes: Sequence[Triple] = (), artefacts: Sequence[Triple] = (),
-                 rate_hz: float = 2000.0, channels: int = 1, seed: int = 0,
-                 name: str | None = None, stop_at_s: float | None = None) -> None:  # fmt: skip
+    def __init__(
+        self,
+        duration_s: float,
+        bursts: Sequence[Triple] = (),
+        spikes: Sequence[Triple] = (),
+        artefacts: Sequence[Triple] = (),
+        rate_hz: float = 2000.0,
+        channels: int = 1,
+        seed: int = 0,
+        name: str | None = None,
+        stop_at_s: float | None = None,
+    ) -> None:
         import uuid  # noqa: PLC0415
 
         import pylsl  # type: ignore[import-untyped]  # noqa: PLC0415
@@ -146,8 +167,9 @@ class EmgPlayer:
         act = np.zeros(n)
         for start, end, level in bursts:
             act[(t >= start) & (t < end)] = level
-        x = simulate_emg(np.repeat(act[:, None], channels, axis=1), rate_hz,
-                         np.random.default_rng(seed))  # fmt: skip
+        x = simulate_emg(
+            np.repeat(act[:, None], channels, axis=1), rate_hz, np.random.default_rng(seed)
+        )
         for start, width, volts in spikes:
             x[(t >= start) & (t < start + width)] += volts
         for start, end, volts in artefacts:

@@ -21,8 +21,14 @@ from tests.api_helpers import prepare
 from tests.live_server import running
 from tests.test_live import Server, _watch
 
-ACTIVE = {"mode": "active", "target_rad": 1.0, "repetitions": 2, "movement_s": 2.0,
-          "hold_s": 0.5, "start_after_s": 3.0}  # fmt: skip
+ACTIVE = {
+    "mode": "active",
+    "target_rad": 1.0,
+    "repetitions": 2,
+    "movement_s": 2.0,
+    "hold_s": 0.5,
+    "start_after_s": 3.0,
+}
 
 
 def _start(s: Server, **parameters: Any) -> httpx.Response:
@@ -51,8 +57,11 @@ def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
         s = Server(base, password, station_id)
         admin = s.token("admin", password)
         patient = {"flexion_capacity_n_m": 0.05, "fatigue_time_constant_s": 100000.0}
-        r = s.http.patch(f"/api/v1/stations/{station_id}", headers=admin,
-                         json={"driver": {"type": "simulated", "patient": patient}})  # fmt: skip
+        r = s.http.patch(
+            f"/api/v1/stations/{station_id}",
+            headers=admin,
+            json={"driver": {"type": "simulated", "patient": patient}},
+        )
         assert r.status_code == 200, r.text
         r = _start(s)
         assert r.status_code == 201, r.text
@@ -97,14 +106,20 @@ def test_bad_active_parameters_are_named_and_nothing_is_stored(tmp_path: Path) -
         ({"intent": "emg"}, ["parameters", "emg"]),
         ({"intent": "emg", "emg": {"name": two_channels.name}}, ["parameters", "emg", "channels"]),
         ({"intent": "emg", "emg": {"name": slow.name}}, ["parameters", "emg", "rate_hz"]),
-        ({"intent": "emg", "emg": {"name": "pamdash-nobody", "stream_type": None}},
-         ["parameters", "emg", "name"]),
+        (
+            {"intent": "emg", "emg": {"name": "pamdash-nobody", "stream_type": None}},
+            ["parameters", "emg", "name"],
+        ),
         ({"target_rad": 2.4}, ["parameters", "target_rad"]),
-        ({"assistance": {"forgetting": 0.5, "error_gain": 1.7}},
-         ["parameters", "assistance", "error_gain"]),
-        ({"intent": "emg", "emg": {"name": "x", "onset_ratio": 2.0, "offset_ratio": 3.0}},
-         ["parameters", "emg", "offset_ratio"]),
-    ]  # fmt: skip
+        (
+            {"assistance": {"forgetting": 0.5, "error_gain": 1.7}},
+            ["parameters", "assistance", "error_gain"],
+        ),
+        (
+            {"intent": "emg", "emg": {"name": "x", "onset_ratio": 2.0, "offset_ratio": 3.0}},
+            ["parameters", "emg", "offset_ratio"],
+        ),
+    ]
     with running(create_app(settings)) as base:
         s = Server(base, password, station_id)
         for params, loc in cases:

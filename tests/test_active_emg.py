@@ -30,8 +30,14 @@ def test_emg_bursts_start_and_release_the_grasp_and_noise_does_not() -> None:
         spikes=[(3.7, 0.01, 2e-3)],  # an electrode pop: 10 ms at 200 rests
         artefacts=[(4.2, 4.7, 1e-3)],  # a movement artefact: 3 Hz at 100 rests
     )
-    spec = active_spec(repetitions=5, movement_s=2.0, hold_s=30.0, start_after_s=60.0,
-                       intent="emg", emg=EmgSourceSpec(name=player.name))  # fmt: skip
+    spec = active_spec(
+        repetitions=5,
+        movement_s=2.0,
+        hold_s=30.0,
+        start_after_s=60.0,
+        intent="emg",
+        emg=EmgSourceSpec(name=player.name),
+    )
     emg = LslEmgSource(spec.emg)  # type: ignore[arg-type]
     clock = MonotonicClock()
     rig = active_rig(patient_glove(clock, 0.0), spec, emg)

@@ -220,17 +220,25 @@ def test_a_sessions_record_keeps_notes_and_pain_and_refuses_what_is_out_of_scale
     engine = make_engine(rig.settings.resolved_database_url())
     try:
         run_id = start_run(
-            engine, "passive", "rbfnno", patient_id=pid, station_id=rig.station_id,
+            engine,
+            "passive",
+            "rbfnno",
+            patient_id=pid,
+            station_id=rig.station_id,
             started_by_id=therapist_id,
-        )  # fmt: skip
+        )
     finally:
         engine.dispose()
     url = f"/api/v1/sessions/{run_id}/record"
     empty = rig.client.get(url, headers=t).json()
     assert empty == {
-        "run_id": run_id, "notes": "", "pain_before_nrs": None, "pain_after_nrs": None,
-        "updated_at": None, "updated_by": None,
-    }  # fmt: skip
+        "run_id": run_id,
+        "notes": "",
+        "pain_before_nrs": None,
+        "pain_after_nrs": None,
+        "updated_at": None,
+        "updated_by": None,
+    }
     body = {"notes": "tolerated well; <b>not markup</b>", "pain_before_nrs": 3}
     stored = rig.client.put(url, headers=t, json=body)
     assert stored.status_code == 200, stored.text
@@ -239,9 +247,12 @@ def test_a_sessions_record_keeps_notes_and_pain_and_refuses_what_is_out_of_scale
     assert rig.client.put(url, headers=t, json=after).json()["pain_after_nrs"] == 2
     read = rig.client.get(url, headers=t).json()
     assert (read["notes"], read["pain_before_nrs"], read["pain_after_nrs"]) == (body["notes"], 3, 2)
-    for bad, field in (({"pain_after_nrs": 11}, "pain_after_nrs"),
-                       ({"pain_before_nrs": -1}, "pain_before_nrs"),
-                       ({"notes": "x" * 4001}, "notes"), ({"mood": "fine"}, "mood")):  # fmt: skip
+    for bad, field in (
+        ({"pain_after_nrs": 11}, "pain_after_nrs"),
+        ({"pain_before_nrs": -1}, "pain_before_nrs"),
+        ({"notes": "x" * 4001}, "notes"),
+        ({"mood": "fine"}, "mood"),
+    ):
         refused = rig.client.put(url, headers=t, json=bad)
         assert refused.status_code == 422, bad
         assert refused.json()["detail"][0]["loc"][-1] == field

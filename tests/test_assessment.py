@@ -147,8 +147,11 @@ def test_five_fingers_all_three_tests_in_under_two_minutes(
     assert np.all(passive > np.array(outcome.active_flexion_rad) + 0.3)
     assert np.all(passive <= flex + PASSIVE_MARGIN_RAD + 0.02)
     assert outcome.resistance is not None and all(outcome.resistance)
-    assert not [e for e in supervisor.history if e.priority.value in ("high", "medium")
-                and e.alarm is not Alarm.ANGLE_SOFT_LIMIT]  # fmt: skip
+    assert not [
+        e
+        for e in supervisor.history
+        if e.priority.value in ("high", "medium") and e.alarm is not Alarm.ANGLE_SOFT_LIMIT
+    ]
 
 
 def test_a_patient_pushing_against_the_glove_makes_it_yield(
@@ -165,6 +168,7 @@ def test_a_patient_pushing_against_the_glove_makes_it_yield(
     assert "against chamber A" in pushes[0].message
     assert outcome.passive_flexion_rad is not None
     assert outcome.passive_flexion_rad[1] is None
-    assert all(v is not None and v > 1.0 for i, v in enumerate(outcome.passive_flexion_rad)
-               if i != 1)  # fmt: skip
+    assert all(
+        v is not None and v > 1.0 for i, v in enumerate(outcome.passive_flexion_rad) if i != 1
+    )
     assert any("index: pushed against the glove" in n for n in outcome.notes)

@@ -25,24 +25,32 @@ PATIENT = {"flexion_capacity_n_m": [0.02, 0.05, 0.04, 0.05, 0.02], "extension_ca
 
 
 @contextmanager
-def _assessment_rig(tmp_path: Path, seed: int, therapist: str,
-                    code: str) -> Iterator[tuple[ApiRig, dict[str, str], int]]:  # fmt: skip
+def _assessment_rig(
+    tmp_path: Path, seed: int, therapist: str, code: str
+) -> Iterator[tuple[ApiRig, dict[str, str], int]]:
     """A server whose station's simulated glove has :data:`PATIENT` in it; a therapist's
     headers and a patient of theirs."""
-    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path,
-                 unattended_pause_s=600.0) as rig:  # fmt: skip
-        r = rig.client.patch(f"{V}/stations/{rig.station_id}", headers=rig.admin(),
-                             json={"driver": {"type": "simulated", "seed": seed,
-                                              "patient": PATIENT}})  # fmt: skip
+    with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path, unattended_pause_s=600.0) as rig:
+        r = rig.client.patch(
+            f"{V}/stations/{rig.station_id}",
+            headers=rig.admin(),
+            json={"driver": {"type": "simulated", "seed": seed, "patient": PATIENT}},
+        )
         assert r.status_code == 200, r.text
         _, headers = rig.therapist(therapist)
         yield rig, headers, rig.patient(headers, code)
 
 
 def _start(rig: ApiRig, headers: dict[str, str], patient_id: int, **params: Any) -> Any:
-    return rig.client.post(f"{V}/sessions", headers=headers, json={
-        "patient_id": patient_id, "station_id": rig.station_id,
-        "parameters": {"mode": "assessment", **params}})  # fmt: skip
+    return rig.client.post(
+        f"{V}/sessions",
+        headers=headers,
+        json={
+            "patient_id": patient_id,
+            "station_id": rig.station_id,
+            "parameters": {"mode": "assessment", **params},
+        },
+    )
 
 
 def _wait_completed(rig: ApiRig, headers: dict[str, str], run_id: int, timeout_s: float) -> Any:
@@ -55,8 +63,9 @@ def _wait_completed(rig: ApiRig, headers: dict[str, str], run_id: int, timeout_s
     raise AssertionError(f"session {run_id} still running")
 
 
-def _count(rig: ApiRig, model: type[SessionRun | RangeOfMotionRecord | ResistanceRecord],
-           patient_id: int) -> int:  # fmt: skip
+def _count(
+    rig: ApiRig, model: type[SessionRun | RangeOfMotionRecord | ResistanceRecord], patient_id: int
+) -> int:
     engine = make_engine(rig.settings.resolved_database_url())
     with Session(engine) as db:
         n = db.scalar(select(func.count()).select_from(model).where(model.patient_id == patient_id))
@@ -109,10 +118,12 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
 
         # The therapist measures the passive range with a goniometer (confirmed as entered);
         # with it, all three tests on all five fingers, in under two minutes.
-        goniometer = {"flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4], "source": "goniometer, passive",
-                      "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2]}  # fmt: skip
-        r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers,
-                            json=goniometer)  # fmt: skip
+        goniometer = {
+            "flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4],
+            "source": "goniometer, passive",
+            "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2],
+        }
+        r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers, json=goniometer)
         assert r.status_code == 201 and r.json()["confirmed_by"] == "T.Assess", r.text
         confirmed = r.json()
         t0 = time.monotonic()
@@ -127,8 +138,9 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         assert all(x["confirmed_at"] is None for x in new)
         got = {x["source"]: x for x in new}
         # the glove takes the fingers no further than the confirmed range plus the margin
-        for f_passive, f_confirmed in zip(got["glove, passive"]["flexion_rad"],
-                                          confirmed["flexion_rad"], strict=True):  # fmt: skip
+        for f_passive, f_confirmed in zip(
+            got["glove, passive"]["flexion_rad"], confirmed["flexion_rad"], strict=True
+        ):
             assert 0.8 < f_passive <= f_confirmed + 0.1 + 0.03
         index = rig.client.get(f"{V}/patients/{pid}/resistance", headers=headers).json()
         assert [x["finger"] for x in index] == ["thumb", "index", "middle", "ring", "little"]
@@ -145,9 +157,15 @@ def test_an_assessments_telemetry_tells_the_patient_what_to_do_in_order(tmp_path
     """The instruction comes from the protocol running: flex, relax, extend, relax, each
     with its seconds counting down, then the passive test's name, with nothing to do."""
     with _assessment_rig(tmp_path, 4, "t.cue", "P-CUE") as (rig, headers, pid):
-        r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers, json={
-            "flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4], "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2],
-            "source": "goniometer, passive"})  # fmt: skip
+        r = rig.client.post(
+            f"{V}/patients/{pid}/range-of-motion",
+            headers=headers,
+            json={
+                "flexion_rad": [1.4, 1.9, 1.9, 1.9, 1.4],
+                "extension_rad": [0.2, 0.35, 0.3, 0.35, 0.2],
+                "source": "goniometer, passive",
+            },
+        )
         assert r.status_code == 201, r.text
         r = _start(rig, headers, pid, tests=["active_range", "passive_range"])
         assert r.status_code == 201, r.text
@@ -161,8 +179,9 @@ def test_an_assessments_telemetry_tells_the_patient_what_to_do_in_order(tmp_path
                     said.append(m["instruction"])
                     if m["instruction"] and m["instruction"]["test"] == "passive_range":
                         break
-        stopped = rig.client.post(f"{V}/sessions/{run_id}/stop", headers=headers,
-                                  json={"reason": "seen enough"})  # fmt: skip
+        stopped = rig.client.post(
+            f"{V}/sessions/{run_id}/stop", headers=headers, json={"reason": "seen enough"}
+        )
         assert stopped.status_code == 200, stopped.text
 
     assert all(x is not None for x in said), said  # from the first sample to the passive test

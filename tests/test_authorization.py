@@ -91,9 +91,10 @@ SCALES: dict[str, dict[str, Any]] = {
     "fugl-meyer": FUGL_MEYER,
     "arat": {"total": 30},
     "box-and-block": {"affected_blocks": 10, "unaffected_blocks": 60},
-    "modified-ashworth": {"fingers": {f: "1" for f in ("thumb", "index", "middle", "ring",
-                                                        "little")}},
-}  # fmt: skip
+    "modified-ashworth": {
+        "fingers": {f: "1" for f in ("thumb", "index", "middle", "ring", "little")}
+    },
+}
 PLAN = {
     "title": "Passive, 4 weeks",
     "sessions_per_week": 5,
@@ -468,14 +469,17 @@ REFUSED_SOURCE = Expect(True, frozenset({400}))
 
 MARKER_SET_TOML = (
     'wrist = "W"\n[fingers]\n'
-    + "".join(f'{f} = ["{f}1", "{f}2", "{f}3"]\n' for f in ("thumb", "index", "middle", "ring",
-                                                             "little"))
-).encode()  # fmt: skip
+    + "".join(
+        f'{f} = ["{f}1", "{f}2", "{f}3"]\n' for f in ("thumb", "index", "middle", "ring", "little")
+    )
+).encode()
 
 
 def new_marker_set(w: World, role: Role) -> Call:
-    return Call(data={"name": f"lab-{w.fresh()}"},
-                files={"file": ("lab.toml", MARKER_SET_TOML, "application/toml")})  # fmt: skip
+    return Call(
+        data={"name": f"lab-{w.fresh()}"},
+        files={"file": ("lab.toml", MARKER_SET_TOML, "application/toml")},
+    )
 
 
 def upload(w: World, role: Role) -> Call:
@@ -770,9 +774,14 @@ def exercise(w: World, case: Case, role: Role) -> tuple[list[str], httpx2.Respon
     mark = last_audit_id(w)
     w.client.cookies.clear()  # a login's cookie must not authenticate the next caller
     r = w.client.request(
-        case.method, url, headers=headers, json=call.json, params=call.params, files=call.files,
+        case.method,
+        url,
+        headers=headers,
+        json=call.json,
+        params=call.params,
+        files=call.files,
         data=call.data,
-    )  # fmt: skip
+    )
     w.client.cookies.clear()
     who = f"{case.name} as {role}"
     if not expect.accepts(r.status_code):
@@ -881,9 +890,13 @@ def test_the_matrix_has_every_endpoint_and_every_caller() -> None:
 def test_the_authorisation_matrix(world: World) -> None:
     # The one real start: the own therapist's session, which the matrix later stops.
     start = Case(
-        "POST", f"{V}/sessions", {"own": Expect(True, frozenset({201}))},
-        lambda w, role: Call(json=start_body(w)), "the live session", concerned,
-    )  # fmt: skip
+        "POST",
+        f"{V}/sessions",
+        {"own": Expect(True, frozenset({201}))},
+        lambda w, role: Call(json=start_body(w)),
+        "the live session",
+        concerned,
+    )
     problems, r = exercise(world, start, "own")
     assert not problems, problems
     world.run = int(r.json()["id"])

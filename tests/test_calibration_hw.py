@@ -56,10 +56,12 @@ def test_range_of_motion_measured_on_the_twin() -> None:
     assert not supervisor.faulted
     flex, ext = table2_arrays()
     long_pams = [1, 2, 3]
-    np.testing.assert_allclose(np.array(rom.flexion_rad)[long_pams], flex[long_pams],
-                               atol=np.radians(3))  # fmt: skip
-    np.testing.assert_allclose(np.array(rom.extension_rad)[long_pams], ext[long_pams],
-                               atol=np.radians(3))  # fmt: skip
+    np.testing.assert_allclose(
+        np.array(rom.flexion_rad)[long_pams], flex[long_pams], atol=np.radians(3)
+    )
+    np.testing.assert_allclose(
+        np.array(rom.extension_rad)[long_pams], ext[long_pams], atol=np.radians(3)
+    )
     assert np.all(np.array(rom.flexion_rad) <= flex + np.radians(3))
     assert set(rom.as_dict()) == {"thumb", "index", "middle", "ring", "little"}
     a, b = glove.commanded_kpa

@@ -28,8 +28,19 @@ def pamdash(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_tracking_json_has_the_documented_keys() -> None:
-    out = pamdash("bench", "tracking", "--controller", "rbfnno", "--duration", "30",
-                  "--plant", str(TWIN), "--seed", "3", "--json")  # fmt: skip
+    out = pamdash(
+        "bench",
+        "tracking",
+        "--controller",
+        "rbfnno",
+        "--duration",
+        "30",
+        "--plant",
+        str(TWIN),
+        "--seed",
+        "3",
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert {"controller", "plant", "dt", "duration_s", "wall_s", "fingers"} <= set(data)
@@ -47,8 +58,19 @@ def test_tracking_samples_csv_is_the_session_export_and_the_json_states_its_wind
     """One analysis serves both: the bench's CSV has the server's columns and formatting,
     and the oscillation measure computed from it is the JSON's."""
     csv_path = tmp_path / "run.csv"
-    out = pamdash("bench", "tracking", "--controller", "rbfnno", "--trajectory", "passive",
-                  "--duration", "60", "--samples", str(csv_path), "--json")  # fmt: skip
+    out = pamdash(
+        "bench",
+        "tracking",
+        "--controller",
+        "rbfnno",
+        "--trajectory",
+        "passive",
+        "--duration",
+        "60",
+        "--samples",
+        str(csv_path),
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert data["windows"]["initial_s"] == [0.0, 20.0]
@@ -59,8 +81,9 @@ def test_tracking_samples_csv_is_the_session_export_and_the_json_states_its_wind
     table = np.loadtxt(csv_path, delimiter=",", skiprows=1)
     col = {name: i for i, name in enumerate(SAMPLE_COLUMNS)}
     np.testing.assert_allclose(table[:3, 0], [0.0, 0.01, 0.02])
-    error = np.column_stack([table[:, col[f"{f}_desired_rad"]] - table[:, col[f"{f}_measured_rad"]]
-                             for f in FINGERS])  # fmt: skip
+    error = np.column_stack(
+        [table[:, col[f"{f}_desired_rad"]] - table[:, col[f"{f}_measured_rad"]] for f in FINGERS]
+    )
     command = np.column_stack([table[:, col[f"{f}_command_a_kpa"]] for f in FINGERS])
     from_csv = oscillation_statistics(0.01, error, command)
     for name, ours in zip(FINGERS, from_csv, strict=True):
@@ -75,16 +98,26 @@ def test_tracking_samples_csv_is_the_session_export_and_the_json_states_its_wind
 
 
 def test_tracking_stable_window_of_a_long_passive_run_is_its_last_10_cycles() -> None:
-    out = pamdash("bench", "tracking", "--controller", "pid", "--trajectory", "passive",
-                  "--duration", "300", "--json")  # fmt: skip
+    out = pamdash(
+        "bench",
+        "tracking",
+        "--controller",
+        "pid",
+        "--trajectory",
+        "passive",
+        "--duration",
+        "300",
+        "--json",
+    )
     assert out.returncode == 0, out.stderr
     assert json.loads(out.stdout)["windows"]["stable_s"] == [50.0, 300.0]
 
 
 def test_samples_file_that_cannot_be_written_is_one_line(tmp_path: Path) -> None:
     target = tmp_path / "missing" / "run.csv"
-    out = pamdash("bench", "tracking", "--controller", "pid", "--duration", "3",
-                  "--samples", str(target))  # fmt: skip
+    out = pamdash(
+        "bench", "tracking", "--controller", "pid", "--duration", "3", "--samples", str(target)
+    )
     assert out.returncode == 2 and out.stdout == ""
     assert out.stderr.strip().startswith(f"pamdash: error: cannot write {target}")
     assert len(out.stderr.strip().splitlines()) == 1
@@ -93,8 +126,18 @@ def test_samples_file_that_cannot_be_written_is_one_line(tmp_path: Path) -> None
 
 @pytest.mark.slow
 def test_tracking_one_finger_as_text() -> None:
-    out = pamdash("bench", "tracking", "--controller", "pid", "--finger", "ring",
-                  "--trajectory", "passive", "--duration", "5")  # fmt: skip
+    out = pamdash(
+        "bench",
+        "tracking",
+        "--controller",
+        "pid",
+        "--finger",
+        "ring",
+        "--trajectory",
+        "passive",
+        "--duration",
+        "5",
+    )
     assert out.returncode == 0, out.stderr
     assert "ring" in out.stdout and "thumb" not in out.stdout
 

@@ -30,8 +30,7 @@ def _arrays(*values: list[float]) -> list[np.ndarray]:
 
 
 @settings(max_examples=150, deadline=None)
-@given(theta=STATE, omega=STATE, yd=STATE, yd_dot=STATE, yd_ddot=STATE,
-       steps=st.integers(1, 5))  # fmt: skip
+@given(theta=STATE, omega=STATE, yd=STATE, yd_dot=STATE, yd_ddot=STATE, steps=st.integers(1, 5))
 def test_commands_never_leave_the_chamber_limits(
     controller: Controller,
     theta: list[float],

@@ -89,8 +89,11 @@ def test_the_audit_log_is_paged_filtered_and_exported_for_admins_only(rig: ApiRi
     assert recent["total"] == by_patient["total"] + 2
     future = {"since": (now + timedelta(hours=1)).isoformat()}
     assert c.get(f"{V}/audit", headers=admin, params=future).json() == {
-        "total": 0, "limit": 100, "entries": [], "next_before_id": None
-    }  # fmt: skip
+        "total": 0,
+        "limit": 100,
+        "entries": [],
+        "next_before_id": None,
+    }
 
     exported = c.get(f"{V}/audit", headers=admin, params={"patient_id": mine, "format": "csv"})
     assert exported.status_code == 200 and exported.headers["content-type"].startswith("text/csv")
@@ -185,8 +188,12 @@ def test_a_plan_is_edited_audited_and_checked_against_the_range(rig: ApiRig) -> 
     assert c.get(f"{V}/patients/{pid}/plans", headers=t).json() == stored  # nothing half-written
 
     assert c.patch(url, headers=stranger, json={"title": "mine"}).status_code == 403
-    assert c.patch(f"{V}/patients/{other}/plans/{plan['id']}", headers=t,
-                   json={"title": "x"}).status_code == 404  # fmt: skip
+    assert (
+        c.patch(
+            f"{V}/patients/{other}/plans/{plan['id']}", headers=t, json={"title": "x"}
+        ).status_code
+        == 404
+    )
     assert (
         c.patch(f"{V}/patients/{pid}/plans/999999", headers=t, json={"title": "x"}).status_code
         == 404
@@ -272,8 +279,11 @@ def _recorded_sessions(rig: ApiRig) -> tuple[dict[str, str], int, list[int]]:
             therapist_id,
         ),
     ]
-    record = {"notes": "Tolerated well.\nRing finger stiff <b>early</b>.", "pain_before_nrs": 4,
-              "pain_after_nrs": 2}  # fmt: skip
+    record = {
+        "notes": "Tolerated well.\nRing finger stiff <b>early</b>.",
+        "pain_before_nrs": 4,
+        "pain_after_nrs": 2,
+    }
     r = rig.client.put(f"{V}/sessions/{runs[0]}/record", headers=t, json=record)
     assert r.status_code == 200, r.text
     return t, pid, runs
@@ -330,9 +340,10 @@ def test_the_fhir_bundle_carries_notes_pain_and_the_stop_reason(rig: ApiRig) -> 
     assert len(procedures[str(stopped)]["note"]) == 1  # nothing recorded: the settings only
     assert procedures[str(stopped)]["statusReason"]["text"] == "stopped by T Own: patient tired"
     pain = [
-        o for o in resources
+        o
+        for o in resources
         if o["resourceType"] == "Observation" and o["code"]["coding"][0]["code"] == "72514-3"
-    ]  # fmt: skip
+    ]
     assert sorted((o["code"]["text"], o["valueInteger"]) for o in pain) == [
         ("Pain, 0-10 numeric rating, after the session", 2),
         ("Pain, 0-10 numeric rating, before the session", 4),

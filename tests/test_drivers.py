@@ -28,10 +28,12 @@ from tests.hardware_helpers import supervised_command
         ({"type": "bluetooth"}, "unknown driver 'bluetooth'; allowed: simulated, serial, nidaq"),
         ({"type": "serial"}, "driver serial: port: Field required"),
         ({"type": "serial", "port": "/dev/x", "baud": 9600}, "driver serial: baud:"),
-        ({"type": "simulated", "faults": [{"kind": "gremlin", "start_s": 1}]},
-         "driver simulated: faults.0.kind:"),
+        (
+            {"type": "simulated", "faults": [{"kind": "gremlin", "start_s": 1}]},
+            "driver simulated: faults.0.kind:",
+        ),
     ],
-)  # fmt: skip
+)
 def test_bad_driver_configs_are_one_clear_line(data: dict[str, object], says: str) -> None:
     with pytest.raises(DriverConfigError) as err:
         load_driver_config(data)

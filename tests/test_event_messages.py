@@ -30,9 +30,12 @@ def _sample(clock_s: float, index_rad: float) -> LoopSample:
 
 def _soft_limit(at_s: float) -> SafetyEvent:
     return SafetyEvent(
-        at_s, Alarm.ANGLE_SOFT_LIMIT, Priority.LOW, "index: at the edge of its range, holding",
+        at_s,
+        Alarm.ANGLE_SOFT_LIMIT,
+        Priority.LOW,
+        "index: at the edge of its range, holding",
         "index",
-    )  # fmt: skip
+    )
 
 
 def test_a_soft_limit_names_the_edge_and_the_angle_of_the_sample_of_its_moment() -> None:

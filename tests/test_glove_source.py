@@ -113,8 +113,9 @@ def test_healthy_glove_to_affected_desired_angles() -> None:
     source = GloveAngleSource(healthy)
     person = SafetySupervisor(healthy, clock=clock)
     flex, ext = table2_arrays()
-    affected = MirrorMapping(flex, ext, affected_flexion_rad=flex * 0.4,
-                             affected_extension_rad=ext * 0.5)  # fmt: skip
+    affected = MirrorMapping(
+        flex, ext, affected_flexion_rad=flex * 0.4, affected_extension_rad=ext * 0.5
+    )
     smooth = OneEuroFilter(min_cutoff_hz=1.5, beta=0.5)
     recorder = TakeRecorder(source="healthy glove")
     desired = []

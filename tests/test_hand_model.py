@@ -32,8 +32,12 @@ PEAK = np.full(5, 0.8)
 SHORT = [0, 4]  # thumb and little: the 80 mm PAMs
 
 
-def _plant(base: PlantConfig, stiffness: float, spastic: float = 1.0,
-           spastic_threshold: float | None = None) -> PlantConfig:  # fmt: skip
+def _plant(
+    base: PlantConfig,
+    stiffness: float,
+    spastic: float = 1.0,
+    spastic_threshold: float | None = None,
+) -> PlantConfig:
     def vary(f: FingerPlantConfig) -> FingerPlantConfig:
         update = {
             "finger_flexion_stiffness_n_m_rad": f.finger_flexion_stiffness_n_m_rad * stiffness,
@@ -66,8 +70,13 @@ class _Session:
         return np.array([getattr(s, name) for s in self.samples if s.tracking])
 
 
-def _session(plant: PlantConfig, identify: bool, seconds: float = 45.0,
-             period_s: float = 15.0, fingers: np.ndarray = PEAK) -> _Session:  # fmt: skip
+def _session(
+    plant: PlantConfig,
+    identify: bool,
+    seconds: float = 45.0,
+    period_s: float = 15.0,
+    fingers: np.ndarray = PEAK,
+) -> _Session:
     """A passive session on the virtual rig, with or without the start-up identification."""
     traj = PassiveTrajectory(peak_rad=fingers, period_s=period_s)
     setup = ControllerSetup(pam_model(PlantConfig.paper_twin()), desired_samples(traj, DT))
@@ -76,9 +85,11 @@ def _session(plant: PlantConfig, identify: bool, seconds: float = 45.0,
     if identify:
         schedule = startup_schedule(setup.model, 0.5 * fingers, DT)
         startup = StartupIdentification(
-            schedule, setup.model,
-            lambda h: make_controller("pamdash", with_hand_model(setup, h)), found.append,
-        )  # fmt: skip
+            schedule,
+            setup.model,
+            lambda h: make_controller("pamdash", with_hand_model(setup, h)),
+            found.append,
+        )
     rig = virtual_rig(make_controller("pamdash", setup), traj, period_s=DT, plant=plant, seed=1)
     rig.loop.startup = startup
     rec = _Samples()
@@ -90,8 +101,9 @@ def _session(plant: PlantConfig, identify: bool, seconds: float = 45.0,
 
 
 @pytest.mark.parametrize("stiffness", [0.5, 2.5])
-def test_identification_recovers_the_hand_it_is_not_told(paper_twin: PlantConfig,
-                                                         stiffness: float) -> None:  # fmt: skip
+def test_identification_recovers_the_hand_it_is_not_told(
+    paper_twin: PlantConfig, stiffness: float
+) -> None:
     plant = _plant(paper_twin, stiffness)
     s = _session(plant, identify=True, seconds=1.0)
     hand = s.hand
@@ -195,9 +207,11 @@ def test_a_pause_during_identification_starts_it_over(paper_twin: PlantConfig) -
     setup = ControllerSetup(pam_model(paper_twin), desired_samples(traj, DT))
     found: list[HandModel] = []
     startup = StartupIdentification(
-        startup_schedule(setup.model, 0.5 * PEAK, DT), setup.model,
-        lambda h: make_controller("pamdash", with_hand_model(setup, h)), found.append,
-    )  # fmt: skip
+        startup_schedule(setup.model, 0.5 * PEAK, DT),
+        setup.model,
+        lambda h: make_controller("pamdash", with_hand_model(setup, h)),
+        found.append,
+    )
     rig = virtual_rig(make_controller("pamdash", setup), traj, period_s=DT, plant=paper_twin)
     rig.loop.startup = startup
     for k in range(500):

@@ -17,8 +17,11 @@ PASSIVE = {"mode": "passive", "peak_rad": 1.0, "period_s": 4.0, "repetitions": 1
 
 
 def _start(rig: ApiRig, t: dict[str, str], patient: int, **controller: Any) -> Any:
-    body: dict[str, Any] = {"patient_id": patient, "station_id": rig.station_id,
-                            "parameters": PASSIVE}  # fmt: skip
+    body: dict[str, Any] = {
+        "patient_id": patient,
+        "station_id": rig.station_id,
+        "parameters": PASSIVE,
+    }
     if controller:
         body["controller"] = controller
     return rig.client.post(f"{V}/sessions", headers=t, json=body)

@@ -326,29 +326,39 @@ def test_only_the_proxy_reaches_a_scene(
 ) -> None:
     url = f"ws://127.0.0.1:{scene.port}"
     with pytest.raises(InvalidStatus) as refused:
-        ws_connect(url, subprotocols=[VISER_SUBPROTOCOL], additional_headers=headers,
-                   proxy=None, open_timeout=TIMEOUT_S)  # fmt: skip
+        ws_connect(
+            url,
+            subprotocols=[VISER_SUBPROTOCOL],
+            additional_headers=headers,
+            proxy=None,
+            open_timeout=TIMEOUT_S,
+        )
     assert refused.value.response.status_code == 403, why
     page = httpx.get(f"http://127.0.0.1:{scene.port}/", headers=headers, trust_env=False)
     assert page.status_code == 403, why
     assert "through pamdash's API only" in page.text
     # A page's Origin is refused even with the secret: the proxy sends none.
     with_origin = {**proxy_headers(), "Origin": "http://127.0.0.1:8000"}
-    assert httpx.get(f"http://127.0.0.1:{scene.port}/", headers=with_origin,
-                     trust_env=False).status_code == 403  # fmt: skip
+    assert (
+        httpx.get(
+            f"http://127.0.0.1:{scene.port}/", headers=with_origin, trust_env=False
+        ).status_code
+        == 403
+    )
     # With the secret alone, viser answers: its client page.
-    served = httpx.get(f"http://127.0.0.1:{scene.port}/", headers=proxy_headers(),
-                       trust_env=False)  # fmt: skip
+    served = httpx.get(f"http://127.0.0.1:{scene.port}/", headers=proxy_headers(), trust_env=False)
     assert served.status_code == 200 and "<html" in served.text[:1000].lower()
 
 
 @pytest.mark.parametrize(
     ("mesh", "tube"),
-    [(superellipsoid_mesh(np.ones(3)), False),
-     (superellipsoid_mesh([0.04, 0.03, 0.01], 0.35), False),
-     (tapered_tube_mesh(0.88), True)],
+    [
+        (superellipsoid_mesh(np.ones(3)), False),
+        (superellipsoid_mesh([0.04, 0.03, 0.01], 0.35), False),
+        (tapered_tube_mesh(0.88), True),
+    ],
     ids=["sphere", "palm", "phalanx"],
-)  # fmt: skip
+)
 def test_meshes_face_outwards(
     mesh: tuple[npt.NDArray[np.float32], npt.NDArray[np.uint32]], tube: bool
 ) -> None:

@@ -60,9 +60,11 @@ def test_nan_and_infinity_are_a_422_that_encodes_on_every_json_endpoint(
     assert len(operations) >= 9
     for method, path in operations:
         r = rig.client.request(
-            method, path, headers={**admin, "Content-Type": "application/json"},
+            method,
+            path,
+            headers={**admin, "Content-Type": "application/json"},
             content=f'{{"username": {literal}, "password": "x", "peak_rad": {literal}}}',
-        )  # fmt: skip
+        )
         assert r.status_code == 422, (method, path, r.status_code, r.text)
         (error,) = json.loads(r.text)["detail"]
         assert error["type"] == "json_invalid" and literal in error["msg"], (path, error)
@@ -95,10 +97,17 @@ def test_an_admin_changing_their_own_password_keeps_only_that_login(rig: ApiRig)
 
 
 def _booking(rig: ApiRig, headers: dict[str, str], patient: int) -> int:
-    r = rig.client.post("/api/v1/bookings", headers=headers, json={
-        "patient_id": patient, "station_id": rig.station_id,
-        "starts_at": "2030-06-02T09:00:00Z", "ends_at": "2030-06-02T09:30:00Z",
-        "parameters": PASSIVE})  # fmt: skip
+    r = rig.client.post(
+        "/api/v1/bookings",
+        headers=headers,
+        json={
+            "patient_id": patient,
+            "station_id": rig.station_id,
+            "starts_at": "2030-06-02T09:00:00Z",
+            "ends_at": "2030-06-02T09:30:00Z",
+            "parameters": PASSIVE,
+        },
+    )
     assert r.status_code == 201, r.text
     booking: int = r.json()["id"]
     return booking
@@ -192,8 +201,9 @@ def test_a_record_entered_in_error_can_be_retracted_and_the_audit_keeps_it(
     admin = rig.admin()
     patient, other = rig.patient(admin, "P-RETRACT"), rig.patient(admin, "P-OTHER")
     base = f"/api/v1/patients/{patient}"
-    wrong = rig.client.post(f"{base}/range-of-motion", headers=admin,
-                            json={**ROM, "source": "glove, passive"}).json()  # fmt: skip
+    wrong = rig.client.post(
+        f"{base}/range-of-motion", headers=admin, json={**ROM, "source": "glove, passive"}
+    ).json()
     right = rig.client.post(f"{base}/range-of-motion", headers=admin, json=ROM).json()
     r = rig.client.delete(f"/api/v1/patients/{other}/range-of-motion/{wrong['id']}", headers=admin)
     assert r.status_code == 404
@@ -223,9 +233,17 @@ def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
     _, b = rig.therapist("t.b")
     pa, pb = rig.patient(a, "P-A"), rig.patient(b, "P-B")
     _booking(rig, a, pa)
-    r = c.post("/api/v1/bookings", headers=b, json={
-        "patient_id": pb, "station_id": rig.station_id, "starts_at": "2030-06-02T09:10:00Z",
-        "ends_at": "2030-06-02T09:20:00Z", "parameters": PASSIVE})  # fmt: skip
+    r = c.post(
+        "/api/v1/bookings",
+        headers=b,
+        json={
+            "patient_id": pb,
+            "station_id": rig.station_id,
+            "starts_at": "2030-06-02T09:10:00Z",
+            "ends_at": "2030-06-02T09:20:00Z",
+            "parameters": PASSIVE,
+        },
+    )
     assert r.status_code == 409
     assert r.json()["detail"] == {
         "message": "the station is already booked at that time, by another therapist",
@@ -234,8 +252,11 @@ def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
     taken = {"code": "P-A", "affected_side": "left", "finger_lengths_mm": [60] * 5}
     r = c.post("/api/v1/patients", headers=b, json=taken)
     assert r.status_code == 409 and r.json()["detail"]["patient_id"] is None
-    r = c.post("/api/v1/sessions", headers=a, json={
-        "patient_id": pa, "station_id": rig.station_id, "parameters": PASSIVE})  # fmt: skip
+    r = c.post(
+        "/api/v1/sessions",
+        headers=a,
+        json={"patient_id": pa, "station_id": rig.station_id, "parameters": PASSIVE},
+    )
     assert r.status_code == 201, r.text
     run_id = r.json()["id"]
     try:
@@ -269,8 +290,9 @@ def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
         body = {"username": "t.four", "full_name": "T", "role": "therapist", "password": PASSWORD}
         assert http.post("/api/v1/users", headers=admin, json=body).status_code == 201
         with ThreadPoolExecutor(10) as pool:
-            statuses = list(pool.map(lambda k: token("t.four", f"wrong guess {k:04d}").status_code,
-                                     range(10)))  # fmt: skip
+            statuses = list(
+                pool.map(lambda k: token("t.four", f"wrong guess {k:04d}").status_code, range(10))
+            )
         assert sorted(set(statuses)) == [401, 429] and statuses.count(401) <= 5, statuses
         assert token("t.four", PASSWORD).status_code == 429  # locked, the right password too
         engine = make_engine(database_url)
@@ -292,7 +314,10 @@ def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
         locked_s = statistics.median(took("t.four", PASSWORD) for _ in range(3))
         unknown_s = statistics.median(took("nobody.here", "x") for _ in range(3))
         assert locked_s > 0.5 * checked_s and unknown_s > 0.5 * checked_s, (
-            checked_s, locked_s, unknown_s)  # fmt: skip
+            checked_s,
+            locked_s,
+            unknown_s,
+        )
 
 
 def test_a_flood_of_logins_is_refused_with_retry_after_not_queued_without_end(
@@ -309,8 +334,14 @@ def test_a_flood_of_logins_is_refused_with_retry_after_not_queued_without_end(
         httpx.Client(base_url=base, timeout=60) as http,
         ThreadPoolExecutor(8) as pool,
     ):
-        answers = list(pool.map(lambda k: http.post("/api/v1/auth/token", json={
-            "username": f"bogus{k}", "password": "guess"}), range(8)))  # fmt: skip
+        answers = list(
+            pool.map(
+                lambda k: http.post(
+                    "/api/v1/auth/token", json={"username": f"bogus{k}", "password": "guess"}
+                ),
+                range(8),
+            )
+        )
     refused = [r for r in answers if r.status_code == 503]
     assert 1 <= len(refused) <= 6 and all(r.headers["Retry-After"] == "1" for r in refused)
     assert {r.status_code for r in answers} == {401, 503}
@@ -335,8 +366,10 @@ def test_bodies_are_refused_before_they_are_read(tmp_path: Path) -> None:
         token = http.post("/api/v1/auth/token", json=login).json()["access_token"]
 
         def head(path: str, length: int, auth: str = "") -> str:
-            return (f"POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
-                    f"{auth}Content-Length: {length}\r\n\r\n")  # fmt: skip
+            return (
+                f"POST {path} HTTP/1.1\r\nHost: x\r\nContent-Type: application/json\r\n"
+                f"{auth}Content-Length: {length}\r\n\r\n"
+            )
 
         anonymous = _raw(base, head("/api/v1/patients", 60_000))  # within the limit
         assert anonymous.startswith("HTTP/1.1 401"), anonymous
@@ -350,9 +383,11 @@ def test_bodies_are_refused_before_they_are_read(tmp_path: Path) -> None:
         for refused in (anonymous, huge, too_big, upload):  # closed, not drained
             assert "connection: close" in refused.lower(), refused
         # within the limits, as before
-        r = http.post("/api/v1/patients", headers={"Authorization": f"Bearer {token}"},
-                      json={"code": "P-FIVE", "affected_side": "left",
-                            "finger_lengths_mm": [60.0] * 5})  # fmt: skip
+        r = http.post(
+            "/api/v1/patients",
+            headers={"Authorization": f"Bearer {token}"},
+            json={"code": "P-FIVE", "affected_side": "left", "finger_lengths_mm": [60.0] * 5},
+        )
         assert r.status_code == 201, r.text
 
 
@@ -370,8 +405,9 @@ def test_a_client_beyond_its_rate_is_answered_429_but_never_an_emergency_stop(
         assert statuses[:5] == [200] * 5 and 429 in statuses
         limited = http.get("/api/v1/health")
         assert limited.status_code == 429 and int(limited.headers["Retry-After"]) >= 1
-        stops = [http.post(f"/api/v1/stations/{station}/emergency-stop").status_code
-                 for _ in range(10)]  # fmt: skip
+        stops = [
+            http.post(f"/api/v1/stations/{station}/emergency-stop").status_code for _ in range(10)
+        ]
         assert stops == [401] * 10  # answered (not logged in), never rate-limited
         time.sleep(1.0)
         assert http.get("/api/v1/health").status_code == 200  # the bucket refills
@@ -398,12 +434,17 @@ def test_the_3d_hand_is_authorised_again_when_another_patients_session_starts(
             message = ws.receive()
             while message["type"] != "websocket.close" and time.monotonic() < deadline:
                 message = ws.receive()
-            assert message == {"type": "websocket.close", "code": 4403,
-                               "reason": "not authorised any more"}  # fmt: skip
+            assert message == {
+                "type": "websocket.close",
+                "code": 4403,
+                "reason": "not authorised any more",
+            }
         finally:
             c.post(f"/api/v1/sessions/{r.json()['id']}/stop", headers=a)
     with sqlite3.connect(rig.settings.data_dir / "pamdash.db") as db:
         denied = db.execute(
             "SELECT count(*) FROM audit_log WHERE username = 't.seven.b' AND action = 'denied' "
-            "AND resource = 'hand_view' AND patient_id = ?", (patient,)).fetchone()[0]  # fmt: skip
+            "AND resource = 'hand_view' AND patient_id = ?",
+            (patient,),
+        ).fetchone()[0]
     assert denied == 1

@@ -38,12 +38,19 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
         server = Server(base, password, station_id)
         admin = server.token("admin", password)
         driver = {"type": "simulated", "plant": str(plant_file), "seed": HIDDEN_SEED}
-        r = server.http.patch(f"/api/v1/stations/{station_id}", headers=admin,
-                              json={"driver": driver})  # fmt: skip
+        r = server.http.patch(
+            f"/api/v1/stations/{station_id}", headers=admin, json={"driver": driver}
+        )
         assert r.status_code == 200, r.text
-        r = server.http.post("/api/v1/sessions", headers=server.auth, json={
-            "patient_id": server.patient_id, "station_id": station_id,
-            "parameters": {"mode": "identification"}})  # fmt: skip
+        r = server.http.post(
+            "/api/v1/sessions",
+            headers=server.auth,
+            json={
+                "patient_id": server.patient_id,
+                "station_id": station_id,
+                "parameters": {"mode": "identification"},
+            },
+        )
         assert r.status_code == 201, r.text
         run = r.json()
         assert run["mode"] == "identification" and run["controller"] == "open-loop"
@@ -61,8 +68,9 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
         assert now["progress_percent"] == 100.0
         # progress rose through the run, in percent
         assert len(seen) > 20 and seen == sorted(seen) and 0.0 <= seen[0] < 10.0 and seen[-1] > 90.0
-        csv = server.http.get(f"/api/v1/sessions/{run['id']}/samples", headers=server.auth,
-                              params={"format": "csv"})  # fmt: skip
+        csv = server.http.get(
+            f"/api/v1/sessions/{run['id']}/samples", headers=server.auth, params={"format": "csv"}
+        )
         assert csv.status_code == 200
         recording = tmp_path / "identification.csv"
         recording.write_bytes(csv.content)

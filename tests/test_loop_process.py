@@ -68,8 +68,13 @@ def test_loop_process_runs_stops_on_command_and_on_signal() -> None:
 
 def test_a_glove_that_cannot_connect_is_one_clear_error() -> None:
     spec = _spec()
-    bad = LoopSpec(SerialGloveConfig(port="/dev/pts/9999"), spec.controller, spec.setup,
-                   spec.trajectory, spec.limits)  # fmt: skip
+    bad = LoopSpec(
+        SerialGloveConfig(port="/dev/pts/9999"),
+        spec.controller,
+        spec.setup,
+        spec.trajectory,
+        spec.limits,
+    )
     proc = LoopProcess(bad)
     with pytest.raises(HardwareError, match="no device at /dev/pts/9999"):
         proc.start()
@@ -77,8 +82,9 @@ def test_a_glove_that_cannot_connect_is_one_clear_error() -> None:
 
 def test_the_loop_ends_with_its_trajectory_and_a_pause_does_not_count() -> None:
     spec = _spec()
-    timed = LoopSpec(spec.driver, spec.controller, spec.setup, spec.trajectory, spec.limits,
-                     0.01, duration_s=1.0)  # fmt: skip
+    timed = LoopSpec(
+        spec.driver, spec.controller, spec.setup, spec.trajectory, spec.limits, 0.01, duration_s=1.0
+    )
     proc = LoopProcess(timed)
     proc.start()
     try:

@@ -32,8 +32,9 @@ def outlet() -> Iterator[Outlet]:
         name: str | None = None,
     ) -> tuple[pylsl.StreamOutlet, str]:
         name = name or f"pamdash-test-{uuid.uuid4().hex[:10]}"
-        info = pylsl.StreamInfo(name, f"{kind}-{name}", channels, rate_hz, fmt,
-                                source_id=f"{name}-{len(made)}")  # fmt: skip
+        info = pylsl.StreamInfo(
+            name, f"{kind}-{name}", channels, rate_hz, fmt, source_id=f"{name}-{len(made)}"
+        )
         made.append(pylsl.StreamOutlet(info))
         return made[-1], name
 

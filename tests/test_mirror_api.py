@@ -191,8 +191,7 @@ def test_a_lab_s_marker_set_is_uploaded_by_an_admin_and_chosen_at_upload(
 
         def upload_set(name: str, data: bytes, headers: dict[str, str]) -> httpx.Response:
             files = {"file": ("lab.toml", data, "application/toml")}
-            return c.post("/api/v1/marker-sets", headers=headers, data={"name": name},
-                          files=files)  # type: ignore[return-value]  # fmt: skip
+            return c.post("/api/v1/marker-sets", headers=headers, data={"name": name}, files=files)  # type: ignore[return-value]
 
         assert upload_set("lab", LAB_TOML, t).status_code == 403
         bad = upload_set("lab", LAB_TOML.replace(b"little", b"pinky"), admin)
@@ -213,8 +212,12 @@ def test_a_lab_s_marker_set_is_uploaded_by_an_admin_and_chosen_at_upload(
 
         def upload_take(**form: str) -> httpx.Response:
             with path.open("rb") as f:
-                return c.post(f"/api/v1/patients/{patient}/takes", headers=t, data=form,
-                              files={"file": ("lab.c3d", f, "application/octet-stream")})  # type: ignore[return-value]  # fmt: skip
+                return c.post(
+                    f"/api/v1/patients/{patient}/takes",
+                    headers=t,
+                    data=form,
+                    files={"file": ("lab.c3d", f, "application/octet-stream")},
+                )  # type: ignore[return-value]
 
         refused = upload_take()
         assert refused.status_code == 400 and "lacks marker(s) WRIST" in refused.text

@@ -65,8 +65,9 @@ def test_bending_angle_is_mcp_plus_pip_whatever_the_pose(
 ) -> None:
     bend_axes = np.array(axes).reshape(5, 2, 3)
     try:
-        hand = finger_points(np.array([mcp]), np.array([pip]), np.reshape(lengths, (5, 3)),
-                             bend_axes)  # fmt: skip
+        hand = finger_points(
+            np.array([mcp]), np.array([pip]), np.reshape(lengths, (5, 3)), bend_axes
+        )
     except ValueError:  # an axis along its segment names no joint axis
         assume(False)
     scale = 1000.0 if millimetres else 1.0
@@ -132,8 +133,9 @@ def test_the_paper_marker_set_has_a_wrist_and_three_per_finger() -> None:
 
 def test_a_lab_marker_set_loads_from_toml(tmp_path: Path) -> None:
     path = tmp_path / "lab.toml"
-    rows = "\n".join(f'{f} = ["R{f[:2].upper()}1", "R{f[:2].upper()}2", "R{f[:2].upper()}3"]'
-                     for f in FINGERS)  # fmt: skip
+    rows = "\n".join(
+        f'{f} = ["R{f[:2].upper()}1", "R{f[:2].upper()}2", "R{f[:2].upper()}3"]' for f in FINGERS
+    )
     path.write_text(f'wrist = "RWRA"\n[fingers]\n{rows}\n')
     ms = MarkerSet.load(path)
     assert ms.wrist == "RWRA" and ms.fingers["index"] == ("RIN1", "RIN2", "RIN3")
@@ -148,18 +150,31 @@ GOOD_FINGERS = {f: [f + "1", f + "2", f + "3"] for f in FINGERS}
     [
         ({"wrist": "W"}, "marker_set.fingers: missing field"),
         ({"wrist": "W", "fingers": {"index": ["a", "b", "c"]}}, "missing finger(s): thumb,"),
-        ({"wrist": "W", "fingers": {f: [f + "1", f + "2"] for f in FINGERS}},
-         "marker_set.fingers.thumb: must be three marker names (MCP, PIP, DIP)"),
-        ({"wrist": "W", "fingers": {f: [f + "1", f + "2", "W"] for f in FINGERS}},
-         "thumb DIP: marker 'W' is also wrist"),
-        ({"wrist": "W", "fingers": {**{f: [f + "1", f + "2", f + "3"] for f in FINGERS},
-                                    "pinky": ["x", "y", "z"]}},
-         "marker_set.fingers.pinky: unknown finger; allowed: thumb, index"),
-        ({"wrist": "W", "hand": "left", "fingers": GOOD_FINGERS},
-         "marker_set.hand: unknown field; allowed: wrist, fingers"),
+        (
+            {"wrist": "W", "fingers": {f: [f + "1", f + "2"] for f in FINGERS}},
+            "marker_set.fingers.thumb: must be three marker names (MCP, PIP, DIP)",
+        ),
+        (
+            {"wrist": "W", "fingers": {f: [f + "1", f + "2", "W"] for f in FINGERS}},
+            "thumb DIP: marker 'W' is also wrist",
+        ),
+        (
+            {
+                "wrist": "W",
+                "fingers": {
+                    **{f: [f + "1", f + "2", f + "3"] for f in FINGERS},
+                    "pinky": ["x", "y", "z"],
+                },
+            },
+            "marker_set.fingers.pinky: unknown finger; allowed: thumb, index",
+        ),
+        (
+            {"wrist": "W", "hand": "left", "fingers": GOOD_FINGERS},
+            "marker_set.hand: unknown field; allowed: wrist, fingers",
+        ),
         ({"wrist": " W", "fingers": GOOD_FINGERS}, "padded with spaces"),
     ],
-)  # fmt: skip
+)
 def test_bad_marker_sets_are_one_line_naming_the_field(data: dict[str, object], says: str) -> None:
     with pytest.raises(ParameterError) as err:
         MarkerSet.from_mapping(data)
@@ -330,10 +345,13 @@ inputs = st.lists(st.floats(allow_nan=True, allow_infinity=True, width=64), min_
 
 @settings(max_examples=200, deadline=None)
 @given(
-    hf=positive, he=ranges, af=ranges, ae=ranges,
+    hf=positive,
+    he=ranges,
+    af=ranges,
+    ae=ranges,
     neutral=st.lists(st.floats(-0.5, 0.5), min_size=5, max_size=5),
     angles=st.lists(inputs, min_size=1, max_size=4),
-)  # fmt: skip
+)
 def test_the_mapping_never_leaves_the_affected_range(
     hf: list[float],
     he: list[float],

@@ -28,8 +28,9 @@ def test_coefficients_follow_geometry() -> None:
     # Eq. (14) with the radius held: kp = π r² e, here with Table 1's 1.75 mm and 3.5 mm.
     assert math.isclose(c.kp_a_m3, math.pi * 0.00175**2 * 0.0035)
     # A shorter PAM is stiffer (k ∝ 1/L).
-    short = derive_coefficients(PAM_120MM.__class__(**{**PAM_120MM.__dict__, "length_m": 0.1}),
-                                DRAGON_SKIN_30)  # fmt: skip
+    short = derive_coefficients(
+        PAM_120MM.__class__(**{**PAM_120MM.__dict__, "length_m": 0.1}), DRAGON_SKIN_30
+    )
     assert math.isclose(short.k1_n_m, c.k1_n_m * 1.2)
 
 

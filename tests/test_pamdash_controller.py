@@ -168,10 +168,12 @@ def test_identifying_the_hand_first_makes_a_stiff_thumb_track_as_the_twins() -> 
     with it; after the start-up identification a session runs, it tracks as on the twin."""
     twin = PlantConfig.paper_twin()
     thumb = twin.fingers[0]
-    stiff = thumb.model_copy(update={
-        "finger_flexion_stiffness_n_m_rad": 2.8 * thumb.finger_flexion_stiffness_n_m_rad,
-        "finger_extension_stiffness_n_m_rad": 2.8 * thumb.finger_extension_stiffness_n_m_rad,
-    })  # fmt: skip
+    stiff = thumb.model_copy(
+        update={
+            "finger_flexion_stiffness_n_m_rad": 2.8 * thumb.finger_flexion_stiffness_n_m_rad,
+            "finger_extension_stiffness_n_m_rad": 2.8 * thumb.finger_extension_stiffness_n_m_rad,
+        }
+    )
     plant = PlantConfig(twin.rig, (stiff, *twin.fingers[1:]), "stiff thumb")
     on_twin = run_on_plant("pamdash", twin, seed=0).rmse_rad[0]
     nominal = run_on_plant("pamdash", plant, seed=0, hand_model="nominal").rmse_rad[0]

@@ -26,8 +26,9 @@ def _all(value: float) -> np.ndarray:
 
 def _still(plant: PlantConfig) -> PlantConfig:
     """No ripple, noise or hysteresis: the static angle is the model's."""
-    return plant.with_fingers(pressure_ripple_kpa=0.0, sensor_noise_rad=0.0,
-                              hysteresis_torque_n_m=0.0)  # fmt: skip
+    return plant.with_fingers(
+        pressure_ripple_kpa=0.0, sensor_noise_rad=0.0, hysteresis_torque_n_m=0.0
+    )
 
 
 def _hold(twin: DigitalTwin, seconds: float, dt: float = 0.01) -> None:

@@ -35,16 +35,25 @@ def test_per_finger_overrides_apply() -> None:
         (lambda d: d["finger_defaults"].pop("mass_kg"), "finger_defaults.mass_kg", "missing"),
         (lambda d: d["finger_defaults"].update(mass_gk=0.1), "finger_defaults.mass_gk", "unknown"),
         (lambda d: d["rig"].update(substeps=0), "rig.substeps", "greater than or equal to 1"),
-        (lambda d: d["finger_defaults"].update(length_m=float("nan")), "finger_defaults.length_m",
-         "finite"),
-        (lambda d: d["finger"]["thumb"].update(mass_kg=-1.0), "finger.thumb.mass_kg",
-         "greater than 0"),
+        (
+            lambda d: d["finger_defaults"].update(length_m=float("nan")),
+            "finger_defaults.length_m",
+            "finite",
+        ),
+        (
+            lambda d: d["finger"]["thumb"].update(mass_kg=-1.0),
+            "finger.thumb.mass_kg",
+            "greater than 0",
+        ),
         (lambda d: d["finger"].update(pinky={}), "finger.pinky", "unknown finger"),
         (lambda d: d.pop("rig"), "rig", "missing section"),
-        (lambda d: d["finger_defaults"].update(cavity_a_radius_m=0.005), "finger_defaults",
-         "below radius_m"),
+        (
+            lambda d: d["finger_defaults"].update(cavity_a_radius_m=0.005),
+            "finger_defaults",
+            "below radius_m",
+        ),
     ],
-)  # fmt: skip
+)
 def test_bad_fields_are_named(edit: Any, field: str, says: str) -> None:
     data = twin_data()
     edit(data)

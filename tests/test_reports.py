@@ -111,9 +111,14 @@ def _seed(rig: ApiRig) -> tuple[dict[str, str], dict[str, str], int, list[int]]:
         SyntheticSession(DAY0, reach=0.70, seed=1),
         SyntheticSession(DAY0 + timedelta(days=2), reach=0.75, seed=2, dropout_s=(3.0, 3.5)),
         SyntheticSession(DAY0 + timedelta(days=5), reach=0.80, seed=3, status="aborted"),
-        SyntheticSession(DAY0 + timedelta(days=9), reach=0.85, seed=4, booked=False,
-                         fingers=("index", "middle", "ring", "little")),
-    ]  # fmt: skip
+        SyntheticSession(
+            DAY0 + timedelta(days=9),
+            reach=0.85,
+            seed=4,
+            booked=False,
+            fingers=("index", "middle", "ring", "little"),
+        ),
+    ]
     events: list[list[tuple[str, str, bool]]] = [
         [],
         [("rise_rate", "medium", False)],
@@ -127,12 +132,26 @@ def _seed(rig: ApiRig) -> tuple[dict[str, str], dict[str, str], int, list[int]]:
     with Session(engine) as db, db.begin():
         for status, day in (("cancelled", 3), ("booked", 7)):  # one cancelled, one missed
             starts = DAY0 + timedelta(days=day)
-            db.add(Booking(patient_id=patient, station_id=rig.station_id, starts_at=starts,
-                           ends_at=starts + timedelta(minutes=30), mode="passive",
-                           parameters={}, status=status))  # fmt: skip
-        db.add(RangeOfMotionRecord(patient_id=patient, measured_at=DAY0 - timedelta(hours=1),
-                                   flexion_rad=[1.2, 1.3, 1.4, 1.3, 1.2],
-                                   extension_rad=[0.1] * 5, source="goniometer"))  # fmt: skip
+            db.add(
+                Booking(
+                    patient_id=patient,
+                    station_id=rig.station_id,
+                    starts_at=starts,
+                    ends_at=starts + timedelta(minutes=30),
+                    mode="passive",
+                    parameters={},
+                    status=status,
+                )
+            )
+        db.add(
+            RangeOfMotionRecord(
+                patient_id=patient,
+                measured_at=DAY0 - timedelta(hours=1),
+                flexion_rad=[1.2, 1.3, 1.4, 1.3, 1.2],
+                extension_rad=[0.1] * 5,
+                source="goniometer",
+            )
+        )
     return own, foreign, patient, runs
 
 
@@ -250,9 +269,21 @@ def test_the_session_report_pdf_has_table_3_for_each_finger(clinic: Clinic) -> N
     assert r.headers["content-type"] == "application/pdf"
     assert filename(r) == f"pamdash-{CODE}-session-{run}-2026-12-03.pdf"
     text = pdf_text(r.content)
-    for expected in ("Session report", f"Session {run}", CODE, "T.Own", "Station 1", "passive",
-                     "57.3° (1.000 rad)", "rbfnno", "Thursday 03 December 2026",
-                     "09:30", "Europe/Berlin", "rise_rate", "Angles in degrees"):  # fmt: skip
+    for expected in (
+        "Session report",
+        f"Session {run}",
+        CODE,
+        "T.Own",
+        "Station 1",
+        "passive",
+        "57.3° (1.000 rad)",
+        "rbfnno",
+        "Thursday 03 December 2026",
+        "09:30",
+        "Europe/Berlin",
+        "rise_rate",
+        "Angles in degrees",
+    ):
         assert expected in text, expected
     for finger, s in stored_statistics(clinic.engine, run).items():
         row = f"{finger} {degrees(s.max_error_rad)} {degrees(s.mean_error_rad)} "
@@ -360,10 +391,18 @@ def test_a_session_s_samples_csv_streams_the_stored_samples(clinic: Clinic) -> N
     stored = load_samples(clinic.engine, run)
     assert table.shape == (stored.t_s.shape[0], 31)
     np.testing.assert_allclose(table[:, 0], stored.t_s, atol=5e-7)
-    for k, (name, column) in enumerate((n, c) for n in
-                                       ("desired_rad", "measured_rad", "command_a_kpa",
-                                        "command_b_kpa", "pressure_a_kpa", "pressure_b_kpa")
-                                       for c in range(5)):  # fmt: skip
+    for k, (name, column) in enumerate(
+        (n, c)
+        for n in (
+            "desired_rad",
+            "measured_rad",
+            "command_a_kpa",
+            "command_b_kpa",
+            "pressure_a_kpa",
+            "pressure_b_kpa",
+        )
+        for c in range(5)
+    ):
         want = stored.channels[name][:, column]
         got = table[:, 1 + k]
         assert np.array_equal(np.isnan(got), np.isnan(want)), name
@@ -431,22 +470,31 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
         assert encounter["class"]["code"] == "AMB" and encounter["status"] == "finished"
     assert [p["status"] for p in procedures] == ["completed", "completed", "stopped", "completed"]
     assert procedures[0]["code"]["coding"][0] == {
-        "system": "http://snomed.info/sct", "code": "229065009",
+        "system": "http://snomed.info/sct",
+        "code": "229065009",
         "display": "Exercise therapy (regime/therapy)",
-    }  # fmt: skip
+    }
     assert procedures[0]["bodySite"][0]["coding"][0]["code"] == "78791008"  # right hand
-    observations = {x["identifier"][0]["value"]: x for x in resources
-                    if x["resourceType"] == "Observation"}  # fmt: skip
+    observations = {
+        x["identifier"][0]["value"]: x for x in resources if x["resourceType"] == "Observation"
+    }
     # 3 sessions × 5 fingers + 1 × 4 (thumb at rest), two kinds each; 5 assessments
     assert len(observations) == 2 * (3 * 5 + 4) + 5
     assessed = [o for o in observations.values() if o["category"][0]["coding"][0]["code"] == "exam"]
     assert len(assessed) == 5 and all(
-        o["code"]["coding"][0] == {"system": "http://snomed.info/sct", "code": "364564000",
-                                   "display": "Range of joint movement (observable entity)"}
+        o["code"]["coding"][0]
+        == {
+            "system": "http://snomed.info/sct",
+            "code": "364564000",
+            "display": "Range of joint movement (observable entity)",
+        }
         for o in assessed
-    )  # fmt: skip
-    assert all(o["encounter"]["reference"] in by_url for o in observations.values()
-               if o["category"][0]["coding"][0]["code"] == "therapy")  # fmt: skip
+    )
+    assert all(
+        o["encounter"]["reference"] in by_url
+        for o in observations.values()
+        if o["category"][0]["coding"][0]["code"] == "therapy"
+    )
     for run in clinic.runs:
         for finger, s in stored_statistics(clinic.engine, run).items():
             reached = observations.get(f"session-{run}-{finger}-reached-flexion")
@@ -468,8 +516,14 @@ def test_the_fhir_bundle_validates_and_carries_the_statistics(clinic: Clinic) ->
 def test_a_session_that_stored_nothing_still_reports(clinic: Clinic) -> None:
     """Aborted before the first sample: every file still opens and says so."""
     engine = clinic.engine
-    run = start_run(engine, "passive", "rbfnno", patient_id=clinic.patient,
-                    station_id=clinic.rig.station_id, settings={})  # fmt: skip
+    run = start_run(
+        engine,
+        "passive",
+        "rbfnno",
+        patient_id=clinic.patient,
+        station_id=clinic.rig.station_id,
+        settings={},
+    )
     finish_run(engine, run, "aborted", "the glove did not start")
     with Session(engine) as db, db.begin():
         db.get_one(SessionRun, run).started_at = datetime(2025, 6, 2, 9, tzinfo=UTC)
@@ -493,8 +547,14 @@ def test_a_measurement_is_not_a_session_of_therapy(clinic: Clinic) -> None:
     progress report, its minutes or FHIR's Procedures."""
     engine = clinic.engine
     for mode in ("assessment", "identification"):
-        run = start_run(engine, mode, "open-loop", patient_id=clinic.patient,
-                        station_id=clinic.rig.station_id, settings={})  # fmt: skip
+        run = start_run(
+            engine,
+            mode,
+            "open-loop",
+            patient_id=clinic.patient,
+            station_id=clinic.rig.station_id,
+            settings={},
+        )
         finish_run(engine, run, "completed", "the protocol ran to its end")
         with Session(engine) as db, db.begin():
             db.get_one(SessionRun, run).started_at = datetime(2025, 7, 2, 9, tzinfo=UTC)
@@ -514,8 +574,14 @@ def test_the_resistance_index_is_in_the_progress_report_and_fhir(clinic: Clinic)
     ``tests/test_assessment_api.py``): the window's, not one from before, each finger's
     first and newest in the PDF, every one an Observation with its units in FHIR."""
     engine = clinic.engine
-    run = start_run(engine, "assessment", "open-loop", patient_id=clinic.patient,
-                    station_id=clinic.rig.station_id, settings={})  # fmt: skip
+    run = start_run(
+        engine,
+        "assessment",
+        "open-loop",
+        patient_id=clinic.patient,
+        station_id=clinic.rig.station_id,
+        settings={},
+    )
     finish_run(engine, run, "completed", "the protocol ran to its end")
     measured = [  # finger, day in August 2025, stiffness, velocity part, slow, fast speed
         ("index", 4, 0.0016, 0.0485, 0.21, 0.98),
@@ -526,10 +592,20 @@ def test_the_resistance_index_is_in_the_progress_report_and_fhir(clinic: Clinic)
         db.get_one(SessionRun, run).started_at = datetime(2025, 8, 4, 9, tzinfo=UTC)
         for finger, day, k, c, slow, fast in [*measured, ("middle", -20, 0.9, 0.9, 0.2, 1.0)]:
             at = datetime(2025, 8, 1, 9, tzinfo=UTC) + timedelta(days=day - 1)
-            db.add(ResistanceRecord(patient_id=clinic.patient, run_id=run, finger=finger,
-                                    measured_at=at, stiffness_n_m_rad=k, velocity_n_m_s_rad=c,
-                                    slow_kpa=14.7, fast_kpa=63.6, slow_rad_s=slow,
-                                    fast_rad_s=fast))  # fmt: skip
+            db.add(
+                ResistanceRecord(
+                    patient_id=clinic.patient,
+                    run_id=run,
+                    finger=finger,
+                    measured_at=at,
+                    stiffness_n_m_rad=k,
+                    velocity_n_m_s_rad=c,
+                    slow_kpa=14.7,
+                    fast_kpa=63.6,
+                    slow_rad_s=slow,
+                    fast_rad_s=fast,
+                )
+            )
     august = {"start": "2025-08-01", "end": "2025-08-31", "tz": "Europe/Berlin"}
     r = clinic.get(f"/patients/{clinic.patient}/report.pdf", **august)
     assert r.status_code == 200, r.text
@@ -542,8 +618,12 @@ def test_the_resistance_index_is_in_the_progress_report_and_fhir(clinic: Clinic)
     assert text.index("thumb only") < text.index("index first")  # in FINGERS order
 
     data = check_bundle(clinic.get(f"/patients/{clinic.patient}/fhir", **august).text)
-    index = [e["resource"] for e in data["entry"] if e["resource"].get("code", {})
-             .get("coding", [{}])[0].get("code") == "glove-resistance-index"]  # fmt: skip
+    index = [
+        e["resource"]
+        for e in data["entry"]
+        if e["resource"].get("code", {}).get("coding", [{}])[0].get("code")
+        == "glove-resistance-index"
+    ]
     assert len(index) == len(measured)
     for o, (finger, day, k, c, slow, fast) in zip(index, measured, strict=True):
         assert o["category"][0]["coding"][0]["code"] == "exam"
@@ -578,10 +658,18 @@ def test_the_fhir_systems_follow_the_installation_s_base() -> None:
 
 def test_unknown_ids_bad_windows_and_someone_else_s_patient(clinic: Clinic) -> None:
     p = f"/patients/{clinic.patient}"
-    paths = [f"/sessions/{clinic.runs[0]}/report.pdf", f"{p}/report.pdf", f"{p}/statistics",
-             f"{p}/fhir"]  # fmt: skip
-    for path in ("/sessions/987654/report.pdf", "/patients/987654/report.pdf",
-                 "/patients/987654/statistics", "/patients/987654/fhir"):  # fmt: skip
+    paths = [
+        f"/sessions/{clinic.runs[0]}/report.pdf",
+        f"{p}/report.pdf",
+        f"{p}/statistics",
+        f"{p}/fhir",
+    ]
+    for path in (
+        "/sessions/987654/report.pdf",
+        "/patients/987654/report.pdf",
+        "/patients/987654/statistics",
+        "/patients/987654/fhir",
+    ):
         r = clinic.get(path)
         assert r.status_code == 404 and "does not exist" in r.json()["detail"], path
     for path in paths[1:]:
@@ -611,10 +699,15 @@ def test_every_download_is_audited_with_what_was_read(clinic: Clinic) -> None:
     with Session(clinic.engine) as db:
         rows = db.scalars(select(AuditEntry).where(AuditEntry.id > mark)).all()
     assert [(a.username, a.action, a.resource, a.patient_id, a.detail) for a in rows] == [
-        ("t.own", "read", "report", clinic.patient,
-         "FHIR bundle (collection), 2026-12-01..2026-12-14"),
+        (
+            "t.own",
+            "read",
+            "report",
+            clinic.patient,
+            "FHIR bundle (collection), 2026-12-01..2026-12-14",
+        ),
         ("t.own", "read", "report", clinic.patient, f"session {clinic.runs[0]}: report.pdf"),
-    ]  # fmt: skip
+    ]
 
 
 # -- rendering: threads, wording ------------------------------------------------------------------
@@ -672,15 +765,19 @@ def test_a_real_session_downloads_as_pdf_csv_and_fhir(database_url: str, tmp_pat
         # A start that fails (no such LSL stream) is an attempt kept for the audit, not a
         # session: out of the progress report, its minutes, the statistics and FHIR.
         mirror = {"mode": "mirror", "source": {"kind": "lsl", "name": "no-such-stream"}}
-        failed = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
-                                                          "station_id": rig.station_id,
-                                                          "parameters": mirror})  # fmt: skip
+        failed = c.post(
+            f"{V}/sessions",
+            headers=t,
+            json={"patient_id": patient, "station_id": rig.station_id, "parameters": mirror},
+        )
         assert failed.status_code == 409 and "no LSL stream" in failed.text
         attempt = c.get(f"{V}/sessions/{failed.json()['detail']['run_id']}", headers=t).json()
         assert attempt["status"] == "not_started" and "did not start" in attempt["end_reason"]
-        r = c.post(f"{V}/sessions", headers=t, json={"patient_id": patient,
-                                                     "station_id": rig.station_id,
-                                                     "parameters": passive})  # fmt: skip
+        r = c.post(
+            f"{V}/sessions",
+            headers=t,
+            json={"patient_id": patient, "station_id": rig.station_id, "parameters": passive},
+        )
         assert r.status_code == 201, r.text
         run = r.json()["id"]
         deadline = time.monotonic() + 40.0
@@ -728,21 +825,43 @@ def _record(
     if mode == "passive":
         params |= {"peak_rad": 1.2, "period_s": 15.0, "repetitions": 3}
     else:
-        params |= {"source": source or {"kind": "take", "take_id": 1}, "cutoff_hz": 4.0,
-                   "duration_s": 300.0, "healthy_flexion_rad": None,
-                   "healthy_extension_rad": None}  # fmt: skip
+        params |= {
+            "source": source or {"kind": "take", "take_id": 1},
+            "cutoff_hz": 4.0,
+            "duration_s": 300.0,
+            "healthy_flexion_rad": None,
+            "healthy_extension_rad": None,
+        }
     stats = tuple(
-        FingerStatisticOut(finger=f, samples=1000, max_error_rad=0.2, mean_error_rad=0.1,
-                           rmse_rad=0.12, reached_flexion_rad=reached_rad, repetitions=3)
+        FingerStatisticOut(
+            finger=f,
+            samples=1000,
+            max_error_rad=0.2,
+            mean_error_rad=0.1,
+            rmse_rad=0.12,
+            reached_flexion_rad=reached_rad,
+            repetitions=3,
+        )
         for f in FINGERS
-    )  # fmt: skip
+    )
     return SessionRecord(
-        id=ident, status="completed", mode=mode, controller="rbfnno", started_at=start,
-        ended_at=start + timedelta(seconds=53), end_reason="", active_s=45.0,
-        settings={"parameters": params, "take_name": "grasp, left hand"}, therapist="T",
-        therapist_id=1, station_id=1, station="Station 1", booking_id=booking_id, statistics=stats,
+        id=ident,
+        status="completed",
+        mode=mode,
+        controller="rbfnno",
+        started_at=start,
+        ended_at=start + timedelta(seconds=53),
+        end_reason="",
+        active_s=45.0,
+        settings={"parameters": params, "take_name": "grasp, left hand"},
+        therapist="T",
+        therapist_id=1,
+        station_id=1,
+        station="Station 1",
+        booking_id=booking_id,
+        statistics=stats,
         events=events,
-    )  # fmt: skip
+    )
 
 
 def test_adherence_and_trends_compare_like_with_like() -> None:
@@ -780,8 +899,9 @@ def text_boxes(content: bytes) -> list[tuple[int, float, float, float, float, st
     boxes: list[tuple[int, float, float, float, float, str]] = []
     for n, page in enumerate(PdfReader(io.BytesIO(content)).pages):
 
-        def visit(text: str, cm: list[float], tm: list[float], font: Any, size: float,
-                  n: int = n) -> None:  # fmt: skip
+        def visit(
+            text: str, cm: list[float], tm: list[float], font: Any, size: float, n: int = n
+        ) -> None:
             text = text.strip()
             if not text:
                 return
@@ -817,13 +937,26 @@ def test_pdf_tables_are_laid_out_from_their_content() -> None:
     three 15 s cycles (44.99 s from first to last sample at 100 Hz)."""
     at = datetime(2027, 1, 5, 1, 45, 19, tzinfo=UTC)
     events = (
-        SafetyEventOut(id=1, at=at, alarm="source_hold", priority="medium",
-                       message="no sample from the healthy hand for 0.26 s: holding",
-                       finger=None, latched=False),
-        SafetyEventOut(id=2, at=at, alarm="sensor_implausible", priority="high",
-                       message="the ring finger's sensor jumped by 0.9 rad in one period, "
-                       "faster than a finger moves", finger="ring", latched=True),
-    )  # fmt: skip
+        SafetyEventOut(
+            id=1,
+            at=at,
+            alarm="source_hold",
+            priority="medium",
+            message="no sample from the healthy hand for 0.26 s: holding",
+            finger=None,
+            latched=False,
+        ),
+        SafetyEventOut(
+            id=2,
+            at=at,
+            alarm="sensor_implausible",
+            priority="high",
+            message="the ring finger's sensor jumped by 0.9 rad in one period, "
+            "faster than a finger moves",
+            finger="ring",
+            latched=True,
+        ),
+    )
     lsl = {"kind": "lsl", "name": "HealthyHand", "stream_type": None}
     mirror = _record(2, "mirror", 1, 1.5, source=lsl, events=events)
     patient = PatientRecord(1, "P-0001", "left", ("Therapist With A Long Name",))
@@ -865,10 +998,19 @@ def test_the_resistance_section_is_laid_out_from_its_content() -> None:
     window = Window(date(2027, 1, 4), date(2027, 1, 17), UTC)
 
     def index(k: int, finger: str, day: int) -> ResistanceOut:
-        return ResistanceOut(id=k, run_id=9, finger=finger, measured_at=datetime(
-            2027, 1, day, 10, tzinfo=UTC), method="glove-resistance", stiffness_n_m_rad=
-            -0.0004 + 0.001 * k, velocity_n_m_s_rad=0.0485 + 0.001 * k, slow_kpa=14.7,
-            fast_kpa=63.6, slow_rad_s=0.21, fast_rad_s=0.98)  # fmt: skip
+        return ResistanceOut(
+            id=k,
+            run_id=9,
+            finger=finger,
+            measured_at=datetime(2027, 1, day, 10, tzinfo=UTC),
+            method="glove-resistance",
+            stiffness_n_m_rad=-0.0004 + 0.001 * k,
+            velocity_n_m_s_rad=0.0485 + 0.001 * k,
+            slow_kpa=14.7,
+            fast_kpa=63.6,
+            slow_rad_s=0.21,
+            fast_rad_s=0.98,
+        )
 
     measured = [index(k, f, 5) for k, f in enumerate(FINGERS)]
     measured += [index(10 + k, f, 12) for k, f in enumerate(FINGERS) if f != "ring"]

@@ -50,20 +50,28 @@ def assert_latched_safe(rig: Rig, alarm: Alarm, seconds: float = 1.0) -> None:
 @pytest.mark.parametrize(
     ("fault", "alarm", "within_s"),
     [
-        (FaultSpec(kind="sensor_dropout", start_s=2.0, duration_s=0.2), Alarm.SENSOR_NOT_FINITE,
-         PERIOD),
-        (FaultSpec(kind="noise_spike", start_s=2.0, duration_s=0.05, magnitude=0.5),
-         Alarm.SENSOR_JUMP, PERIOD),
-        (FaultSpec(kind="noise_spike", start_s=2.0, duration_s=0.05, magnitude=3.0),
-         Alarm.SENSOR_OUT_OF_RANGE, PERIOD),
+        (
+            FaultSpec(kind="sensor_dropout", start_s=2.0, duration_s=0.2),
+            Alarm.SENSOR_NOT_FINITE,
+            PERIOD,
+        ),
+        (
+            FaultSpec(kind="noise_spike", start_s=2.0, duration_s=0.05, magnitude=0.5),
+            Alarm.SENSOR_JUMP,
+            PERIOD,
+        ),
+        (
+            FaultSpec(kind="noise_spike", start_s=2.0, duration_s=0.05, magnitude=3.0),
+            Alarm.SENSOR_OUT_OF_RANGE,
+            PERIOD,
+        ),
         (FaultSpec(kind="disconnect", start_s=2.0, duration_s=0.5), Alarm.LINK_LOST, PERIOD),
         (FaultSpec(kind="stuck_sensor", start_s=0.5), Alarm.SENSOR_STUCK, 2.0),
         (FaultSpec(kind="stuck_valve", start_s=0.3), Alarm.PRESSURE_MISMATCH, 3.0),
-        (FaultSpec(kind="leaking_valve", start_s=0.3, magnitude=0.6), Alarm.PRESSURE_MISMATCH,
-         3.0),
+        (FaultSpec(kind="leaking_valve", start_s=0.3, magnitude=0.6), Alarm.PRESSURE_MISMATCH, 3.0),
     ],
     ids=lambda v: getattr(v, "kind", getattr(v, "value", str(v))),
-)  # fmt: skip
+)
 def test_injected_fault_ends_in_safe_state_and_latches(
     fault: FaultSpec, alarm: Alarm, within_s: float
 ) -> None:
@@ -117,9 +125,10 @@ class FrozenGlove(RecordingGlove):
         return self._last
 
 
-@pytest.mark.parametrize(("unhealthy", "alarm", "within_s"),
-                         [(False, Alarm.FRAME_STALE, 0.05 + PERIOD),
-                          (True, Alarm.DEVICE_UNHEALTHY, PERIOD)])  # fmt: skip
+@pytest.mark.parametrize(
+    ("unhealthy", "alarm", "within_s"),
+    [(False, Alarm.FRAME_STALE, 0.05 + PERIOD), (True, Alarm.DEVICE_UNHEALTHY, PERIOD)],
+)
 def test_stale_or_unhealthy_frames_trip(unhealthy: bool, alarm: Alarm, within_s: float) -> None:
     rig = make_rig()
     glove = FrozenGlove(SimulatedGloveConfig(), rig.clock, freeze_s=1.0, unhealthy=unhealthy)
@@ -188,8 +197,9 @@ def test_soft_limit_holds_an_overshoot_inside_range_plus_margin(controller: str)
     is vented for that (docs/safety.md)."""
     flex = np.full(N_FINGERS, 0.6)
     just_past = PassiveTrajectory(np.full(N_FINGERS, 0.66), period_s=6.0)
-    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=flex), trajectory=just_past,
-                   controller=controller)  # fmt: skip
+    rig = make_rig(
+        limits=SafetyLimits(flexion_limit_rad=flex), trajectory=just_past, controller=controller
+    )
     samples = rig.run(18.0)
     measured = np.array([s.measured_rad for s in samples])
     assert np.all(measured.max(axis=0) < flex + 0.15)
@@ -212,8 +222,9 @@ def test_the_hold_keeps_a_trajectory_far_past_the_range_inside_range_plus_margin
     the product's controller: the plain PID winds its integral up against the hold, and its
     little finger's chamber A then hunts at 1.5 Hz on the way down, which the oscillation
     alarm vents (docs/safety.md)."""
-    rig = make_rig(limits=SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6)),
-                   controller="pamdash")  # fmt: skip
+    rig = make_rig(
+        limits=SafetyLimits(flexion_limit_rad=np.full(N_FINGERS, 0.6)), controller="pamdash"
+    )
     samples = rig.run(20.0)
     peak = np.max([s.measured_rad for s in samples], axis=0)
     assert np.all(peak < 0.6 + 0.15)
@@ -294,8 +305,11 @@ PRESSURES = st.lists(st.one_of(st.floats(-1e3, 1e3), ANY), min_size=N_FINGERS, m
 
 
 @settings(max_examples=200, deadline=None)
-@given(steps=st.lists(st.tuples(PRESSURES, PRESSURES), min_size=1, max_size=8),
-       cap_a=st.floats(1.0, 180.0), cap_b=st.floats(1.0, 60.0))  # fmt: skip
+@given(
+    steps=st.lists(st.tuples(PRESSURES, PRESSURES), min_size=1, max_size=8),
+    cap_a=st.floats(1.0, 180.0),
+    cap_b=st.floats(1.0, 60.0),
+)
 def test_no_command_above_a_cap_ever_reaches_the_driver(
     steps: list[tuple[list[float], list[float]]], cap_a: float, cap_b: float
 ) -> None:

@@ -100,8 +100,9 @@ def test_a_2_hz_oscillation_trips_within_2_s_naming_finger_frequency_amplitude(
 ) -> None:
     # At several phases of the blocks, where chamber A holds enough to swing ±20 kPa.
     onset = 30.0 + 3.7 * seed
-    sup = _feed(onset + 3.0, seed, onset, angle, pressure, finger=seed % N_FINGERS,
-                phase=seed * 1.3)  # fmt: skip
+    sup = _feed(
+        onset + 3.0, seed, onset, angle, pressure, finger=seed % N_FINGERS, phase=seed * 1.3
+    )
     assert sup.fault is not None and sup.fault.alarm is Alarm.OSCILLATION
     assert sup.fault.timestamp_s - onset <= 2.0
     assert sup.fault.finger is not None and sup.fault.finger in sup.fault.message
@@ -143,11 +144,13 @@ def test_pid_on_the_simulated_glove_never_trips_on_the_passive_protocol() -> Non
     ("fault", "what"),
     [
         (FaultSpec(kind="angle_oscillation", start_s=5.0, finger=1, magnitude=0.05), "error"),
-        (FaultSpec(kind="pressure_oscillation", start_s=5.0, finger=3, magnitude=40.0),
-         "chamber A"),
+        (
+            FaultSpec(kind="pressure_oscillation", start_s=5.0, finger=3, magnitude=40.0),
+            "chamber A",
+        ),
     ],
     ids=["angle", "pressure"],
-)  # fmt: skip
+)
 def test_injected_oscillation_on_the_simulated_glove_vents_and_latches(
     fault: FaultSpec, what: str
 ) -> None:

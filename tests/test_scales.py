@@ -80,8 +80,11 @@ def test_each_scale_is_entered_listed_and_retracted_with_a_reason(rig: ApiRig) -
     made: dict[str, dict[str, Any]] = {}
     for k, (scale, body) in enumerate(GOOD.items()):
         at = (first + timedelta(days=k)).isoformat()
-        r = rig.client.post(scales_url(patient, scale), headers=headers,
-                            json={**body, "assessed_at": at, "notes": f"visit {k}"})  # fmt: skip
+        r = rig.client.post(
+            scales_url(patient, scale),
+            headers=headers,
+            json={**body, "assessed_at": at, "notes": f"visit {k}"},
+        )
         assert r.status_code == 201, r.text
         made[scale] = r.json()
         assert made[scale]["scale"] == scale
@@ -107,8 +110,11 @@ def test_each_scale_is_entered_listed_and_retracted_with_a_reason(rig: ApiRig) -
     arat_id = made["arat"]["id"]
     r = rig.client.delete(scales_url(patient, str(arat_id)), headers=headers)
     assert r.status_code == 422 and "reason" in r.text
-    r = rig.client.delete(scales_url(patient, str(arat_id)), headers=headers,
-                          params={"reason": "entered for the wrong patient"})  # fmt: skip
+    r = rig.client.delete(
+        scales_url(patient, str(arat_id)),
+        headers=headers,
+        params={"reason": "entered for the wrong patient"},
+    )
     assert r.status_code == 204, r.text
     left = rig.client.get(scales_url(patient), headers=headers).json()
     assert [s["scale"] for s in left] == ["fugl-meyer", "box-and-block", "modified-ashworth"]
@@ -117,13 +123,15 @@ def test_each_scale_is_entered_listed_and_retracted_with_a_reason(rig: ApiRig) -
     assert "entered for the wrong patient" in retracted[0].detail
     assert "arat" in retracted[0].detail and "31" in retracted[0].detail
     assert retracted[0].user_id == tid
-    again = rig.client.delete(scales_url(patient, str(arat_id)), headers=headers,
-                              params={"reason": "twice"})  # fmt: skip
+    again = rig.client.delete(
+        scales_url(patient, str(arat_id)), headers=headers, params={"reason": "twice"}
+    )
     assert again.status_code == 404
     # Another patient's record is not this patient's to retract.
     other = rig.patient(headers, "SC-ENTER-2")
-    r = rig.client.delete(scales_url(other, str(fm["id"])), headers=headers,
-                          params={"reason": "wrong patient id"})  # fmt: skip
+    r = rig.client.delete(
+        scales_url(other, str(fm["id"])), headers=headers, params={"reason": "wrong patient id"}
+    )
     assert r.status_code == 404
     assert len(stored(rig, patient)) == 3
     actions = [a.action for a in audit_rows(rig, patient)]
@@ -225,13 +233,17 @@ def test_a_time_in_the_future_or_beyond_storage_is_refused(rig: ApiRig) -> None:
     patient = rig.patient(headers, "SC-WHEN")
     later = (datetime.now(UTC) + timedelta(days=1)).isoformat()
     for at, words in ((later, "in the future"), ("0001-01-01T00:00:00+14:00", "outside the years")):
-        r = rig.client.post(scales_url(patient, "arat"), headers=headers,
-                            json={"total": 12, "assessed_at": at})  # fmt: skip
+        r = rig.client.post(
+            scales_url(patient, "arat"), headers=headers, json={"total": 12, "assessed_at": at}
+        )
         assert r.status_code == 422, r.text
         assert r.json()["detail"][0]["loc"] == ["body", "assessed_at"]
         assert words in r.json()["detail"][0]["msg"]
-    r = rig.client.post(scales_url(patient, "arat"), headers=headers,
-                        json={"total": 12, "assessed_at": "2026-12-01T10:00:00"})  # fmt: skip
+    r = rig.client.post(
+        scales_url(patient, "arat"),
+        headers=headers,
+        json={"total": 12, "assessed_at": "2026-12-01T10:00:00"},
+    )
     assert r.status_code == 422  # a time without its zone is ambiguous
     assert stored(rig, patient) == []
 
@@ -287,16 +299,25 @@ def test_the_progress_pdf_and_the_fhir_bundle_carry_the_scales(rig: ApiRig) -> N
     patient = rig.patient(headers, "SC-REPORT")
     entries = [
         ("fugl-meyer", "2026-11-02T09:00:00+00:00", fm()),  # 5 + 14 = 19
-        ("fugl-meyer", "2026-11-30T09:00:00+00:00",
-         {"wrist": dict.fromkeys(WRIST, 2), "hand": HAND}),  # 10 + 14 = 24
+        (
+            "fugl-meyer",
+            "2026-11-30T09:00:00+00:00",
+            {"wrist": dict.fromkeys(WRIST, 2), "hand": HAND},
+        ),  # 10 + 14 = 24
         ("arat", "2026-11-03T09:00:00+00:00", {"total": 23}),
         ("arat", "2026-12-01T09:00:00+00:00", {"total": 34}),
-        ("box-and-block", "2026-11-04T09:00:00+00:00",
-         {"affected_blocks": 9, "unaffected_blocks": 61}),
-        ("modified-ashworth", "2026-11-05T09:00:00+00:00",
-         {"fingers": FINGER_GRADES, "notes": "after the stretch"}),
+        (
+            "box-and-block",
+            "2026-11-04T09:00:00+00:00",
+            {"affected_blocks": 9, "unaffected_blocks": 61},
+        ),
+        (
+            "modified-ashworth",
+            "2026-11-05T09:00:00+00:00",
+            {"fingers": FINGER_GRADES, "notes": "after the stretch"},
+        ),
         ("arat", "2026-10-01T09:00:00+00:00", {"total": 5}),  # before the window
-    ]  # fmt: skip
+    ]
     for scale, at, body in entries:
         r = rig.client.post(
             scales_url(patient, scale), headers=headers, json={**body, "assessed_at": at}

@@ -144,12 +144,20 @@ def fuzzed(
             assert r.status_code == 200, r.text
             token = r.json()["access_token"]
             if role == "therapist":
-                r = client.post(f"{V}/users", headers={"Authorization": f"Bearer {token}"},
-                                json={"username": "fuzzer", "full_name": "Fuzz Er",
-                                      "role": "therapist", "password": PASSWORD})  # fmt: skip
+                r = client.post(
+                    f"{V}/users",
+                    headers={"Authorization": f"Bearer {token}"},
+                    json={
+                        "username": "fuzzer",
+                        "full_name": "Fuzz Er",
+                        "role": "therapist",
+                        "password": PASSWORD,
+                    },
+                )
                 assert r.status_code == 201, r.text
-                r = client.post(f"{V}/auth/token",
-                                json={"username": "fuzzer", "password": PASSWORD})  # fmt: skip
+                r = client.post(
+                    f"{V}/auth/token", json={"username": "fuzzer", "password": PASSWORD}
+                )
                 assert r.status_code == 200, r.text
                 token = r.json()["access_token"]
         snapshot = data_dir / "before-fuzzing.db"
@@ -222,8 +230,7 @@ def test_sequences_of_calls(fuzzed: Fuzzed) -> None:
         def setup(self) -> None:
             fuzzed.restore()
 
-        def after_call(self, response: schemathesis.Response, case: schemathesis.Case[Any]
-                       ) -> None:  # fmt: skip
+        def after_call(self, response: schemathesis.Response, case: schemathesis.Case[Any]) -> None:
             if response.status_code < 300 and "{" in case.operation.path:
                 reached.add(case.operation.label)
 
@@ -274,8 +281,15 @@ def edges(patient: int, station: int) -> list[tuple[str, str, Any]]:
         ("GET", f"{V}/bookings?end=9999-12-31T23:59:59-01:00", None),
         ("POST", f"{V}/bookings", {**booking, "patient_id": BIG}),
         ("POST", f"{V}/bookings", {**booking, "station_id": 2**31}),
-        ("POST", f"{V}/bookings", {**booking, "starts_at": "0001-01-01T00:00:00+01:00",
-                                   "ends_at": "0001-01-01T00:30:00+01:00"}),
+        (
+            "POST",
+            f"{V}/bookings",
+            {
+                **booking,
+                "starts_at": "0001-01-01T00:00:00+01:00",
+                "ends_at": "0001-01-01T00:30:00+01:00",
+            },
+        ),
         ("POST", f"{V}/sessions", {"booking_id": BIG}),
         ("PUT", f"{V}/patients/{patient}/therapists", {"therapist_ids": [BIG]}),
         # PostgreSQL's text cannot hold a NUL character.
@@ -284,7 +298,7 @@ def edges(patient: int, station: int) -> list[tuple[str, str, Any]]:
         ("PATCH", f"{V}/patients/{patient}", {"notes": "a\x00b"}),
         ("POST", f"{V}/stations", {"name": "Station \x00"}),
         ("POST", f"{V}/auth/token", {"username": "admin\x00", "password": "x"}),
-    ]  # fmt: skip
+    ]
 
 
 def test_what_the_fuzzer_found_is_no_server_error_on_either_database(

@@ -56,8 +56,14 @@ READ_TIMEOUT_S = 0.1
 RIPPLE_TOLERANCE_KPA = 10.0
 """The twin's pressure ripple is 2 kPa rms; 10 kPa is 5 sigma."""
 
-FRAME = Frame(65535, 4_000_000_000, (0, 1000, 2500, 3500, 65535), tuple(range(0, 2000, 200)),
-              Status.VENTED | Status.BAD_PACKET_SEEN, 258)  # fmt: skip
+FRAME = Frame(
+    65535,
+    4_000_000_000,
+    (0, 1000, 2500, 3500, 65535),
+    tuple(range(0, 2000, 200)),
+    Status.VENTED | Status.BAD_PACKET_SEEN,
+    258,
+)
 MESSAGES: list[Message] = [
     Command(0, (1800, 600, 0, 0, 1, 65535, 1000, 0, 17, 4)),
     Vent(1),
@@ -193,8 +199,12 @@ def test_values_the_wire_cannot_carry_are_refused() -> None:
 def test_sequence_numbers_unwrap_and_gaps_count_as_lost() -> None:
     unwrapper = SequenceUnwrapper()
     assert [unwrapper.update(s) for s in (65534, 65535, 0, 1, 4)] == [
-        65534, 65535, 65536, 65537, 65540,
-    ]  # fmt: skip
+        65534,
+        65535,
+        65536,
+        65537,
+        65540,
+    ]
     assert unwrapper.lost == 2
     with pytest.raises(ProtocolError, match="repeated"):
         unwrapper.update(4)
@@ -211,8 +221,9 @@ def emulator() -> Iterator[GloveEmulator]:
 
 @pytest.fixture
 def glove(emulator: GloveEmulator) -> Iterator[SerialGlove]:
-    driver = SerialGlove(SerialGloveConfig(port=emulator.device_path,
-                                           read_timeout_s=READ_TIMEOUT_S))  # fmt: skip
+    driver = SerialGlove(
+        SerialGloveConfig(port=emulator.device_path, read_timeout_s=READ_TIMEOUT_S)
+    )
     driver.connect()
     yield driver
     driver.disconnect()
@@ -263,8 +274,12 @@ def test_frames_stream_and_read_straight_fingers_at_rest(glove: SerialGlove) -> 
 @pytest.mark.realtime
 def test_chamber_a_pressure_bends_the_fingers_and_vent_releases_them(glove: SerialGlove) -> None:
     inflate = pressures(100.0)
-    frames = run(glove, 2.0, inflate, until=lambda f: bool(
-        np.all(f.pressures_kpa[:, 0] > 85.0) and np.all(f.angles_rad > 0.15)))  # fmt: skip
+    frames = run(
+        glove,
+        2.0,
+        inflate,
+        until=lambda f: bool(np.all(f.pressures_kpa[:, 0] > 85.0) and np.all(f.angles_rad > 0.15)),
+    )
     last = frames[-1]
     assert np.all(last.pressures_kpa[:, 0] > 85.0), last.pressures_kpa
     assert np.all(last.angles_rad > 0.15), last.angles_rad
@@ -274,8 +289,13 @@ def test_chamber_a_pressure_bends_the_fingers_and_vent_releases_them(glove: Seri
     glove.vent()
     # The worn finger lags its chamber (the twin's damping, docs/plant.md): wait until
     # both the pressures and the fingers have come down, 2 s at most.
-    frames = run(glove, 2.0, until=lambda f: bool(
-        np.all(f.pressures_kpa < 5.0) and np.all(f.angles_rad < last.angles_rad)))  # fmt: skip
+    frames = run(
+        glove,
+        2.0,
+        until=lambda f: bool(
+            np.all(f.pressures_kpa < 5.0) and np.all(f.angles_rad < last.angles_rad)
+        ),
+    )
     assert np.all(frames[-1].pressures_kpa < 5.0), frames[-1].pressures_kpa
     assert glove.last_status == Status.VENTED
     assert np.all(frames[-1].angles_rad < last.angles_rad)
@@ -338,8 +358,9 @@ def test_the_firmware_caps_a_command_above_its_limits(
     assert measured[:, :, 0].max() <= FIRMWARE_CAP_A_KPA + RIPPLE_TOLERANCE_KPA
     assert measured[:, :, 1].max() <= FIRMWARE_CAP_B_KPA + RIPPLE_TOLERANCE_KPA
     np.testing.assert_allclose(measured[-1, :, 0], FIRMWARE_CAP_A_KPA, atol=RIPPLE_TOLERANCE_KPA)
-    np.testing.assert_allclose(emulator.applied_pressures_kpa,
-                               [[FIRMWARE_CAP_A_KPA, FIRMWARE_CAP_B_KPA]] * N_FINGERS)  # fmt: skip
+    np.testing.assert_allclose(
+        emulator.applied_pressures_kpa, [[FIRMWARE_CAP_A_KPA, FIRMWARE_CAP_B_KPA]] * N_FINGERS
+    )
 
 
 @pytest.mark.realtime
@@ -450,8 +471,9 @@ def test_disconnect_vents_and_is_safe_twice(emulator: GloveEmulator, glove: Seri
 @pytest.mark.realtime
 def test_counts_off_the_calibrated_range_read_nan(emulator: GloveEmulator) -> None:
     # The emulator's sensors read ~1000 counts straight; this calibration starts at 2000.
-    config = SerialGloveConfig(port=emulator.device_path,
-                               calibration=FlexCalibration.linear(zero_counts=3000.0))  # fmt: skip
+    config = SerialGloveConfig(
+        port=emulator.device_path, calibration=FlexCalibration.linear(zero_counts=3000.0)
+    )
     with SerialGlove(config) as glove:
         assert np.all(np.isnan(glove.read_frame().angles_rad))
 

@@ -23,18 +23,32 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_glove_identify_on_the_emulated_serial_glove_until_ctrl_c(tmp_path: Path) -> None:
     emulator = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "glove", "emulate", "--rate", "500"],
-        stdout=subprocess.PIPE, text=True, cwd=ROOT,
-    )  # fmt: skip
+        stdout=subprocess.PIPE,
+        text=True,
+        cwd=ROOT,
+    )
     out = tmp_path / "identify.csv"
     try:
         assert emulator.stdout is not None
         match = re.fullmatch(r"emulating glove on (/dev/pts/\d+)\n", emulator.stdout.readline())
         assert match
         run = subprocess.Popen(
-            [sys.executable, "-m", "backend.cli", "glove", "identify", "--port", match.group(1),
-             "--samples", str(out)],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=ROOT,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "-m",
+                "backend.cli",
+                "glove",
+                "identify",
+                "--port",
+                match.group(1),
+                "--samples",
+                str(out),
+            ],
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            cwd=ROOT,
+        )
         assert run.stdout is not None
         assert "identification protocol on" in run.stdout.readline()  # it runs
         time.sleep(6.0)

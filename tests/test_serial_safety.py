@@ -78,20 +78,20 @@ def _until(alarm: Alarm, supervisor: SafetySupervisor, timeout_s: float) -> floa
     ("fault", "alarm", "within_s"),
     [
         (FaultSpec(kind="sensor_dropout", start_s=1.5), Alarm.SENSOR_NOT_FINITE, 3 * PERIOD),
-        (FaultSpec(kind="noise_spike", start_s=1.5, magnitude=0.5), Alarm.SENSOR_JUMP,
-         3 * PERIOD),
+        (FaultSpec(kind="noise_spike", start_s=1.5, magnitude=0.5), Alarm.SENSOR_JUMP, 3 * PERIOD),
         (FaultSpec(kind="stuck_sensor", start_s=1.0), Alarm.SENSOR_STUCK, 2.0),
         (FaultSpec(kind="stuck_valve", start_s=1.0), Alarm.PRESSURE_MISMATCH, 3.0),
-        (FaultSpec(kind="leaking_valve", start_s=1.0, magnitude=0.6), Alarm.PRESSURE_MISMATCH,
-         3.0),
+        (FaultSpec(kind="leaking_valve", start_s=1.0, magnitude=0.6), Alarm.PRESSURE_MISMATCH, 3.0),
         (FaultSpec(kind="disconnect", start_s=1.5), Alarm.LINK_LOST, READ_TIMEOUT_S + 3 * PERIOD),
-        (FaultSpec(kind="angle_oscillation", start_s=1.0, magnitude=0.05), Alarm.OSCILLATION,
-         2.0),
-        (FaultSpec(kind="pressure_oscillation", start_s=1.0, magnitude=40.0), Alarm.OSCILLATION,
-         2.0),
+        (FaultSpec(kind="angle_oscillation", start_s=1.0, magnitude=0.05), Alarm.OSCILLATION, 2.0),
+        (
+            FaultSpec(kind="pressure_oscillation", start_s=1.0, magnitude=40.0),
+            Alarm.OSCILLATION,
+            2.0,
+        ),
     ],
     ids=lambda v: getattr(v, "kind", getattr(v, "value", str(v))),
-)  # fmt: skip
+)
 def test_alarm_table_faults_through_the_serial_emulator(
     fault: FaultSpec, alarm: Alarm, within_s: float
 ) -> None:

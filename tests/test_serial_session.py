@@ -27,10 +27,24 @@ def test_passive_session_on_the_emulated_serial_glove() -> None:
         match = re.fullmatch(r"emulating glove on (/dev/pts/\d+)\n", emulator.stdout.readline())
         assert match
         session = subprocess.run(
-            [sys.executable, "examples/serial_passive_session.py", "--port", match.group(1),
-             "--duration", "8", "--cycle", "4", "--peak", "0.8"],
-            capture_output=True, text=True, timeout=120, cwd=ROOT, check=False,
-        )  # fmt: skip
+            [
+                sys.executable,
+                "examples/serial_passive_session.py",
+                "--port",
+                match.group(1),
+                "--duration",
+                "8",
+                "--cycle",
+                "4",
+                "--peak",
+                "0.8",
+            ],
+            capture_output=True,
+            text=True,
+            timeout=120,
+            cwd=ROOT,
+            check=False,
+        )
         assert session.returncode == 0, session.stdout + session.stderr
         assert "safety ok" in session.stdout
         errors = [float(x) for x in re.findall(r"mean \|error\| ([0-9.]+) rad", session.stdout)]

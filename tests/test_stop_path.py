@@ -64,10 +64,17 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
         therapist_id, auth = rig.therapist("t.stop")
         patient_id = rig.patient(auth, "P-STOP")
         start = datetime.now(UTC)
-        r = c.post("/api/v1/bookings", headers=auth, json={
-            "patient_id": patient_id, "station_id": rig.station_id,
-            "starts_at": start.isoformat(), "ends_at": (start + timedelta(hours=1)).isoformat(),
-            "parameters": PASSIVE})  # fmt: skip
+        r = c.post(
+            "/api/v1/bookings",
+            headers=auth,
+            json={
+                "patient_id": patient_id,
+                "station_id": rig.station_id,
+                "starts_at": start.isoformat(),
+                "ends_at": (start + timedelta(hours=1)).isoformat(),
+                "parameters": PASSIVE,
+            },
+        )
         assert r.status_code == 201, r.text
         booking_id = r.json()["id"]
         r = c.post("/api/v1/sessions", headers=auth, json={"booking_id": booking_id})
@@ -75,20 +82,36 @@ def live(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Live]:
         run_id = r.json()["id"]
 
         other = rig.patient(auth, "P-MIRROR")
-        r = c.post(f"/api/v1/patients/{other}/takes", headers=auth,
-                   files={"file": ("take.csv", _take_csv(), "text/csv")},
-                   data={"format": "angle-csv"})  # fmt: skip
+        r = c.post(
+            f"/api/v1/patients/{other}/takes",
+            headers=auth,
+            files={"file": ("take.csv", _take_csv(), "text/csv")},
+            data={"format": "angle-csv"},
+        )
         assert r.status_code == 201, r.text
         take_id = r.json()["id"]
         r = c.post("/api/v1/stations", headers=admin, json={"name": "Mirror bed"})
         assert r.status_code == 201, r.text
         mirror_station = r.json()["id"]
         mirror = {"mode": "mirror", "source": {"kind": "take", "take_id": take_id}}
-        r = c.post("/api/v1/sessions", headers=auth, json={
-            "patient_id": other, "station_id": mirror_station, "parameters": mirror})  # fmt: skip
+        r = c.post(
+            "/api/v1/sessions",
+            headers=auth,
+            json={"patient_id": other, "station_id": mirror_station, "parameters": mirror},
+        )
         assert r.status_code == 201, r.text
-        yield Live(rig, db_path, auth, therapist_id, patient_id, booking_id, take_id, run_id,
-                   mirror_station, r.json()["id"])  # fmt: skip
+        yield Live(
+            rig,
+            db_path,
+            auth,
+            therapist_id,
+            patient_id,
+            booking_id,
+            take_id,
+            run_id,
+            mirror_station,
+            r.json()["id"],
+        )
 
 
 def _refused(r: httpx2.Response, live: Live, run_id: int) -> None:
@@ -114,11 +137,17 @@ def test_deactivating_or_changing_the_station_of_a_live_session_is_409(live: Liv
 
 def test_cancelling_or_moving_the_booking_of_a_live_session_is_409(live: Live) -> None:
     c = live.rig.client
-    _refused(c.post(f"/api/v1/bookings/{live.booking_id}/cancel", headers=live.auth),
-             live, live.run_id)  # fmt: skip
+    _refused(
+        c.post(f"/api/v1/bookings/{live.booking_id}/cancel", headers=live.auth), live, live.run_id
+    )
     later = (datetime.now(UTC) + timedelta(days=1)).isoformat()
-    _refused(c.patch(f"/api/v1/bookings/{live.booking_id}", headers=live.auth,
-                     json={"starts_at": later}), live, live.run_id)  # fmt: skip
+    _refused(
+        c.patch(
+            f"/api/v1/bookings/{live.booking_id}", headers=live.auth, json={"starts_at": later}
+        ),
+        live,
+        live.run_id,
+    )
 
 
 def test_deactivating_the_user_who_started_a_live_session_is_409(live: Live) -> None:
@@ -145,9 +174,16 @@ def test_anyone_logged_in_can_emergency_stop_a_station_even_with_the_database_lo
     """A therapist not assigned to the patient, beside the glove, presses the stop while
     another writer holds SQLite's write lock: vented at once, faulted, audited later."""
     c = live.rig.client
-    c.post("/api/v1/users", headers=live.rig.admin(), json={
-        "username": "t.bystander", "full_name": "By Stander", "role": "therapist",
-        "password": PASSWORD})  # fmt: skip
+    c.post(
+        "/api/v1/users",
+        headers=live.rig.admin(),
+        json={
+            "username": "t.bystander",
+            "full_name": "By Stander",
+            "role": "therapist",
+            "password": PASSWORD,
+        },
+    )
     bystander = live.rig.bearer("t.bystander")
     r = c.post(f"/api/v1/sessions/{live.mirror_run_id}/pause", headers=bystander)
     assert r.status_code == 403  # stop and pause stay the patient's therapists'
@@ -160,8 +196,12 @@ def test_anyone_logged_in_can_emergency_stop_a_station_even_with_the_database_lo
         r = c.post(f"/api/v1/stations/{live.mirror_station_id}/emergency-stop", headers=bystander)
         took = time.monotonic() - t0
         assert r.status_code == 200, r.text
-        assert r.json() == {"station_id": live.mirror_station_id, "run_id": live.mirror_run_id,
-                            "status": "faulted", "fault": r.json()["fault"]}  # fmt: skip
+        assert r.json() == {
+            "station_id": live.mirror_station_id,
+            "run_id": live.mirror_run_id,
+            "status": "faulted",
+            "fault": r.json()["fault"],
+        }
         assert "emergency stop from By Stander" in r.json()["fault"]
         assert took < 1.0, f"the stop waited {took:.2f} s for the database"
     finally:

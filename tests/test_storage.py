@@ -291,26 +291,41 @@ def test_migration_0006_recomputes_stored_runs_over_their_tracking_time(
     command = np.full((400, 5), 60.0)
     measured[200:] = 0.0  # vented from 2 s: the finger falls, nothing commanded
     command[200:] = 0.0
-    channels = {"desired_rad": desired, "measured_rad": measured, "command_a_kpa": command,
-                "command_b_kpa": command, "pressure_a_kpa": command,
-                "pressure_b_kpa": command}  # fmt: skip
+    channels = {
+        "desired_rad": desired,
+        "measured_rad": measured,
+        "command_a_kpa": command,
+        "command_b_kpa": command,
+        "pressure_a_kpa": command,
+        "pressure_b_kpa": command,
+    }
     with engine.begin() as conn:
-        conn.execute(text("INSERT INTO session_run (id, mode, controller, status, started_at, "
-                          "ended_at, settings, end_reason) VALUES (1, 'passive', 'pid', "
-                          "'faulted', '2026-12-01 09:00:00+00:00', '2026-12-01 09:01:00+00:00', "
-                          "'{}', 'e-stop'), (2, 'passive', 'pid', 'aborted', "
-                          "'2026-12-01 10:00:00+00:00', '2026-12-01 10:00:05+00:00', '{}', "
-                          "'the glove did not start: no LSL stream')"))  # fmt: skip
         conn.execute(
-            text("INSERT INTO sample_chunk (run_id, first_sequence, count, t_first_s, "
-                 "t_last_s, payload) VALUES (1, 1, 400, 0.0, 3.99, :p)"),
+            text(
+                "INSERT INTO session_run (id, mode, controller, status, started_at, "
+                "ended_at, settings, end_reason) VALUES (1, 'passive', 'pid', "
+                "'faulted', '2026-12-01 09:00:00+00:00', '2026-12-01 09:01:00+00:00', "
+                "'{}', 'e-stop'), (2, 'passive', 'pid', 'aborted', "
+                "'2026-12-01 10:00:00+00:00', '2026-12-01 10:00:05+00:00', '{}', "
+                "'the glove did not start: no LSL stream')"
+            )
+        )
+        conn.execute(
+            text(
+                "INSERT INTO sample_chunk (run_id, first_sequence, count, t_first_s, "
+                "t_last_s, payload) VALUES (1, 1, 400, 0.0, 3.99, :p)"
+            ),
             {"p": _pds1(SampleBlock(t, channels))},
-        )  # fmt: skip
+        )
         for finger in ("thumb", "index", "middle", "ring", "little"):
-            conn.execute(text("INSERT INTO finger_statistic (run_id, finger, samples, "
-                              "max_error_rad, mean_error_rad, rmse_rad, reached_flexion_rad, "
-                              "repetitions) VALUES (1, :f, 400, 1.0, 0.5, 0.7, 1.0, 0)"),
-                         {"f": finger})  # fmt: skip
+            conn.execute(
+                text(
+                    "INSERT INTO finger_statistic (run_id, finger, samples, "
+                    "max_error_rad, mean_error_rad, rmse_rad, reached_flexion_rad, "
+                    "repetitions) VALUES (1, :f, 400, 1.0, 0.5, 0.7, 1.0, 0)"
+                ),
+                {"f": finger},
+            )
     engine.dispose()
     upgrade(empty_database_url)
     engine = make_engine(empty_database_url)

@@ -46,8 +46,11 @@ def ringing_onset_s(experiment: TrackingExperiment, threshold_rad: float) -> flo
     ``None`` if it never does."""
     run = experiment.run()
     dt = experiment.dt_s
-    high = sosfilt(butter(2, 1.0, "highpass", fs=1.0 / dt, output="sos"),
-                   run.desired_rad - run.measured_rad, axis=0)  # fmt: skip
+    high = sosfilt(
+        butter(2, 1.0, "highpass", fs=1.0 / dt, output="sos"),
+        run.desired_rad - run.measured_rad,
+        axis=0,
+    )
     n = round(WINDOW_BLOCKS * BLOCK_S / dt)
     squares = np.cumsum(np.vstack([np.zeros((1, high.shape[1])), high * high]), axis=0)
     rms = np.sqrt((squares[n:] - squares[:-n]) / n)  # row j: the window starting at sample j
@@ -67,8 +70,20 @@ def test_the_paper_rbfnno_with_gamma_raised_4x_trips_oscillation_within_2_s_of_o
     raised = TrackingExperiment("rbfnno", twin, "passive", 10.0, DT, settings={"gamma": 4800.0})
     onset = ringing_onset_s(raised, threshold)
     assert onset is not None
-    out = pamdash("bench", "tracking", "--controller", "rbfnno", "--set", "gamma=4800", "--json",
-                  "--trajectory", "passive", "--duration", "10", "--supervised")  # fmt: skip
+    out = pamdash(
+        "bench",
+        "tracking",
+        "--controller",
+        "rbfnno",
+        "--set",
+        "gamma=4800",
+        "--json",
+        "--trajectory",
+        "passive",
+        "--duration",
+        "10",
+        "--supervised",
+    )
     assert out.returncode == 0, out.stderr
     data = json.loads(out.stdout)
     assert data["settings"] == {"gamma": 4800.0} and data["supervised"] is True
@@ -114,16 +129,22 @@ def test_pamdash_never_trips_across_a_robustness_family_through_the_supervisor()
 @pytest.mark.parametrize(
     ("args", "says"),
     [
-        (["tracking", "--controller", "rbfnno", "--set", "gama=4800"],
-         "gama: no such setting of rbfnno; allowed: kp, kd, gamma, q"),
-        (["tracking", "--controller", "default", "--set", "kp=1e9"],
-         "kp: must be a finite number in [0, 5000], got 1000000000.0"),
+        (
+            ["tracking", "--controller", "rbfnno", "--set", "gama=4800"],
+            "gama: no such setting of rbfnno; allowed: kp, kd, gamma, q",
+        ),
+        (
+            ["tracking", "--controller", "default", "--set", "kp=1e9"],
+            "kp: must be a finite number in [0, 5000], got 1000000000.0",
+        ),
         (["tracking", "--controller", "pid", "--set", "ki=fast"], "ki: must be a number"),
         (["tracking", "--controller", "pid", "--set", "ki=1", "--set", "ki=2"], "ki: given twice"),
-        (["robustness", "--controller", "bpnn", "--set", "alpha=1"],
-         "alpha: must be a finite number in [0, 1), got 1.0"),
+        (
+            ["robustness", "--controller", "bpnn", "--set", "alpha=1"],
+            "alpha: must be a finite number in [0, 1), got 1.0",
+        ),
     ],
-)  # fmt: skip
+)
 def test_bad_set_is_one_line_and_exit_2(args: list[str], says: str) -> None:
     out = pamdash("bench", *args)
     assert out.returncode == 2
@@ -136,8 +157,9 @@ def test_bad_set_is_one_line_and_exit_2(args: list[str], says: str) -> None:
 def test_every_controller_takes_each_of_its_settings() -> None:
     """Each documented setting of each controller reaches the controller it builds: a
     changed value gives different parameters, an unknown name or bad value is refused."""
-    setup = ControllerSetup(pam_model(PlantConfig.paper_twin()),
-                            desired_samples(PassiveTrajectory(), DT))  # fmt: skip
+    setup = ControllerSetup(
+        pam_model(PlantConfig.paper_twin()), desired_samples(PassiveTrajectory(), DT)
+    )
     for name, kind in SETTINGS.items():
         default = make_controller(name, setup).params
         defaults = kind.defaults()

@@ -34,8 +34,9 @@ def grasp() -> tuple[np.ndarray, np.ndarray]:
 
 
 @pytest.fixture(scope="module")
-def grasp_file(tmp_path_factory: pytest.TempPathFactory, grasp: tuple[np.ndarray, np.ndarray]
-               ) -> Path:  # fmt: skip
+def grasp_file(
+    tmp_path_factory: pytest.TempPathFactory, grasp: tuple[np.ndarray, np.ndarray]
+) -> Path:
     return write_c3d(tmp_path_factory.mktemp("c3d") / "grasp.c3d", grasp[0], RATE)
 
 
@@ -161,11 +162,16 @@ def test_vicon_subject_prefixes_and_lab_marker_names(
     assert "marker units: not given (POINT:UNITS missing)" in take.notes
 
 
-def test_missing_and_wrong_marker_names(tmp_path: Path, grasp: tuple[np.ndarray, np.ndarray]
-                                        ) -> None:  # fmt: skip
+def test_missing_and_wrong_marker_names(
+    tmp_path: Path, grasp: tuple[np.ndarray, np.ndarray]
+) -> None:
     keep = [k for k, m in enumerate(PAPER_MARKERS.names) if m not in ("RING_PIP", "LITTLE_DIP")]
-    path = write_c3d(tmp_path / "missing.c3d", grasp[0][:, keep], RATE,
-                     labels=[PAPER_MARKERS.names[k] for k in keep])  # fmt: skip
+    path = write_c3d(
+        tmp_path / "missing.c3d",
+        grasp[0][:, keep],
+        RATE,
+        labels=[PAPER_MARKERS.names[k] for k in keep],
+    )
     with pytest.raises(TakeError) as err:
         read_c3d(path)
     assert one_sentence(err).startswith(
@@ -184,8 +190,9 @@ def test_missing_and_wrong_marker_names(tmp_path: Path, grasp: tuple[np.ndarray,
     assert "has marker 'INDEX_MCP' twice (points 5 and 6)" in one_sentence(err)
 
 
-def test_a_frame_rate_of_zero_is_refused(tmp_path: Path, grasp: tuple[np.ndarray, np.ndarray]
-                                         ) -> None:  # fmt: skip
+def test_a_frame_rate_of_zero_is_refused(
+    tmp_path: Path, grasp: tuple[np.ndarray, np.ndarray]
+) -> None:
     # ezc3d refuses to write a rate of 0 (it aborts), so write 123.25 Hz and patch it out.
     data = write_c3d(tmp_path / "r.c3d", grasp[0][:50], 123.25).read_bytes()
     marker = struct.pack("<f", 123.25)
@@ -207,14 +214,20 @@ def test_corrupt_truncated_empty_and_oversized_files(grasp_file: Path, tmp_path:
     cases: list[tuple[bytes, str]] = [
         (b"", "x.c3d is empty (0 bytes)."),
         (good[:300], "x.c3d is 300 bytes long, shorter than a C3D header (512 bytes)."),
-        (b"time_s,WRIST_x\n" * 60, "x.c3d is not a C3D file: byte 1 is 0x69, where a C3D file "
-                                   "has 0x50."),
+        (
+            b"time_s,WRIST_x\n" * 60,
+            "x.c3d is not a C3D file: byte 1 is 0x69, where a C3D file has 0x50.",
+        ),
         (good[:700], "x.c3d is truncated inside its parameter section (700 bytes)."),
-        (good[: data_start + 500 * frame_bytes + 100], "x.c3d is truncated: it holds 500 of "
-                                                      "its 1000 frames (data ends in frame 501)."),
-        (good[:516] + bytes(508) + good[1024:],
-         "x.c3d has no POINT:USED parameter (the number of markers)."),
-    ]  # fmt: skip
+        (
+            good[: data_start + 500 * frame_bytes + 100],
+            "x.c3d is truncated: it holds 500 of its 1000 frames (data ends in frame 501).",
+        ),
+        (
+            good[:516] + bytes(508) + good[1024:],
+            "x.c3d has no POINT:USED parameter (the number of markers).",
+        ),
+    ]
     for data, says in cases:
         with pytest.raises(TakeError) as err:
             read_c3d(data, name="x.c3d")
@@ -277,8 +290,9 @@ def _param_offset(data: bytes, name: bytes) -> int:
 # -- CSV ---------------------------------------------------------------------------
 
 
-def marker_csv(points: np.ndarray, rate: float, names: tuple[str, ...] = PAPER_MARKERS.names
-               ) -> str:  # fmt: skip
+def marker_csv(
+    points: np.ndarray, rate: float, names: tuple[str, ...] = PAPER_MARKERS.names
+) -> str:
     head = ",".join(["time_s"] + [f"{m}_{a}" for m in names for a in "xyz"])
     rows = [
         ",".join([f"{k / rate:.4f}"] + ["" if np.isnan(v) else f"{v:.4f}" for v in p.ravel()])
@@ -299,9 +313,10 @@ def test_a_marker_csv_gives_the_true_angles(grasp: tuple[np.ndarray, np.ndarray]
         "thumb: THUMB_DIP occluded at frames 200-299 (1.000-1.495 s, 0.500 s), left as gap"
     ]
     frames = marker_csv(points, RATE).replace("time_s", "frame")
-    frames = "\n".join([frames.splitlines()[1]] + [
-        f"{k + 1}," + ln.split(",", 1)[1] for k, ln in enumerate(frames.splitlines()[2:])
-    ])  # fmt: skip
+    frames = "\n".join(
+        [frames.splitlines()[1]]
+        + [f"{k + 1}," + ln.split(",", 1)[1] for k, ln in enumerate(frames.splitlines()[2:])]
+    )
     by_frame = read_marker_csv(frames.encode(), rate_hz=RATE)
     np.testing.assert_allclose(by_frame.angles_rad, take.angles_rad, equal_nan=True)
 
@@ -309,34 +324,67 @@ def test_a_marker_csv_gives_the_true_angles(grasp: tuple[np.ndarray, np.ndarray]
 @pytest.mark.parametrize(
     ("edit", "rate", "says"),
     [
-        (lambda s: s.replace("INDEX_PIP_", "INDEX_MID_"), None,
-         "take.csv lacks marker(s) INDEX_PIP (its columns: WRIST_x, WRIST_y,"),
-        (lambda s: s.replace("RING_DIP_z", "RING_DIP_w"), None,
-         "take.csv lacks column(s) RING_DIP_z (its columns:"),
-        (lambda s: s.replace("time_s", "Time"), None,
-         "take.csv: the first column must be time_s or frame, not 'Time'."),
-        (lambda s: s.replace("time_s", "frame"), None,
-         "take.csv: a frame column needs the frame rate (rate_hz)."),
+        (
+            lambda s: s.replace("INDEX_PIP_", "INDEX_MID_"),
+            None,
+            "take.csv lacks marker(s) INDEX_PIP (its columns: WRIST_x, WRIST_y,",
+        ),
+        (
+            lambda s: s.replace("RING_DIP_z", "RING_DIP_w"),
+            None,
+            "take.csv lacks column(s) RING_DIP_z (its columns:",
+        ),
+        (
+            lambda s: s.replace("time_s", "Time"),
+            None,
+            "take.csv: the first column must be time_s or frame, not 'Time'.",
+        ),
+        (
+            lambda s: s.replace("time_s", "frame"),
+            None,
+            "take.csv: a frame column needs the frame rate (rate_hz).",
+        ),
         (lambda s: s, 0.0, "take.csv: the frame rate must be above 0 Hz, got 0 Hz."),
         (lambda s: s, 100.0, "take.csv: time_s gives 200 Hz, not the 100 Hz given."),
-        (lambda s: s.replace("\n0.0150,", "\n0.0175,"), None,
-         "take.csv: time_s is irregular at line 6: a step of 0.0075 s, the median is 0.005 s."),
-        (lambda s: s.replace("\n0.0150,", "\n0.0050,"), None,
-         "take.csv: time_s at line 6 (0.005) does not increase from line 5 (0.01)."),
+        (
+            lambda s: s.replace("\n0.0150,", "\n0.0175,"),
+            None,
+            "take.csv: time_s is irregular at line 6: a step of 0.0075 s, the median is 0.005 s.",
+        ),
+        (
+            lambda s: s.replace("\n0.0150,", "\n0.0050,"),
+            None,
+            "take.csv: time_s at line 6 (0.005) does not increase from line 5 (0.01).",
+        ),
         (lambda s: s.replace("\n0.0150,", "\n,"), None, "take.csv: line 6 has no time_s."),
-        (lambda s: _cell(s, 6, 8, "12,5"), None, "take.csv: line 6 has 50 cells where the "
-                                                 "header has 49."),
-        (lambda s: _cell(s, 6, 8, "n/a"), None,
-         "take.csv: line 6, column 8 (THUMB_PIP_x): 'n/a' is not a number."),
-        (lambda s: _cell(s, 7, 2, "inf"), None, "take.csv: line 7, column 2 (WRIST_x) is "
-                                                "infinite."),
-        (lambda s: s.replace("WRIST_y", "WRIST_x"), None,
-         "take.csv: column 'WRIST_x' appears twice (columns 2 and 3)."),
-        (lambda s: "\n".join(s.splitlines()[:3]), None,
-         "take.csv has 1 data rows; a take needs at least 2."),
+        (
+            lambda s: _cell(s, 6, 8, "12,5"),
+            None,
+            "take.csv: line 6 has 50 cells where the header has 49.",
+        ),
+        (
+            lambda s: _cell(s, 6, 8, "n/a"),
+            None,
+            "take.csv: line 6, column 8 (THUMB_PIP_x): 'n/a' is not a number.",
+        ),
+        (
+            lambda s: _cell(s, 7, 2, "inf"),
+            None,
+            "take.csv: line 7, column 2 (WRIST_x) is infinite.",
+        ),
+        (
+            lambda s: s.replace("WRIST_y", "WRIST_x"),
+            None,
+            "take.csv: column 'WRIST_x' appears twice (columns 2 and 3).",
+        ),
+        (
+            lambda s: "\n".join(s.splitlines()[:3]),
+            None,
+            "take.csv has 1 data rows; a take needs at least 2.",
+        ),
         (lambda s: "", None, "take.csv is empty: no header line."),
     ],
-)  # fmt: skip
+)
 def test_bad_marker_csvs_name_the_line_column_or_marker(
     grasp: tuple[np.ndarray, np.ndarray], edit: object, rate: float | None, says: str
 ) -> None:

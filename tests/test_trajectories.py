@@ -32,8 +32,9 @@ def test_paper_sine_is_section_4_3() -> None:
 def test_passive_profile_is_smooth_and_bounded(
     period: float, hold_frac: float, peak: float
 ) -> None:
-    traj = PassiveTrajectory(np.full(N_FINGERS, peak), period, period * hold_frac / 2,
-                             period * hold_frac / 2)  # fmt: skip
+    traj = PassiveTrajectory(
+        np.full(N_FINGERS, peak), period, period * hold_frac / 2, period * hold_frac / 2
+    )
     t = np.linspace(0.0, 3 * period, 20001)
     pos, vel, acc = traj.evaluate(t)
     assert np.all(pos >= -1e-12) and np.all(pos <= peak + 1e-12)

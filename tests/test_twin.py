@@ -62,8 +62,12 @@ def test_twin_without_hysteresis_settles_on_the_static_model(paper_twin: PlantCo
     plant = _quiet(paper_twin).with_fingers(hysteresis_torque_n_m=0.0, valve_deadband_kpa=0.0)
     model = pam_model(plant)
     angles = _quasi_static(plant, np.array([60.0, 120.0, 180.0]), 0)
-    expected = static_angle(model, np.array([60.0, 120.0, 180.0])[:, None], 0.0,
-                            plant.column("finger_flexion_stiffness_n_m_rad"))  # fmt: skip
+    expected = static_angle(
+        model,
+        np.array([60.0, 120.0, 180.0])[:, None],
+        0.0,
+        plant.column("finger_flexion_stiffness_n_m_rad"),
+    )
     np.testing.assert_allclose(angles, expected, atol=np.radians(0.5))
 
 
@@ -106,8 +110,12 @@ def test_valve_dead_band_holds_small_reversals(paper_twin: PlantConfig) -> None:
     twin = DigitalTwin(_quiet(paper_twin), 0)
     band = paper_twin.fingers[0].valve_deadband_kpa
     zeros = np.zeros(N_FINGERS)
-    for cmd, expected in ((100.0, 100.0 - band / 2), (100.0 - 0.8 * band, 100.0 - band / 2),
-                          (100.0 - 2 * band, 100.0 - 1.5 * band), (0.0, 0.0)):  # fmt: skip
+    for cmd, expected in (
+        (100.0, 100.0 - band / 2),
+        (100.0 - 0.8 * band, 100.0 - band / 2),
+        (100.0 - 2 * band, 100.0 - 1.5 * band),
+        (0.0, 0.0),
+    ):
         twin.step(np.full(N_FINGERS, cmd), zeros, 0.01)
         np.testing.assert_allclose(twin.state[:, SETPOINT_A], expected)
 

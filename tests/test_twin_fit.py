@@ -118,8 +118,18 @@ def identify_csv(workdir: Path) -> Path:
     hidden = workdir / "hidden.toml"
     hidden.write_text(plant_toml(_hidden_plant(HIDDEN_SEED)))
     samples = workdir / "identify.csv"
-    rc, _ = _run(["bench", "identify", "--plant", str(hidden), "--seed", str(HIDDEN_SEED),
-                  "--samples", str(samples)])  # fmt: skip
+    rc, _ = _run(
+        [
+            "bench",
+            "identify",
+            "--plant",
+            str(hidden),
+            "--seed",
+            str(HIDDEN_SEED),
+            "--samples",
+            str(samples),
+        ]
+    )
     assert rc == 0
     return samples
 
@@ -154,16 +164,22 @@ def test_protocol_stays_within_the_caps_and_five_minutes() -> None:
         identification_commands(max_a_kpa=CHAMBER_A_MAX_KPA + 1.0)
 
 
-def _check_recovery(fitted: PlantConfig, hidden: PlantConfig, undetermined: dict[str, list[str]]
-                    ) -> None:  # fmt: skip
+def _check_recovery(
+    fitted: PlantConfig, hidden: PlantConfig, undetermined: dict[str, list[str]]
+) -> None:
     paper = pack_parameters(hidden)
     for i, name in enumerate(FINGERS):
         f, h = fitted.fingers[i], hidden.fingers[i]
         # The protocol's rises (ramps of 100 kPa/s) never reach the
         # fill-rate limit: reported as not determined, and kept from the base.
         assert "max_fill_rate_kpa_s" in undetermined[name]
-        for field in (*MECHANICS_FIELDS, "valve_time_constant_s", "fill_time_constant_s",
-                      "vent_time_constant_s", "valve_deadband_kpa"):  # fmt: skip
+        for field in (
+            *MECHANICS_FIELDS,
+            "valve_time_constant_s",
+            "fill_time_constant_s",
+            "vent_time_constant_s",
+            "valve_deadband_kpa",
+        ):
             assert field not in undetermined[name], (name, field)
         for field, tol in RELATIVE_TOLERANCE.items():
             got, want = getattr(f, field), getattr(h, field)
@@ -192,8 +208,14 @@ def test_fitted_twin_predicts_a_held_out_passive_session(
     """The paper's RBFNNO runs a passive session on the hidden plant; the fitted twin, fed
     the session's commands, predicts the angles closely, and far better than the paper twin."""
     hidden = _hidden_plant(HIDDEN_SEED)
-    run = simulate(make_controller("rbfnno", passive_setup), hidden, trajectory_named("passive"),
-                   60.0, 0.01, seed=5)  # fmt: skip
+    run = simulate(
+        make_controller("rbfnno", passive_setup),
+        hidden,
+        trajectory_named("passive"),
+        60.0,
+        0.01,
+        seed=5,
+    )
     cmd_a = np.ascontiguousarray(run.pressure_cmd_kpa[:, :, 0])
     cmd_b = np.ascontiguousarray(run.pressure_cmd_kpa[:, :, 1])
 
@@ -210,8 +232,9 @@ def test_fitted_twin_predicts_a_held_out_passive_session(
 
 
 @pytest.mark.slow
-def test_fitted_toml_says_what_was_fitted(cli_fit: tuple[PlantConfig, dict[str, Any]],
-                                          workdir: Path) -> None:  # fmt: skip
+def test_fitted_toml_says_what_was_fitted(
+    cli_fit: tuple[PlantConfig, dict[str, Any]], workdir: Path
+) -> None:
     text = (workdir / "fitted.toml").read_text()
     assert "fitted to command -> measured chamber pressure" in text
     assert "fitted to measured chamber pressure -> measured angle" in text
@@ -238,8 +261,9 @@ def good(identify_csv: Path) -> Recording:
 Edit = Callable[[dict[str, np.ndarray]], None]
 
 
-def _variant(good: Recording, path: Path, keep: slice = slice(None), edit: Edit | None = None
-             ) -> Path:  # fmt: skip
+def _variant(
+    good: Recording, path: Path, keep: slice = slice(None), edit: Edit | None = None
+) -> Path:
     """``good`` cut to ``keep`` and changed by ``edit``, written as a CSV at ``path``."""
     channels = {k: v[keep].copy() for k, v in good.channels.items()}
     if edit is not None:
@@ -258,8 +282,9 @@ def _fails(argv_csv: Path, out: Path, capsys: pytest.CaptureFixture[str], *needl
 
 
 @pytest.mark.slow
-def test_missing_column(identify_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
-                        ) -> None:  # fmt: skip
+def test_missing_column(
+    identify_csv: Path, workdir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     lines = identify_csv.read_text().splitlines()
     drop = lines[0].split(",").index("ring_pressure_b_kpa")
     cut = "\n".join(",".join(c for j, c in enumerate(ln.split(",")) if j != drop) for ln in lines)
@@ -275,8 +300,9 @@ def test_too_short(good: Recording, workdir: Path, capsys: pytest.CaptureFixture
 
 
 @pytest.mark.slow
-def test_no_excitation_on_a_finger(good: Recording, workdir: Path,
-                                   capsys: pytest.CaptureFixture[str]) -> None:  # fmt: skip
+def test_no_excitation_on_a_finger(
+    good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     def edit(ch: dict[str, np.ndarray]) -> None:
         ch["command_b_kpa"][:, 3] = 0.0
 
@@ -332,13 +358,15 @@ def test_a_recording_that_starts_pressurised(
         ch["pressure_a_kpa"][:200, 4] = 40.0
 
     path = _variant(good, workdir / "pressurised.csv", edit=edit)
-    _fails(path, workdir / "p.toml", capsys, "little_pressure_a_kpa", "40 kPa (median)",
-           "start vented")  # fmt: skip
+    _fails(
+        path, workdir / "p.toml", capsys, "little_pressure_a_kpa", "40 kPa (median)", "start vented"
+    )
 
 
 @pytest.mark.slow
-def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
-                         ) -> None:  # fmt: skip
+def test_missing_command(
+    good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     def edit(ch: dict[str, np.ndarray]) -> None:
         ch["command_a_kpa"][700, 0] = np.nan
 
@@ -351,8 +379,14 @@ def test_missing_command(good: Recording, workdir: Path, capsys: pytest.CaptureF
     ("name", "keep", "needle"),
     [("slow.csv", slice(None, None, 5), "sampled at 20 Hz"), ("holes.csv", None, "a gap of")],
 )
-def test_unusable_sample_rate(good: Recording, workdir: Path, capsys: pytest.CaptureFixture[str],
-                              name: str, keep: slice | None, needle: str) -> None:  # fmt: skip
+def test_unusable_sample_rate(
+    good: Recording,
+    workdir: Path,
+    capsys: pytest.CaptureFixture[str],
+    name: str,
+    keep: slice | None,
+    needle: str,
+) -> None:
     if keep is None:
         rows = np.r_[0:4000, 4100 : good.t_s.shape[0]]  # one second missing
         channels = {k: v[rows] for k, v in good.channels.items()}

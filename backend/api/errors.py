@@ -120,13 +120,15 @@ def _refusal(description: str) -> dict[str, Any]:
 COMMON_RESPONSES: dict[int | str, dict[str, Any]] = {
     400: _refusal("a body that cannot be read (not UTF-8, or not the form it says it is)"),
     401: _refusal("not logged in, or the login ended"),
-    403: _refusal("not yours to see or change (another therapist's patient), a role that "
-                  "may not, or a missing CSRF token"),
+    403: _refusal(
+        "not yours to see or change (another therapist's patient), a role that "
+        "may not, or a missing CSRF token"
+    ),
     404: _refusal("an id that does not exist"),
     409: _refusal("the current state does not allow it; the body says why and what it is"),
     413: _refusal("a body larger than the route accepts"),
     429: _refusal("too many requests from this address, or a locked account (Retry-After)"),
     503: _refusal("the server is too busy now (Retry-After)"),
-}  # fmt: skip
+}
 """Declared on every API route (``backend.app``): the refusals its dependencies, handlers
 and middleware may give, whatever the route (``docs/api.md``, "Errors")."""

@@ -47,8 +47,9 @@ def patient_range(patient: Patient) -> tuple[FloatArray, FloatArray]:
     rom = confirmed_range(patient)
     if rom is None:
         return table2_arrays()
-    return np.asarray(rom.flexion_rad, dtype=np.float64), np.asarray(rom.extension_rad,
-                                                                     dtype=np.float64)  # fmt: skip
+    return np.asarray(rom.flexion_rad, dtype=np.float64), np.asarray(
+        rom.extension_rad, dtype=np.float64
+    )
 
 
 def _require_ranges(patient: Patient, fingers: list[str], test: str) -> FloatArray:
@@ -80,11 +81,20 @@ def assessment_spec(
         flexion = _require_ranges(patient, list(params.fingers), "resistance index")
     tested = np.array([name in params.fingers for name in FINGERS])
     protocol, setup, limits = make_assessment(
-        tests, flexion, extension, tested, pam_model(PlantConfig.paper_twin()), controller.name,
-        controller.nodes, controller.seed, params.passive_max_a_kpa, params.passive_max_b_kpa,
-    )  # fmt: skip
-    return LoopSpec(load_driver_config(driver), controller.name, setup, None, limits,
-                    protocol=protocol)  # fmt: skip
+        tests,
+        flexion,
+        extension,
+        tested,
+        pam_model(PlantConfig.paper_twin()),
+        controller.name,
+        controller.nodes,
+        controller.seed,
+        params.passive_max_a_kpa,
+        params.passive_max_b_kpa,
+    )
+    return LoopSpec(
+        load_driver_config(driver), controller.name, setup, None, limits, protocol=protocol
+    )
 
 
 def _angles(values: list[float | None] | list[float]) -> list[float | None]:
@@ -100,20 +110,35 @@ def store_outcome(db: Session, run_id: int, patient_id: int, outcome: Assessment
     ):
         if flexion is None or extension is None:
             continue
-        db.add(RangeOfMotionRecord(patient_id=patient_id, measured_at=now,
-                                   flexion_rad=_angles(flexion), extension_rad=_angles(extension),
-                                   source=METHODS[kind], run_id=run_id,
-                                   # NULL, not the column's default (confirmed on entry)
-                                   confirmed_at=null()))  # fmt: skip
+        db.add(
+            RangeOfMotionRecord(
+                patient_id=patient_id,
+                measured_at=now,
+                flexion_rad=_angles(flexion),
+                extension_rad=_angles(extension),
+                source=METHODS[kind],
+                run_id=run_id,
+                # NULL, not the column's default (confirmed on entry)
+                confirmed_at=null(),
+            )
+        )
     for name, index in zip(FINGERS, outcome.resistance or [None] * N_FINGERS, strict=True):
         if index is None:
             continue
-        db.add(ResistanceRecord(patient_id=patient_id, run_id=run_id, finger=name, measured_at=now,
-                                stiffness_n_m_rad=index.stiffness_n_m_rad,
-                                velocity_n_m_s_rad=index.velocity_n_m_s_rad,
-                                slow_kpa=index.slow_kpa, fast_kpa=index.fast_kpa,
-                                slow_rad_s=index.slow_rad_s,
-                                fast_rad_s=index.fast_rad_s))  # fmt: skip
+        db.add(
+            ResistanceRecord(
+                patient_id=patient_id,
+                run_id=run_id,
+                finger=name,
+                measured_at=now,
+                stiffness_n_m_rad=index.stiffness_n_m_rad,
+                velocity_n_m_s_rad=index.velocity_n_m_s_rad,
+                slow_kpa=index.slow_kpa,
+                fast_kpa=index.fast_kpa,
+                slow_rad_s=index.slow_rad_s,
+                fast_rad_s=index.fast_rad_s,
+            )
+        )
 
 
 def confirm_range(record: RangeOfMotionRecord, user: User) -> None:

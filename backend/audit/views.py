@@ -86,9 +86,13 @@ def list_audit(
         entries = service.entries(db, filters, limit + 1, before_id)
     more = format_ == "json" and len(entries) > limit
     entries = entries[: limit if format_ == "json" else None]
-    shown = ", ".join(f"{k}={v}" for k, v in zip(
-        ("username", "patient_id", "action", "since", "until"), filters, strict=True
-    ) if v is not None)  # fmt: skip
+    shown = ", ".join(
+        f"{k}={v}"
+        for k, v in zip(
+            ("username", "patient_id", "action", "since", "until"), filters, strict=True
+        )
+        if v is not None
+    )
     audit(db, admin, "read", "audit_log", patient_id, f"{format_}: {shown or 'everything'}")
     db.commit()
     if format_ == "csv":

@@ -328,10 +328,15 @@ class HandScene:
         add = self._server.scene.add_batched_meshes_simple
         meshes = []
         for part, (vertices, faces), wxyzs, positions, part_scales in (
-            ("phalanges", self._tube, instances.phalanx_wxyzs, instances.phalanx_positions,
-             scales[0]),
+            (
+                "phalanges",
+                self._tube,
+                instances.phalanx_wxyzs,
+                instances.phalanx_positions,
+                scales[0],
+            ),
             ("joints", self._sphere, _IDENTITY_WXYZS, instances.joint_positions, scales[1]),
-        ):  # fmt: skip
+        ):
             meshes.append(
                 add(
                     f"{name}/{part}",

@@ -52,7 +52,12 @@ class StationHands:
             if runner is None:
                 return None
             present = db.get(Patient, runner.patient_id) is not None
-            access = stream_access(db, auth.user, runner.patient_id if present else None,
-                                   "hand_view", f"station {station_id}",
-                                   audit_allowed=conn.scope["type"] == "websocket")  # fmt: skip
+            access = stream_access(
+                db,
+                auth.user,
+                runner.patient_id if present else None,
+                "hand_view",
+                f"station {station_id}",
+                audit_allowed=conn.scope["type"] == "websocket",
+            )
             return None if access == "allowed" else 403

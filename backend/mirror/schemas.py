@@ -77,8 +77,9 @@ class SourcesOut(BaseModel):
     """Where a mirror session's healthy hand can come from, now."""
 
     lsl_streams: list[LslStreamOut]
-    glove_stations: list[int] = Field(description="idle stations whose glove can be worn "
-                                      "on the healthy hand (sensors only)")  # fmt: skip
+    glove_stations: list[int] = Field(
+        description="idle stations whose glove can be worn on the healthy hand (sensors only)"
+    )
     takes: Literal["per patient: GET /patients/{id}/takes"] = (
         "per patient: GET /patients/{id}/takes"
     )

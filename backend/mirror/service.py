@@ -82,8 +82,9 @@ def store_marker_set(db: Session, user: User, name: str, marker_set: MarkerSet) 
     )
     if taken:
         raise MarkerSetError(f"a marker set is already named {name!r}")
-    rec = MarkerSetRecord(name=name, definition=marker_set.model_dump(mode="json"),
-                          created_by_id=user.id)  # fmt: skip
+    rec = MarkerSetRecord(
+        name=name, definition=marker_set.model_dump(mode="json"), created_by_id=user.id
+    )
     db.add(rec)
     db.flush()
     return rec
@@ -91,8 +92,10 @@ def store_marker_set(db: Session, user: User, name: str, marker_set: MarkerSet) 
 
 def marker_sets(db: Session) -> list[MarkerSetOut]:
     """Every marker set a take may be uploaded with: the shipped ones, then the lab's."""
-    shipped = [MarkerSetOut(name=n, shipped=True, markers=list(m.names))
-               for n, m in SHIPPED_MARKER_SETS.items()]  # fmt: skip
+    shipped = [
+        MarkerSetOut(name=n, shipped=True, markers=list(m.names))
+        for n, m in SHIPPED_MARKER_SETS.items()
+    ]
     stored = db.scalars(select(MarkerSetRecord).order_by(MarkerSetRecord.name))
     return shipped + [
         MarkerSetOut(
@@ -117,8 +120,10 @@ def import_take(
         elif filename.lower().endswith(".csv"):
             fmt = "angle-csv" if b"_rad" in data[:4096].split(b"\n", 1)[0] else "marker-csv"
         else:
-            raise TakeError(f"{filename!r}: say the format ({', '.join(FORMATS)}); "
-                            "the file name does not end in .c3d or .csv")  # fmt: skip
+            raise TakeError(
+                f"{filename!r}: say the format ({', '.join(FORMATS)}); "
+                "the file name does not end in .c3d or .csv"
+            )
     if fmt == "c3d":
         return read_c3d(data, marker_set, name=filename)
     if fmt == "marker-csv":
@@ -131,12 +136,21 @@ def import_take(
 def store(db: Session, user: User, patient_id: int, name: str, take: Take) -> TakeRecord:
     buf = io.BytesIO()
     np.savez_compressed(buf, t_s=take.t_s, angles_rad=take.angles_rad)
-    rec = TakeRecord(patient_id=patient_id, name=name, source=take.source[:256],
-                     rate_hz=take.rate_hz, frames=take.n_frames, duration_s=take.duration_s,
-                     bad=list(take.bad), notes=list(take.notes), payload=buf.getvalue(),
-                     noise={"marker_mm": take.marker_noise_mm, "angle_rad": take.angle_noise_rad}
-                     if take.marker_noise_mm else None,
-                     created_by_id=user.id)  # fmt: skip
+    rec = TakeRecord(
+        patient_id=patient_id,
+        name=name,
+        source=take.source[:256],
+        rate_hz=take.rate_hz,
+        frames=take.n_frames,
+        duration_s=take.duration_s,
+        bad=list(take.bad),
+        notes=list(take.notes),
+        payload=buf.getvalue(),
+        noise={"marker_mm": take.marker_noise_mm, "angle_rad": take.angle_noise_rad}
+        if take.marker_noise_mm
+        else None,
+        created_by_id=user.id,
+    )
     db.add(rec)
     db.flush()
     return rec
@@ -197,8 +211,14 @@ def playback(
     # percentile is the neutral, so the open hand maps to rest.
     neutral = np.nanpercentile(healthy, 1.0, axis=0)
     flex, ext = healthy_range(healthy, neutral)
-    mapping = MirrorMapping(np.maximum(flex, 0.05), ext, affected_flexion_rad,
-                            affected_extension_rad, healthy_neutral_rad=neutral)  # fmt: skip
+    mapping = MirrorMapping(
+        np.maximum(flex, 0.05),
+        ext,
+        affected_flexion_rad,
+        affected_extension_rad,
+        healthy_neutral_rad=neutral,
+    )
     rate = min(rec.rate_hz, 200.0)
-    return RecordedTrajectory(t, mapping.map(healthy), rate_hz=rate,
-                              cutoff_hz=min(cutoff_hz, 0.45 * rate))  # fmt: skip
+    return RecordedTrajectory(
+        t, mapping.map(healthy), rate_hz=rate, cutoff_hz=min(cutoff_hz, 0.45 * rate)
+    )

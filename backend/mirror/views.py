@@ -102,8 +102,7 @@ async def upload_take(
     responses=REFUSED,
     summary="Record a live LSL stream into a take",
 )
-def record_take(db: SessionDep, user: CurrentUser, patient_id: int, body: TakeRecording
-                ) -> TakeOut:  # fmt: skip
+def record_take(db: SessionDep, user: CurrentUser, patient_id: int, body: TakeRecording) -> TakeOut:
     patient_for(db, user, patient_id, "create", "take")
     db.commit()
     if body.lsl_name is None and body.lsl_type is None:
@@ -201,10 +200,14 @@ def sources(live: LiveSessions, db: SessionDep, user: CurrentUser) -> SourcesOut
     import pylsl  # type: ignore[import-untyped]  # noqa: PLC0415  (loads liblsl)
 
     streams = [
-        LslStreamOut(name=i.name(), type=i.type(), channels=i.channel_count(),
-                     rate_hz=i.nominal_srate(),
-                     usable=i.channel_count() in (LSL_ANGLE_CHANNELS, LSL_MARKER_CHANNELS))
+        LslStreamOut(
+            name=i.name(),
+            type=i.type(),
+            channels=i.channel_count(),
+            rate_hz=i.nominal_srate(),
+            usable=i.channel_count() in (LSL_ANGLE_CHANNELS, LSL_MARKER_CHANNELS),
+        )
         for i in pylsl.resolve_streams(wait_time=0.5)
-    ]  # fmt: skip
+    ]
     idle = [s for s in active_station_ids(db) if live.on_station(s) is None]
     return SourcesOut(lsl_streams=streams, glove_stations=idle)

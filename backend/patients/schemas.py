@@ -118,8 +118,9 @@ class RangeOfMotionOut(_RangeRecordOut):
 class MeasuredRangeOut(_RangeRecordOut):
     """Any stored range of motion, confirmed or not."""
 
-    flexion_rad: list[float | None] = Field(description="per finger, rad; null where a glove "
-                                            "assessment could not measure it")  # fmt: skip
+    flexion_rad: list[float | None] = Field(
+        description="per finger, rad; null where a glove assessment could not measure it"
+    )
     extension_rad: list[float | None]
 
 

@@ -131,8 +131,9 @@ def add_range(
 def confirm_range(
     db: SessionDep, user: CurrentUser, patient_id: int, record_id: int
 ) -> RangeOfMotionOut:
-    patient = patient_for(db, user, patient_id, "update", "range_of_motion",
-                          f"confirm range of motion {record_id}")  # fmt: skip
+    patient = patient_for(
+        db, user, patient_id, "update", "range_of_motion", f"confirm range of motion {record_id}"
+    )
     record = service.stored_range(db, patient, record_id)
     confirm_measured_range(record, user)
     db.commit()

@@ -119,9 +119,17 @@ def pooled_statistics(sessions: Sequence[SessionRecord]) -> list[FingerStatistic
         ]
         n = sum(r.samples for r in rs)
         if not n:
-            pooled.append(FingerStatisticOut(finger=finger, samples=0, max_error_rad=None,
-                                             mean_error_rad=None, rmse_rad=None,
-                                             reached_flexion_rad=None, repetitions=0))  # fmt: skip
+            pooled.append(
+                FingerStatisticOut(
+                    finger=finger,
+                    samples=0,
+                    max_error_rad=None,
+                    mean_error_rad=None,
+                    rmse_rad=None,
+                    reached_flexion_rad=None,
+                    repetitions=0,
+                )
+            )
             continue
         pooled.append(
             FingerStatisticOut(

@@ -215,8 +215,17 @@ def _trend_line(
     ax: Axes, x: np.ndarray, y: FloatArray, style: FingerStyle, label: str, markevery: int = 1
 ) -> None:
     """One line of a trend chart, in its own colour, line style and marker."""
-    ax.plot(x, y, color=style.colour, linestyle=style.line, marker=style.marker, markersize=4,
-            linewidth=1.2, label=label, markevery=markevery)  # fmt: skip
+    ax.plot(
+        x,
+        y,
+        color=style.colour,
+        linestyle=style.line,
+        marker=style.marker,
+        markersize=4,
+        linewidth=1.2,
+        label=label,
+        markevery=markevery,
+    )
 
 
 def _dated(ax: Axes, ylabel: str) -> None:

@@ -139,8 +139,16 @@ ENCOUNTER_STATUS = {
 def systems(base: str) -> dict[str, str]:
     """The identifier and code systems under ``base`` (``Settings.fhir_system_base``)."""
     join = ":" if base.startswith("urn:") else "/"
-    names = ("codes", "patient-code", "session", "encounter", "observation", "station",
-             "practitioner", "export")  # fmt: skip
+    names = (
+        "codes",
+        "patient-code",
+        "session",
+        "encounter",
+        "observation",
+        "station",
+        "practitioner",
+        "export",
+    )
     return {name: f"{base.rstrip('/:')}{join}{name}" for name in names}
 
 
@@ -323,8 +331,7 @@ class _Builder:
         if s.status in ("aborted", "faulted"):
             resource["statusReason"] = {"text": s.end_reason or f"session {s.status}"}
         if practitioner is not None:
-            resource["performer"] = [{"actor": {"reference": practitioner,
-                                                "display": s.therapist}}]  # fmt: skip
+            resource["performer"] = [{"actor": {"reference": practitioner, "display": s.therapist}}]
         if side in HAND:
             resource["bodySite"] = [
                 {"coding": [_coding(SNOMED, HAND[side])], "text": f"{side} hand"}
@@ -568,8 +575,17 @@ class _Builder:
                 for item in of_part
             ]
             code, value = "fugl-meyer-wrist-hand", {"valueQuantity": _score(sums["total"])}
-            return [("", {"code": self._code(code, title), "bodySite": hand, **value,
-                          "component": parts + items})]  # fmt: skip
+            return [
+                (
+                    "",
+                    {
+                        "code": self._code(code, title),
+                        "bodySite": hand,
+                        **value,
+                        "component": parts + items,
+                    },
+                )
+            ]
         if r.scale == "arat":
             value = {"valueQuantity": _score(r.scores["total"])}
             return [("", {"code": self._code("arat-total", title), "bodySite": hand, **value})]

@@ -357,8 +357,14 @@ def active_rows(session: SessionRecord) -> list[list[str]]:
     """One row per scored repetition of an active session."""
     rows = [["Repetition", "Assistance", "Every finger reached the target", "Started by"]]
     for r in session.active_repetitions:
-        rows.append([str(r.repetition), f"{100 * r.assistance:.0f} %",
-                     "yes" if r.success else "no", r.initiated_by])  # fmt: skip
+        rows.append(
+            [
+                str(r.repetition),
+                f"{100 * r.assistance:.0f} %",
+                "yes" if r.success else "no",
+                r.initiated_by,
+            ]
+        )
     return rows
 
 
@@ -367,10 +373,15 @@ def _active_progress_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]
     for s in history.sessions:
         reps = s.active_repetitions
         if reps:
-            rows.append([local_time(s.started_at, tz, "%d %b %Y"), str(s.id), str(len(reps)),
-                         str(sum(r.success for r in reps)),
-                         f"{100 * reps[0].assistance:.0f} % → {100 * reps[-1].assistance:.0f} %",
-                         ])  # fmt: skip
+            rows.append(
+                [
+                    local_time(s.started_at, tz, "%d %b %Y"),
+                    str(s.id),
+                    str(len(reps)),
+                    str(sum(r.success for r in reps)),
+                    f"{100 * reps[0].assistance:.0f} % → {100 * reps[-1].assistance:.0f} %",
+                ]
+            )
     return rows
 
 
@@ -673,9 +684,16 @@ def resistance_rows(history: TherapyHistory, tz: tzinfo) -> list[list[str]]:
         once = len(measured) == 1
         shown = {"only": measured[0]} if once else {"first": measured[0], "newest": measured[-1]}
         for which, r in shown.items():
-            rows.append([finger, which, local_time(r.measured_at, tz),
-                         f"{r.stiffness_n_m_rad:.4f}", f"{r.velocity_n_m_s_rad:.4f}",
-                         f"{r.slow_rad_s:.2f} / {r.fast_rad_s:.2f}"])  # fmt: skip
+            rows.append(
+                [
+                    finger,
+                    which,
+                    local_time(r.measured_at, tz),
+                    f"{r.stiffness_n_m_rad:.4f}",
+                    f"{r.velocity_n_m_s_rad:.4f}",
+                    f"{r.slow_rad_s:.2f} / {r.fast_rad_s:.2f}",
+                ]
+            )
     return rows
 
 
@@ -753,43 +771,64 @@ def _scales_story(history: TherapyHistory, tz: tzinfo) -> list[Any]:
             [float(t[k]) for t in sums] for k in ("wrist_total", "hand_total", "total")
         )
         story += _scale_section(
-            "fugl-meyer", fm, tz,
-            [f"Wrist (0–{FUGL_MEYER_WRIST_MAX})", f"Hand (0–{FUGL_MEYER_HAND_MAX})",
-             f"Total (0–{FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX})"],
+            "fugl-meyer",
+            fm,
+            tz,
+            [
+                f"Wrist (0–{FUGL_MEYER_WRIST_MAX})",
+                f"Hand (0–{FUGL_MEYER_HAND_MAX})",
+                f"Total (0–{FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX})",
+            ],
             [("wrist", wrist), ("hand", hand), ("wrist and hand", total)],
-            "points", FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX,
-            note="Each item 0 (cannot), 1 (partly) or 2 (fully); "
-            + _change(total, "points"),
-        )  # fmt: skip
+            "points",
+            FUGL_MEYER_WRIST_MAX + FUGL_MEYER_HAND_MAX,
+            note="Each item 0 (cannot), 1 (partly) or 2 (fully); " + _change(total, "points"),
+        )
     if arat := history.scale("arat"):
         total = [float(e.scores["total"]) for e in arat]
         story += _scale_section(
-            "arat", arat, tz, [f"Total (0–{ARAT_MAX})"], [("total", total)], "points", ARAT_MAX,
+            "arat",
+            arat,
+            tz,
+            [f"Total (0–{ARAT_MAX})"],
+            [("total", total)],
+            "points",
+            ARAT_MAX,
             note=_change(total, "points"),
-        )  # fmt: skip
+        )
     if bbt := history.scale("box-and-block"):
         affected = [float(e.scores["affected_blocks"]) for e in bbt]
         other = [float(e.scores["unaffected_blocks"]) for e in bbt]
         share = [f"{100 * a / o:.0f} %" if o else "–" for a, o in zip(affected, other, strict=True)]
         story += _scale_section(
-            "box-and-block", bbt, tz,
+            "box-and-block",
+            bbt,
+            tz,
             ["Affected hand (blocks in 60 s)", "Other hand (blocks in 60 s)", "Affected / other"],
             [("affected hand", affected), ("other hand", other)],
-            "blocks in 60 s", max(10.0, *affected, *other),
+            "blocks in 60 s",
+            max(10.0, *affected, *other),
             cells=[[f"{a:g}", f"{o:g}", p] for a, o, p in zip(affected, other, share, strict=True)],
             note="Affected hand, " + _change(affected, "blocks"),
-        )  # fmt: skip
+        )
     if mas := history.scale("modified-ashworth"):
         grades = [[e.scores["fingers"][f] for e in mas] for f in MAS_FINGERS]
         story += _scale_section(
-            "modified-ashworth", mas, tz, [f"{f} (grade)" for f in MAS_FINGERS],
-            [(f, [None if g is None else float(MAS_GRADES.index(g)) for g in row])
-             for f, row in zip(MAS_FINGERS, grades, strict=True)],
-            "grade", len(MAS_GRADES) - 1, MAS_GRADES,
+            "modified-ashworth",
+            mas,
+            tz,
+            [f"{f} (grade)" for f in MAS_FINGERS],
+            [
+                (f, [None if g is None else float(MAS_GRADES.index(g)) for g in row])
+                for f, row in zip(MAS_FINGERS, grades, strict=True)
+            ],
+            "grade",
+            len(MAS_GRADES) - 1,
+            MAS_GRADES,
             cells=[[g or "not tested" for g in row] for row in zip(*grades, strict=True)],
             note="Grades 0, 1, 1+, 2, 3, 4 of each finger's flexors, drawn evenly spaced: "
             "they are ranks, not distances.",
-        )  # fmt: skip
+        )
     return story
 
 

@@ -36,13 +36,20 @@ def _emg_spec(params: ActiveParameters) -> EmgSourceSpec | None:
     if e.name is None and e.stream_type is None:
         raise InvalidFieldError("parameters.emg.name", "give the stream's name or type")
     if e.offset_ratio > e.onset_ratio:
-        raise InvalidFieldError("parameters.emg.offset_ratio",
-                         f"{e.offset_ratio:g} is above onset_ratio {e.onset_ratio:g}")  # fmt: skip
-    settings = EmgSettings(baseline_s=e.baseline_s, onset_ratio=e.onset_ratio,
-                           offset_ratio=e.offset_ratio, refractory_s=e.refractory_s,
-                           switch_hold_s=e.switch_hold_s)  # fmt: skip
-    spec = EmgSourceSpec(name=e.name, stream_type=e.stream_type, channels=e.channels,
-                         settings=settings)  # fmt: skip
+        raise InvalidFieldError(
+            "parameters.emg.offset_ratio",
+            f"{e.offset_ratio:g} is above onset_ratio {e.onset_ratio:g}",
+        )
+    settings = EmgSettings(
+        baseline_s=e.baseline_s,
+        onset_ratio=e.onset_ratio,
+        offset_ratio=e.offset_ratio,
+        refractory_s=e.refractory_s,
+        switch_hold_s=e.switch_hold_s,
+    )
+    spec = EmgSourceSpec(
+        name=e.name, stream_type=e.stream_type, channels=e.channels, settings=settings
+    )
     try:
         find_emg_stream(spec)
     except EmgStreamError as exc:
@@ -68,21 +75,46 @@ def active_spec(
         target[FINGERS.index(name)] = params.target_rad
     a = params.assistance
     try:
-        law = AssistanceLaw(forgetting=a.forgetting, error_gain=a.error_gain,
-                            tolerance=a.tolerance, initial=a.initial)  # fmt: skip
+        law = AssistanceLaw(
+            forgetting=a.forgetting,
+            error_gain=a.error_gain,
+            tolerance=a.tolerance,
+            initial=a.initial,
+        )
     except ParameterError as exc:
         raise InvalidFieldError(f"parameters.assistance.{exc.field}", exc.problem) from None
     model = pam_model(PlantConfig.paper_twin())
-    active = ActiveSpec(target, params.repetitions, movement_s=params.movement_s,
-                        hold_s=params.hold_s, start_after_s=params.start_after_s,
-                        flex_threshold_rad=params.flex_threshold_rad, intent=params.intent,
-                        emg=_emg_spec(params), law=law,
-                        full_kpa=full_assistance_kpa(model, target), model=model)  # fmt: skip
+    active = ActiveSpec(
+        target,
+        params.repetitions,
+        movement_s=params.movement_s,
+        hold_s=params.hold_s,
+        start_after_s=params.start_after_s,
+        flex_threshold_rad=params.flex_threshold_rad,
+        intent=params.intent,
+        emg=_emg_spec(params),
+        law=law,
+        full_kpa=full_assistance_kpa(model, target),
+        model=model,
+    )
     # The RBF centres cover the movement, as a passive session's to the target would.
     centres = PassiveTrajectory(peak_rad=target, period_s=2.0 * params.movement_s + 1.0)
-    setup = ControllerSetup(model, desired_samples(centres, 0.01), nodes=controller.nodes,
-                            seed=controller.seed, flexion_rad=flexion,
-                            extension_rad=extension)  # fmt: skip
+    setup = ControllerSetup(
+        model,
+        desired_samples(centres, 0.01),
+        nodes=controller.nodes,
+        seed=controller.seed,
+        flexion_rad=flexion,
+        extension_rad=extension,
+    )
     limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
-    return LoopSpec(load_driver_config(station.driver), controller.name, setup, centres, limits,
-                    0.01, duration_s=None, active=active)  # fmt: skip
+    return LoopSpec(
+        load_driver_config(station.driver),
+        controller.name,
+        setup,
+        centres,
+        limits,
+        0.01,
+        duration_s=None,
+        active=active,
+    )

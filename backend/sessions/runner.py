@@ -289,9 +289,11 @@ class SessionRunner:
                 # Loop time since the start: the protocol's (a pause starts it over, so
                 # this is a lower bound of what is left, never more than 99 % until done).
                 self.identification_progress = round(min(newest.t_s / PROTOCOL_S, 0.99), 3)
-            self.telemetry.publish(sample_message(
-                newest, self.status, self.identification_progress if self.identifying else None
-            ))  # fmt: skip
+            self.telemetry.publish(
+                sample_message(
+                    newest, self.status, self.identification_progress if self.identifying else None
+                )
+            )
             if self._on_frame is not None:
                 self._on_frame(newest)
         with self._lock:
@@ -497,8 +499,7 @@ class SessionRunner:
                     finish_run(self.engine, self.run_id, status, reason)
                     break
             except (IntegrityError, NoResultFound) as exc:  # the run's row is gone for good
-                log.error("session %d: its end cannot be stored: %s", self.run_id,
-                          _first_line(exc))  # fmt: skip
+                log.error("session %d: its end cannot be stored: %s", self.run_id, _first_line(exc))
                 break
             except SQLAlchemyError as exc:
                 self._database_trouble(exc)

@@ -180,9 +180,13 @@ class IdentificationParameters(BaseModel):
     mode: Literal["identification"] = "identification"
     max_a_kpa: Annotated[
         float,
-        Field(ge=10.0, le=CHAMBER_A_MAX_KPA, description="chamber A's top, kPa; the "
-              "supervisor's range hold stops a finger at the patient's flexion before it"),
-    ] = IDENTIFICATION_MAX_A_KPA  # fmt: skip
+        Field(
+            ge=10.0,
+            le=CHAMBER_A_MAX_KPA,
+            description="chamber A's top, kPa; the "
+            "supervisor's range hold stops a finger at the patient's flexion before it",
+        ),
+    ] = IDENTIFICATION_MAX_A_KPA
     max_b_kpa: Annotated[
         float, Field(ge=10.0, le=CHAMBER_B_MAX_KPA, description="chamber B's top, kPa")
     ] = IDENTIFICATION_MAX_B_KPA
@@ -204,10 +208,10 @@ class AssessmentParameters(BaseModel):
     tests: Annotated[list[AssessmentTest], Field(min_length=1, max_length=3)] = Field(
         default_factory=lambda: cast("list[AssessmentTest]", list(ASSESSMENT_TESTS))
     )
-    fingers: Annotated[list[Finger], Field(min_length=1, max_length=5,
-                                           description="the resistance index's fingers")] = Field(
-        default_factory=lambda: cast("list[Finger]", list(FINGERS))
-    )  # fmt: skip
+    fingers: Annotated[
+        list[Finger],
+        Field(min_length=1, max_length=5, description="the resistance index's fingers"),
+    ] = Field(default_factory=lambda: cast("list[Finger]", list(FINGERS)))
     passive_max_a_kpa: Annotated[
         float, Field(ge=20.0, le=CHAMBER_A_MAX_KPA, description="the passive flexion's top, kPa")
     ] = 150.0

@@ -162,11 +162,19 @@ def identification_spec(
     """The identification protocol on the station's glove, open loop, through the supervisor
     with the patient's range as its limits (it holds a finger at the edge of the range)."""
     flexion, extension = patient_range(patient)
-    schedule = identification_commands(params.max_a_kpa, params.max_b_kpa, LOOP_PERIOD_S,
-                                       params.seed)  # fmt: skip
+    schedule = identification_commands(
+        params.max_a_kpa, params.max_b_kpa, LOOP_PERIOD_S, params.seed
+    )
     limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
-    return LoopSpec(load_driver_config(driver), OPEN_LOOP, None, None, limits, LOOP_PERIOD_S,
-                    protocol=ExcitationProtocol(schedule))  # fmt: skip
+    return LoopSpec(
+        load_driver_config(driver),
+        OPEN_LOOP,
+        None,
+        None,
+        limits,
+        LOOP_PERIOD_S,
+        protocol=ExcitationProtocol(schedule),
+    )
 
 
 MIRROR_RANGE_FRACTION = 0.9
@@ -224,18 +232,37 @@ def mirror_spec(
         mapping = MirrorMapping(
             np.asarray(params.healthy_flexion_rad or [DEFAULT_HEALTHY_FLEXION_RAD] * N_FINGERS),
             np.asarray(params.healthy_extension_rad or [DEFAULT_HEALTHY_EXTENSION_RAD] * N_FINGERS),
-            flexion * MIRROR_RANGE_FRACTION, extension * MIRROR_RANGE_FRACTION)  # fmt: skip
+            flexion * MIRROR_RANGE_FRACTION,
+            extension * MIRROR_RANGE_FRACTION,
+        )
         mirror = MirrorSpec(live, mapping, cutoff_hz=params.cutoff_hz)
-    setup = ControllerSetup(pam_model(PlantConfig.paper_twin()),
-                            desired_samples(trajectory, LOOP_PERIOD_S), nodes=controller.nodes,
-                            seed=controller.seed, flexion_rad=flexion,
-                            extension_rad=extension)  # fmt: skip
-    return LoopSpec(load_driver_config(station.driver), controller.name, setup, trajectory,
-                    limits, LOOP_PERIOD_S, duration_s=duration, mirror=mirror)  # fmt: skip
+    setup = ControllerSetup(
+        pam_model(PlantConfig.paper_twin()),
+        desired_samples(trajectory, LOOP_PERIOD_S),
+        nodes=controller.nodes,
+        seed=controller.seed,
+        flexion_rad=flexion,
+        extension_rad=extension,
+    )
+    return LoopSpec(
+        load_driver_config(station.driver),
+        controller.name,
+        setup,
+        trajectory,
+        limits,
+        LOOP_PERIOD_S,
+        duration_s=duration,
+        mirror=mirror,
+    )
 
 
-def plan_hand(db: Session, patient: Patient, controller: ControllerSettings, spec: LoopSpec,
-              identify_by_default: bool = True) -> tuple[LoopSpec, HandModel | None]:  # fmt: skip
+def plan_hand(
+    db: Session,
+    patient: Patient,
+    controller: ControllerSettings,
+    spec: LoopSpec,
+    identify_by_default: bool = True,
+) -> tuple[LoopSpec, HandModel | None]:
     """``spec`` with the hand model the controller settings ask for (``docs/control.md``):
     the start-up identification, the patient's last identified hand, or neither; unset,
     the identification if ``identify_by_default`` and the controller has a hand model.

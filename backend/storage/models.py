@@ -112,13 +112,15 @@ class Patient(Base):
     created_at: Mapped[datetime] = mapped_column(default=utcnow)
     therapists: Mapped[list[User]] = relationship(secondary="patient_assignment")
     ranges: Mapped[list[RangeOfMotionRecord]] = relationship(
-        back_populates="patient", order_by="RangeOfMotionRecord.measured_at",
+        back_populates="patient",
+        order_by="RangeOfMotionRecord.measured_at",
         cascade="all, delete-orphan",
-    )  # fmt: skip
+    )
     calibrations: Mapped[list[CalibrationRecord]] = relationship(
-        back_populates="patient", order_by="CalibrationRecord.recorded_at",
+        back_populates="patient",
+        order_by="CalibrationRecord.recorded_at",
         cascade="all, delete-orphan",
-    )  # fmt: skip
+    )
 
 
 class RangeOfMotionRecord(Base):
@@ -133,8 +135,9 @@ class RangeOfMotionRecord(Base):
     __tablename__ = "range_of_motion"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
-                                            index=True)  # fmt: skip
+    patient_id: Mapped[int] = mapped_column(
+        ForeignKey("patient.id", ondelete="CASCADE"), index=True
+    )
     measured_at: Mapped[datetime] = mapped_column(default=utcnow)
     flexion_rad: Mapped[list[float]] = mapped_column(JSON)
     extension_rad: Mapped[list[float]] = mapped_column(JSON)
@@ -158,8 +161,9 @@ class ResistanceRecord(Base):
     __tablename__ = "resistance_index"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
-                                            index=True)  # fmt: skip
+    patient_id: Mapped[int] = mapped_column(
+        ForeignKey("patient.id", ondelete="CASCADE"), index=True
+    )
     run_id: Mapped[int | None] = mapped_column(
         ForeignKey("session_run.id", ondelete="SET NULL"), default=None
     )
@@ -180,8 +184,9 @@ class CalibrationRecord(Base):
     __tablename__ = "calibration"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
-                                            index=True)  # fmt: skip
+    patient_id: Mapped[int] = mapped_column(
+        ForeignKey("patient.id", ondelete="CASCADE"), index=True
+    )
     recorded_at: Mapped[datetime] = mapped_column(default=utcnow)
     calibration: Mapped[dict[str, Any]] = mapped_column(JSON)
     patient: Mapped[Patient] = relationship(back_populates="calibrations")
@@ -205,8 +210,9 @@ class TherapyPlan(Base):
     __tablename__ = "therapy_plan"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
-                                            index=True)  # fmt: skip
+    patient_id: Mapped[int] = mapped_column(
+        ForeignKey("patient.id", ondelete="CASCADE"), index=True
+    )
     title: Mapped[str] = mapped_column(String(128))
     mode: Mapped[str] = mapped_column(String(16))
     parameters: Mapped[dict[str, Any]] = mapped_column(JSON)
@@ -325,8 +331,9 @@ class SafetyEventRecord(Base):
     __tablename__ = "safety_event"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    run_id: Mapped[int] = mapped_column(ForeignKey("session_run.id", ondelete="CASCADE"),
-                                        index=True)  # fmt: skip
+    run_id: Mapped[int] = mapped_column(
+        ForeignKey("session_run.id", ondelete="CASCADE"), index=True
+    )
     at: Mapped[datetime] = mapped_column(default=utcnow)
     alarm: Mapped[str] = mapped_column(String(32))
     priority: Mapped[str] = mapped_column(String(8))
@@ -362,8 +369,9 @@ class TakeRecord(Base):
     __tablename__ = "take"
 
     id: Mapped[int] = mapped_column(primary_key=True)
-    patient_id: Mapped[int] = mapped_column(ForeignKey("patient.id", ondelete="CASCADE"),
-                                            index=True)  # fmt: skip
+    patient_id: Mapped[int] = mapped_column(
+        ForeignKey("patient.id", ondelete="CASCADE"), index=True
+    )
     name: Mapped[str] = mapped_column(String(128))
     source: Mapped[str] = mapped_column(String(256))
     rate_hz: Mapped[float] = mapped_column(Float)

@@ -88,8 +88,13 @@ class SampleRecorder:
 def start_run(engine: Engine, mode: str, controller: str, **fields: Any) -> int:
     """A new running session (``fields``: patient_id, station_id, settings, …); its id."""
     with Session(engine) as session, session.begin():
-        run = SessionRun(mode=mode, controller=controller, status="running",
-                         started_at=datetime.now(UTC), **fields)  # fmt: skip
+        run = SessionRun(
+            mode=mode,
+            controller=controller,
+            status="running",
+            started_at=datetime.now(UTC),
+            **fields,
+        )
         session.add(run)
         session.flush()
         return run.id
@@ -217,11 +222,15 @@ def abort_interrupted_runs(engine: Engine, server_id: str) -> list[int]:
     the database. Other servers' runs on the same database are theirs to sweep; runs
     from before servers were named (``server_id`` unset) are swept by any."""
     with Session(engine) as session:
-        ids = list(session.scalars(
-            select(SessionRun.id).where(SessionRun.status.in_(LIVE_STATUSES))
-            .where(SessionRun.ended_at.is_(None))
-            .where(or_(SessionRun.server_id == server_id, SessionRun.server_id.is_(None)))
-            .order_by(SessionRun.id)))  # fmt: skip
+        ids = list(
+            session.scalars(
+                select(SessionRun.id)
+                .where(SessionRun.status.in_(LIVE_STATUSES))
+                .where(SessionRun.ended_at.is_(None))
+                .where(or_(SessionRun.server_id == server_id, SessionRun.server_id.is_(None)))
+                .order_by(SessionRun.id)
+            )
+        )
     for run_id in ids:
         finish_run(
             engine,

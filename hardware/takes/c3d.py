@@ -254,8 +254,10 @@ def check_c3d(data: bytes, where: str = "the file") -> C3dLayout:
             raise TakeError(f"{where} has no usable frame rate: {label} gives {rate:g} Hz.")
     rate_hz = rates[-1][1]
     if abs(rates[0][1] - rate_hz) > 1e-3 * rate_hz:
-        raise TakeError(f"{where} is inconsistent: the header gives {rates[0][1]:g} Hz, "
-                        f"POINT:RATE {rate_hz:g} Hz.")  # fmt: skip
+        raise TakeError(
+            f"{where} is inconsistent: the header gives {rates[0][1]:g} Hz, "
+            f"POINT:RATE {rate_hz:g} Hz."
+        )
     labels: list[str] = []
     for k in range(1, 100):
         p = param("POINT", "LABELS" if k == 1 else f"LABELS{k}")
@@ -263,16 +265,19 @@ def check_c3d(data: bytes, where: str = "the file") -> C3dLayout:
             break
         labels += _strings(r, p)
     if len(labels) < n_points:
-        raise TakeError(f"{where} names {len(labels)} markers in POINT:LABELS "
-                        f"but holds {n_points}.")  # fmt: skip
+        raise TakeError(
+            f"{where} names {len(labels)} markers in POINT:LABELS but holds {n_points}."
+        )
     units_p = param("POINT", "UNITS")
     units = _strings(r, units_p)[0] if units_p is not None and _strings(r, units_p) else None
     analog_used = param("ANALOG", "USED")
     if analog_used is not None and analog_samples > 0:
         channels = int(_values(r, analog_used)[0]) if math.prod(analog_used.dims) else 0
         if channels * analog_samples != analog_per_frame:
-            raise TakeError(f"{where} is corrupt: {channels} analog channels × {analog_samples} "
-                            f"samples per frame ≠ {analog_per_frame} in the header.")  # fmt: skip
+            raise TakeError(
+                f"{where} is corrupt: {channels} analog channels × {analog_samples} "
+                f"samples per frame ≠ {analog_per_frame} in the header."
+            )
     _check_rotations(r, param, size, where)
     n_frames = last - first + 1
     start_p, end_p = param("TRIAL", "ACTUAL_START_FIELD"), param("TRIAL", "ACTUAL_END_FIELD")
@@ -280,23 +285,30 @@ def check_c3d(data: bytes, where: str = "the file") -> C3dLayout:
         # Over 65535 frames: the header cannot count them; TRIAL holds two 16-bit words each.
         s, e = (_values(r, p) for p in (start_p, end_p))
         if len(s) >= 2 and len(e) >= 2:
-            n_frames = (int(e[0]) % 65536 + 65536 * (int(e[1]) % 65536)) - (
-                int(s[0]) % 65536 + 65536 * (int(s[1]) % 65536)
-            ) + 1  # fmt: skip
+            n_frames = (
+                (int(e[0]) % 65536 + 65536 * (int(e[1]) % 65536))
+                - (int(s[0]) % 65536 + 65536 * (int(s[1]) % 65536))
+                + 1
+            )
     if n_frames <= 0:
         raise TakeError(f"{where} has no frames (first frame {first}, last frame {last}).")
     if data_block < pblock + n_blocks:
-        raise TakeError(f"{where} is corrupt: its data section (block {data_block}) starts "
-                        f"inside the parameter section.")  # fmt: skip
+        raise TakeError(
+            f"{where} is corrupt: its data section (block {data_block}) starts "
+            f"inside the parameter section."
+        )
     word = 4 if scale < 0 else 2
     frame_bytes = (4 * n_points + analog_per_frame) * word
     data_start = (data_block - 1) * _BLOCK
     whole = max((size - data_start) // frame_bytes, 0)
     if whole < n_frames:
-        raise TakeError(f"{where} is truncated: it holds {whole} of its {n_frames} frames "
-                        f"(data ends in frame {whole + 1}).")  # fmt: skip
-    return C3dLayout(_PROCESSORS[proc], n_points, n_frames, rate_hz, scale < 0,
-                     tuple(labels[:n_points]), units)  # fmt: skip
+        raise TakeError(
+            f"{where} is truncated: it holds {whole} of its {n_frames} frames "
+            f"(data ends in frame {whole + 1})."
+        )
+    return C3dLayout(
+        _PROCESSORS[proc], n_points, n_frames, rate_hz, scale < 0, tuple(labels[:n_points]), units
+    )
 
 
 def _check_rotations(r: _Reader, param: Any, size: int, where: str) -> None:
@@ -308,14 +320,14 @@ def _check_rotations(r: _Reader, param: Any, size: int, where: str) -> None:
             continue
         value = _values(r, p)[0]
         if not (math.isfinite(value) and 0 <= value <= high):
-            raise TakeError(f"{where} is corrupt: ROTATION:{name} is {value:g} "
-                            f"(allowed 0-{high}).")  # fmt: skip
+            raise TakeError(f"{where} is corrupt: ROTATION:{name} is {value:g} (allowed 0-{high}).")
     used, start = param("ROTATION", "USED"), param("ROTATION", "DATA_START")
     if used is not None and start is not None and used.type != -1 and math.prod(used.dims):
         block = _values(r, start)[0] if start.type != -1 and math.prod(start.dims) else 0
         if _values(r, used)[0] > 0 and not 1 <= block <= size // _BLOCK:
-            raise TakeError(f"{where} is corrupt: ROTATION:DATA_START is block {block:g}, "
-                            f"outside the file.")  # fmt: skip
+            raise TakeError(
+                f"{where} is corrupt: ROTATION:DATA_START is block {block:g}, outside the file."
+            )
 
 
 def _match_labels(labels: Sequence[str], marker_set: MarkerSet, where: str) -> list[int]:
@@ -328,8 +340,9 @@ def _match_labels(labels: Sequence[str], marker_set: MarkerSet, where: str) -> l
     suffix: dict[str, list[int]] = {}
     for k, label in enumerate(labels):
         if label in exact:
-            raise TakeError(f"{where} has marker {label!r} twice (points {exact[label] + 1} "
-                            f"and {k + 1}).")  # fmt: skip
+            raise TakeError(
+                f"{where} has marker {label!r} twice (points {exact[label] + 1} and {k + 1})."
+            )
         exact[label] = k
         suffix.setdefault(label.rsplit(":", 1)[-1], []).append(k)
     out: list[int] = []
@@ -340,14 +353,15 @@ def _match_labels(labels: Sequence[str], marker_set: MarkerSet, where: str) -> l
         elif len(suffix.get(marker, [])) == 1:
             out.append(suffix[marker][0])
         elif len(suffix.get(marker, [])) > 1:
-            raise TakeError(f"{where} has marker {marker} under several subjects: "
-                            f"{', '.join(labels[k] for k in suffix[marker])}.")  # fmt: skip
+            raise TakeError(
+                f"{where} has marker {marker} under several subjects: "
+                f"{', '.join(labels[k] for k in suffix[marker])}."
+            )
         else:
             missing.append(marker)
     if missing:
         shown = ", ".join(labels[:8]) + (", ..." if len(labels) > 8 else "")
-        raise TakeError(f"{where} lacks marker(s) {', '.join(missing)} "
-                        f"(it has {shown or 'none'}).")  # fmt: skip
+        raise TakeError(f"{where} lacks marker(s) {', '.join(missing)} (it has {shown or 'none'}).")
     return out
 
 
@@ -403,8 +417,9 @@ def read_c3d(
             raise TakeError(f"{where} cannot be read by ezc3d: {first_line}.") from None
     n_frames = points.shape[2] if points.ndim == 3 else 0
     if points.ndim != 3 or points.shape[1] != layout.n_points or n_frames != layout.n_frames:
-        raise TakeError(f"{where} is truncated or corrupt: ezc3d read {n_frames} of "
-                        f"{layout.n_frames} frames.")  # fmt: skip
+        raise TakeError(
+            f"{where} is truncated or corrupt: ezc3d read {n_frames} of {layout.n_frames} frames."
+        )
     if not (math.isfinite(rate_hz) and rate_hz > 0.0):
         raise TakeError(f"{where} has no usable frame rate ({rate_hz:g} Hz).")
     index = _match_labels(labels[: layout.n_points], marker_set, where)
@@ -417,5 +432,4 @@ def read_c3d(
     mm_per_unit = MM_PER_UNIT.get((layout.units or "mm").strip().lower())
     if mm_per_unit is None:
         notes.append(f"unknown marker units {layout.units!r}: the noise is given as if in mm")
-    return _take_from_markers(xyz, rate_hz, marker_set, max_gap_s, where, notes,
-                              mm_per_unit or 1.0)  # fmt: skip
+    return _take_from_markers(xyz, rate_hz, marker_set, max_gap_s, where, notes, mm_per_unit or 1.0)

@@ -44,8 +44,11 @@ def _csv_table(
     lines = [ln for ln in text.splitlines() if ln.strip() and not ln.lstrip().startswith("#")]
     if not lines:
         raise TakeError(f"{where} is empty: no header line.")
-    line_no = [k + 1 for k, ln in enumerate(text.splitlines()) if ln.strip()
-               and not ln.lstrip().startswith("#")]  # fmt: skip
+    line_no = [
+        k + 1
+        for k, ln in enumerate(text.splitlines())
+        if ln.strip() and not ln.lstrip().startswith("#")
+    ]
     try:
         rows = list(csv.reader(io.StringIO("\n".join(lines))))
     except csv.Error as exc:  # e.g. a field over the csv module's 128 kB limit
@@ -54,8 +57,9 @@ def _csv_table(
     seen: dict[str, int] = {}
     for k, col in enumerate(header):
         if col in seen:
-            raise TakeError(f"{where}: column {col!r} appears twice (columns {seen[col] + 1} "
-                            f"and {k + 1}).")  # fmt: skip
+            raise TakeError(
+                f"{where}: column {col!r} appears twice (columns {seen[col] + 1} and {k + 1})."
+            )
         seen[col] = k
     body = rows[1:]
     if len(body) < 2:
@@ -64,18 +68,22 @@ def _csv_table(
     table = np.empty((len(body), width))
     for i, row in enumerate(body):
         if len(row) != width:
-            raise TakeError(f"{where}: line {line_no[i + 1]} has {len(row)} cells where the "
-                            f"header has {width}.")  # fmt: skip
+            raise TakeError(
+                f"{where}: line {line_no[i + 1]} has {len(row)} cells where the header has {width}."
+            )
         try:
             table[i] = [float(c) if c.strip() else math.nan for c in row]
         except ValueError:
             j = next(j for j, c in enumerate(row) if c.strip() and not _is_number(c))
-            raise TakeError(f"{where}: line {line_no[i + 1]}, column {j + 1} ({header[j]}): "
-                            f"{row[j].strip()!r} is not a number.") from None  # fmt: skip
+            raise TakeError(
+                f"{where}: line {line_no[i + 1]}, column {j + 1} ({header[j]}): "
+                f"{row[j].strip()!r} is not a number."
+            ) from None
     if np.any(np.isinf(table)):
         i, j = (int(v[0]) for v in np.nonzero(np.isinf(table)))
-        raise TakeError(f"{where}: line {line_no[i + 1]}, column {j + 1} ({header[j]}) "
-                        f"is infinite.")  # fmt: skip
+        raise TakeError(
+            f"{where}: line {line_no[i + 1]}, column {j + 1} ({header[j]}) is infinite."
+        )
     return header, table, line_no[1:], where
 
 
@@ -103,23 +111,29 @@ def _time_axis(
     step = np.diff(col)
     if np.any(step <= 0.0):
         i = int(np.flatnonzero(step <= 0.0)[0]) + 1
-        raise TakeError(f"{where}: {kind} at line {line_no[i]} ({col[i]:g}) does not increase "
-                        f"from line {line_no[i - 1]} ({col[i - 1]:g}).")  # fmt: skip
+        raise TakeError(
+            f"{where}: {kind} at line {line_no[i]} ({col[i]:g}) does not increase "
+            f"from line {line_no[i - 1]} ({col[i - 1]:g})."
+        )
     if kind == "frame":
         if rate_hz is None:
             raise TakeError(f"{where}: a frame column needs the frame rate (rate_hz).")
         if np.any(step != 1.0):
             i = int(np.flatnonzero(step != 1.0)[0]) + 1
-            raise TakeError(f"{where}: frame numbers jump from {col[i - 1]:g} to {col[i]:g} "
-                            f"at line {line_no[i]}.")  # fmt: skip
+            raise TakeError(
+                f"{where}: frame numbers jump from {col[i - 1]:g} to {col[i]:g} "
+                f"at line {line_no[i]}."
+            )
         return (col - col[0]) / rate_hz, rate_hz
     median = float(np.median(step))
     # 10 %: times printed to the millisecond at 120 Hz wobble by 8 %; a dropped frame is 100 %.
     off = np.abs(step - median) > 0.1 * median
     if np.any(off):
         i = int(np.flatnonzero(off)[0]) + 1
-        raise TakeError(f"{where}: time_s is irregular at line {line_no[i]}: a step of "
-                        f"{step[i - 1]:.4g} s, the median is {median:.4g} s.")  # fmt: skip
+        raise TakeError(
+            f"{where}: time_s is irregular at line {line_no[i]}: a step of "
+            f"{step[i - 1]:.4g} s, the median is {median:.4g} s."
+        )
     measured = 1.0 / median
     if rate_hz is not None and abs(measured - rate_hz) > 0.01 * rate_hz:
         raise TakeError(f"{where}: time_s gives {measured:.4g} Hz, not the {rate_hz:g} Hz given.")
@@ -158,16 +172,19 @@ def read_marker_csv(
             else:
                 cols.append(k)
     if missing:
-        markers_missing = sorted({m.rsplit("_", 1)[0] for m in missing},
-                                 key=marker_set.names.index)  # fmt: skip
+        markers_missing = sorted({m.rsplit("_", 1)[0] for m in missing}, key=marker_set.names.index)
         whole = [m for m in markers_missing if all(f"{m}_{a}" in missing for a in "xyz")]
-        what = (f"lacks marker(s) {', '.join(whole)}" if whole == markers_missing
-                else f"lacks column(s) {', '.join(missing)}")  # fmt: skip
+        what = (
+            f"lacks marker(s) {', '.join(whole)}"
+            if whole == markers_missing
+            else f"lacks column(s) {', '.join(missing)}"
+        )
         shown = ", ".join(header[1:7]) + (", ..." if len(header) > 7 else "")
         raise TakeError(f"{where} {what} (its columns: {shown or 'none'}).")
     points = table[:, cols].reshape(-1, MARKERS_PER_HAND, 3)
-    return _take_from_markers(points, rate, marker_set, max_gap_s, where,
-                              [f"{len(t)} rows at {rate:.4g} Hz"])  # fmt: skip
+    return _take_from_markers(
+        points, rate, marker_set, max_gap_s, where, [f"{len(t)} rows at {rate:.4g} Hz"]
+    )
 
 
 def read_angle_csv(
@@ -191,8 +208,10 @@ def read_angle_csv(
     t, rate = _time_axis(header, table, line_no, rate_hz, where)
     missing = [c for c in ANGLE_COLUMNS if c not in header]
     if missing:
-        raise TakeError(f"{where} lacks column(s) {', '.join(missing)} "
-                        f"(it has {', '.join(header[1:]) or 'none'}).")  # fmt: skip
+        raise TakeError(
+            f"{where} lacks column(s) {', '.join(missing)} "
+            f"(it has {', '.join(header[1:]) or 'none'})."
+        )
     angles = table[:, [header.index(c) for c in ANGLE_COLUMNS]]
     filled, bad, n_filled = _angle_gaps(angles, rate, max_gap_s)
     if np.all(np.isnan(filled)):

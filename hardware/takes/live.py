@@ -70,9 +70,14 @@ def lsl_to_perf_counter_s() -> float:
     return best[1]
 
 
-def resolve_lsl_stream(*, name: str | None = None, stream_type: str | None = None,
-                       source_id: str | None = None, timeout_s: float = 2.0,
-                       unique_wait_s: float = 0.2) -> Any:  # fmt: skip
+def resolve_lsl_stream(
+    *,
+    name: str | None = None,
+    stream_type: str | None = None,
+    source_id: str | None = None,
+    timeout_s: float = 2.0,
+    unique_wait_s: float = 0.2,
+) -> Any:
     """The one LSL stream with these properties (its ``pylsl.StreamInfo``).
 
     liblsl answers as soon as one stream matches; a second one with the same name (the
@@ -108,8 +113,9 @@ def resolve_lsl_stream(*, name: str | None = None, stream_type: str | None = Non
         raise SourceError(f"no LSL stream with {what} found within {timeout_s:g} s")
     if len(infos) > 1:
         ids = ", ".join(repr(i.source_id() or i.hostname()) for i in infos)
-        raise SourceError(f"{len(infos)} LSL streams match {what} ({ids}); "
-                          f"give source_id to choose one")  # fmt: skip
+        raise SourceError(
+            f"{len(infos)} LSL streams match {what} ({ids}); give source_id to choose one"
+        )
     return infos[0]
 
 
@@ -127,8 +133,9 @@ def open_lsl_inlet(info: Any, buffer_s: int, timeout_s: float) -> tuple[Any, flo
         return inlet, inlet.time_correction(timeout=timeout_s)
     except RuntimeError as exc:  # pylsl's TimeoutError and LostError
         inlet.close_stream()
-        raise SourceError(f"LSL stream {info.name()!r} did not answer within "
-                          f"{timeout_s:g} s: {exc}") from None  # fmt: skip
+        raise SourceError(
+            f"LSL stream {info.name()!r} did not answer within {timeout_s:g} s: {exc}"
+        ) from None
 
 
 class LslAngleSource:
@@ -170,8 +177,13 @@ class LslAngleSource:
     ) -> None:
         import pylsl  # noqa: PLC0415
 
-        info = resolve_lsl_stream(name=name, stream_type=stream_type, source_id=source_id,
-                                  timeout_s=timeout_s, unique_wait_s=unique_wait_s)  # fmt: skip
+        info = resolve_lsl_stream(
+            name=name,
+            stream_type=stream_type,
+            source_id=source_id,
+            timeout_s=timeout_s,
+            unique_wait_s=unique_wait_s,
+        )
         self.stream_name: str = info.name()
         self.channel_count: int = info.channel_count()
         self.nominal_rate_hz: float = info.nominal_srate()

@@ -53,8 +53,9 @@ def _smooth_markers(stacked: FloatArray, rate_hz: float) -> FloatArray:
     seen = np.all(np.isfinite(stacked), axis=2)  # (n, 16)
     for k in range(stacked.shape[1]):
         edges = np.diff(np.concatenate(([0], seen[:, k].astype(np.int8), [0])))
-        for start, stop in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1),
-                               strict=True):  # fmt: skip
+        for start, stop in zip(
+            np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True
+        ):
             if stop - start > 15:  # filtfilt's padding needs a few periods of the filter
                 out[start:stop, k] = filtfilt(b, a, stacked[start:stop, k], axis=0)
     return out
@@ -107,9 +108,10 @@ def _take_from_markers(
         if np.any(np.isfinite(per_axis[k]))
     }
     finger_rad = {
-        f: round(float(v), 5) for f, v in zip(FINGERS, noise_rms(angles), strict=True)
+        f: round(float(v), 5)
+        for f, v in zip(FINGERS, noise_rms(angles), strict=True)
         if math.isfinite(v)
-    }  # fmt: skip
+    }
     noisy = any(v > MARKER_NOISE_WARN_MM for v in marker_mm.values())
     smoothed = noisy and rate_hz > 4.0 * SMOOTH_CUTOFF_HZ
     if smoothed:

@@ -73,14 +73,22 @@ class TakeRecorder:
         rate = 1.0 / median
         angles, bad, n_filled = _angle_gaps(a, rate, max_gap_s, what="read NaN")
         for i in np.flatnonzero(step > max(2.0 * median, max_gap_s)):
-            bad.append(f"all fingers: no sample for {step[i]:.3f} s after "
-                       f"t = {t[i] - t[0]:.3f} s (the source stalled)")  # fmt: skip
+            bad.append(
+                f"all fingers: no sample for {step[i]:.3f} s after "
+                f"t = {t[i] - t[0]:.3f} s (the source stalled)"
+            )
         if self.dropped_out_of_order:
-            bad.append(f"all fingers: {self.dropped_out_of_order} samples arrived out of "
-                       f"order and were dropped")  # fmt: skip
+            bad.append(
+                f"all fingers: {self.dropped_out_of_order} samples arrived out of "
+                f"order and were dropped"
+            )
         if self.dropped_full:
-            bad.append(f"all fingers: the recording stopped at {self.max_samples} samples; "
-                       f"{self.dropped_full} later ones were dropped")  # fmt: skip
-        notes = [f"filled {n_filled} NaN angles in gaps of at most {max_gap_s:g} s",
-                 f"median rate {rate:.4g} Hz"]  # fmt: skip
+            bad.append(
+                f"all fingers: the recording stopped at {self.max_samples} samples; "
+                f"{self.dropped_full} later ones were dropped"
+            )
+        notes = [
+            f"filled {n_filled} NaN angles in gaps of at most {max_gap_s:g} s",
+            f"median rate {rate:.4g} Hz",
+        ]
         return Take(t - t[0], angles, rate, bad, self.source, notes)

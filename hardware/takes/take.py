@@ -87,8 +87,9 @@ def _read_bytes(source: str | Path | bytes, max_bytes: int, name: str | None) ->
         where = name or "the uploaded file"
         data = bytes(source)
         if len(data) > max_bytes:
-            raise TakeError(f"{where} is {len(data) / 1e6:.1f} MB; the limit is "
-                            f"{max_bytes / 1e6:g} MB.")  # fmt: skip
+            raise TakeError(
+                f"{where} is {len(data) / 1e6:.1f} MB; the limit is {max_bytes / 1e6:g} MB."
+            )
         return data, where
     path = Path(source)
     where = name or path.name
@@ -129,5 +130,7 @@ def _gap_sentence(finger: str, g: Gap, rate_hz: float, n: int, what: str) -> str
         return f"{finger}: no angle in any of the {n} frames"
     t0, t1 = g.start_frame / rate_hz, g.end_frame / rate_hz
     edge = ", at the edge of the take" if g.start_frame == 0 or g.end_frame == n - 1 else ""
-    return (f"{finger}: frames {g.start_frame}-{g.end_frame} {what} ({t0:.3f}-{t1:.3f} s, "
-            f"{g.duration_s(rate_hz):.3f} s){edge}, left as gap")  # fmt: skip
+    return (
+        f"{finger}: frames {g.start_frame}-{g.end_frame} {what} ({t0:.3f}-{t1:.3f} s, "
+        f"{g.duration_s(rate_hz):.3f} s){edge}, left as gap"
+    )

@@ -20,8 +20,12 @@ def upgrade() -> None:
     op.create_table(
         "take",
         sa.Column("id", sa.Integer(), primary_key=True),
-        sa.Column("patient_id", sa.Integer(),
-                  sa.ForeignKey("patient.id", ondelete="CASCADE"), nullable=False),
+        sa.Column(
+            "patient_id",
+            sa.Integer(),
+            sa.ForeignKey("patient.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
         sa.Column("name", sa.String(128), nullable=False),
         sa.Column("source", sa.String(256), nullable=False),
         sa.Column("rate_hz", sa.Float(), nullable=False),
@@ -31,9 +35,13 @@ def upgrade() -> None:
         sa.Column("notes", sa.JSON(), nullable=False),
         sa.Column("payload", sa.LargeBinary(), nullable=False),
         sa.Column("created_at", sa.DateTime(timezone=True), nullable=False),
-        sa.Column("created_by_id", sa.Integer(),
-                  sa.ForeignKey("app_user.id", ondelete="SET NULL"), nullable=True),
-    )  # fmt: skip
+        sa.Column(
+            "created_by_id",
+            sa.Integer(),
+            sa.ForeignKey("app_user.id", ondelete="SET NULL"),
+            nullable=True,
+        ),
+    )
     op.create_index("ix_take_patient_id", "take", ["patient_id"])
 
 

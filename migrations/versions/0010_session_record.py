@@ -20,15 +20,23 @@ depends_on = None
 def upgrade() -> None:
     op.create_table(
         "session_record",
-        sa.Column("run_id", sa.Integer(),
-                  sa.ForeignKey("session_run.id", ondelete="CASCADE"), primary_key=True),
+        sa.Column(
+            "run_id",
+            sa.Integer(),
+            sa.ForeignKey("session_run.id", ondelete="CASCADE"),
+            primary_key=True,
+        ),
         sa.Column("notes", sa.Text(), nullable=False),
         sa.Column("pain_before_nrs", sa.Integer(), nullable=True),
         sa.Column("pain_after_nrs", sa.Integer(), nullable=True),
         sa.Column("updated_at", sa.DateTime(timezone=True), nullable=False),
-        sa.Column("updated_by_id", sa.Integer(),
-                  sa.ForeignKey("app_user.id", ondelete="SET NULL"), nullable=True),
-    )  # fmt: skip
+        sa.Column(
+            "updated_by_id",
+            sa.Integer(),
+            sa.ForeignKey("app_user.id", ondelete="SET NULL"),
+            nullable=True,
+        ),
+    )
 
 
 def downgrade() -> None:

@@ -21,16 +21,24 @@ def upgrade() -> None:
     op.create_table(
         "clinical_scale",
         sa.Column("id", sa.Integer(), primary_key=True),
-        sa.Column("patient_id", sa.Integer(),
-                  sa.ForeignKey("patient.id", ondelete="CASCADE"), nullable=False),
+        sa.Column(
+            "patient_id",
+            sa.Integer(),
+            sa.ForeignKey("patient.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
         sa.Column("scale", sa.String(length=32), nullable=False),
         sa.Column("assessed_at", sa.DateTime(timezone=True), nullable=False),
         sa.Column("scores", sa.JSON(), nullable=False),
         sa.Column("notes", sa.Text(), nullable=True),
         sa.Column("entered_at", sa.DateTime(timezone=True), nullable=False),
-        sa.Column("entered_by_id", sa.Integer(),
-                  sa.ForeignKey("app_user.id", ondelete="SET NULL"), nullable=True),
-    )  # fmt: skip
+        sa.Column(
+            "entered_by_id",
+            sa.Integer(),
+            sa.ForeignKey("app_user.id", ondelete="SET NULL"),
+            nullable=True,
+        ),
+    )
     op.create_index(
         "ix_clinical_scale_patient_time", "clinical_scale", ["patient_id", "assessed_at"]
     )

@@ -24,18 +24,32 @@ def upgrade() -> None:
         batch.add_column(sa.Column("confirmed_at", sa.DateTime(timezone=True), nullable=True))
         batch.add_column(sa.Column("confirmed_by_id", sa.Integer(), nullable=True))
         batch.add_column(sa.Column("run_id", sa.Integer(), nullable=True))
-        batch.create_foreign_key("fk_range_of_motion_confirmed_by", "app_user",
-                                 ["confirmed_by_id"], ["id"], ondelete="SET NULL")  # fmt: skip
-        batch.create_foreign_key("fk_range_of_motion_run", "session_run", ["run_id"], ["id"],
-                                 ondelete="SET NULL")  # fmt: skip
+        batch.create_foreign_key(
+            "fk_range_of_motion_confirmed_by",
+            "app_user",
+            ["confirmed_by_id"],
+            ["id"],
+            ondelete="SET NULL",
+        )
+        batch.create_foreign_key(
+            "fk_range_of_motion_run", "session_run", ["run_id"], ["id"], ondelete="SET NULL"
+        )
     op.execute("UPDATE range_of_motion SET confirmed_at = measured_at")
     op.create_table(
         "resistance_index",
         sa.Column("id", sa.Integer(), primary_key=True),
-        sa.Column("patient_id", sa.Integer(),
-                  sa.ForeignKey("patient.id", ondelete="CASCADE"), nullable=False),
-        sa.Column("run_id", sa.Integer(),
-                  sa.ForeignKey("session_run.id", ondelete="SET NULL"), nullable=True),
+        sa.Column(
+            "patient_id",
+            sa.Integer(),
+            sa.ForeignKey("patient.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
+        sa.Column(
+            "run_id",
+            sa.Integer(),
+            sa.ForeignKey("session_run.id", ondelete="SET NULL"),
+            nullable=True,
+        ),
         sa.Column("finger", sa.String(8), nullable=False),
         sa.Column("measured_at", sa.DateTime(timezone=True), nullable=False),
         sa.Column("method", sa.String(32), nullable=False),
@@ -45,7 +59,7 @@ def upgrade() -> None:
         sa.Column("fast_kpa", sa.Float(), nullable=False),
         sa.Column("slow_rad_s", sa.Float(), nullable=False),
         sa.Column("fast_rad_s", sa.Float(), nullable=False),
-    )  # fmt: skip
+    )
     op.create_index("ix_resistance_index_patient_id", "resistance_index", ["patient_id"])
 
 

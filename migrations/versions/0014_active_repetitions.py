@@ -20,8 +20,12 @@ def upgrade() -> None:
     op.create_table(
         "active_repetition",
         sa.Column("id", sa.Integer(), primary_key=True),
-        sa.Column("run_id", sa.Integer(),
-                  sa.ForeignKey("session_run.id", ondelete="CASCADE"), nullable=False),
+        sa.Column(
+            "run_id",
+            sa.Integer(),
+            sa.ForeignKey("session_run.id", ondelete="CASCADE"),
+            nullable=False,
+        ),
         sa.Column("repetition", sa.Integer(), nullable=False),
         sa.Column("finger", sa.String(8), nullable=False),
         sa.Column("assistance", sa.Float(), nullable=False),
@@ -33,7 +37,7 @@ def upgrade() -> None:
         sa.Column("initiated_by", sa.String(8), nullable=False),
         sa.Column("t_s", sa.Float(), nullable=False),
         sa.UniqueConstraint("run_id", "repetition", "finger"),
-    )  # fmt: skip
+    )
     op.create_index("ix_active_repetition_run_id", "active_repetition", ["run_id"])
 
 

@@ -67,8 +67,13 @@ def pack_split(model: PamModel, limits: ChamberLimits) -> FloatArray:
 
 
 @njit(cache=True)
-def split_command(split: FloatArray, valid: np.ndarray, command: FloatArray,
-                  pressure_a: FloatArray, pressure_b: FloatArray) -> None:  # fmt: skip
+def split_command(
+    split: FloatArray,
+    valid: np.ndarray,
+    command: FloatArray,
+    pressure_a: FloatArray,
+    pressure_b: FloatArray,
+) -> None:
     """Signed command → chamber pressures, each within ``[0, max]``.
 
     Flexion goes to A, extension to B; both keep only the bias unless the
@@ -91,8 +96,14 @@ def split_command(split: FloatArray, valid: np.ndarray, command: FloatArray,
 
 
 @njit(cache=True)
-def finite_inputs(theta: FloatArray, omega: FloatArray, yd: FloatArray, yd_dot: FloatArray,
-                  yd_ddot: FloatArray, valid: np.ndarray) -> None:  # fmt: skip
+def finite_inputs(
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    valid: np.ndarray,
+) -> None:
     """Mark the fingers whose five inputs are all finite."""
     for i in range(theta.shape[0]):
         valid[i] = (

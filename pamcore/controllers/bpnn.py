@@ -119,9 +119,18 @@ def _restore(p: FloatArray, w: FloatArray) -> None:
 
 
 @njit(cache=True)
-def bpnn_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, theta: FloatArray,
-                omega: FloatArray, yd: FloatArray, yd_dot: FloatArray, yd_ddot: FloatArray,
-                dt: float, out: FloatArray) -> None:  # fmt: skip
+def bpnn_kernel(
+    params: FloatArray,
+    state: FloatArray,
+    valid: np.ndarray,
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
     """The BP-PID for five fingers (the kernel convention of :mod:`pamcore.controllers.base`)."""
     x = np.empty(N_IN)
     net_h = np.empty(N_HIDDEN)

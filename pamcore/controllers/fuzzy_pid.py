@@ -188,10 +188,18 @@ def fuzzy_gain_changes(p: FloatArray, e_n: float, de_n: float) -> tuple[float, f
 
 
 @njit(cache=True)
-def fuzzy_pid_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray,
-                     theta: FloatArray, omega: FloatArray, yd: FloatArray,
-                     yd_dot: FloatArray, yd_ddot: FloatArray, dt: float,
-                     out: FloatArray) -> None:  # fmt: skip
+def fuzzy_pid_kernel(
+    params: FloatArray,
+    state: FloatArray,
+    valid: np.ndarray,
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
     """The fuzzy PID for five fingers (the kernel convention of :mod:`pamcore.controllers.base`)."""
     for i in range(theta.shape[0]):
         if not valid[i]:

@@ -173,9 +173,18 @@ def alpha_beta_gains(tracking_index: float) -> tuple[float, float]:
 
 
 @njit(cache=True)
-def pamdash_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, theta: FloatArray,
-                   omega: FloatArray, yd: FloatArray, yd_dot: FloatArray, yd_ddot: FloatArray,
-                   dt: float, out: FloatArray) -> None:  # fmt: skip
+def pamdash_kernel(
+    params: FloatArray,
+    state: FloatArray,
+    valid: np.ndarray,
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
     for i in range(theta.shape[0]):
         if not valid[i]:
             continue

@@ -64,8 +64,16 @@ class PidSettings:
 
 
 @njit(cache=True)
-def pid_law(integral_kpa: float, e: float, de: float, kp: float, ki: float, kd: float,
-            i_limit_kpa: float, dt: float) -> tuple[float, float]:  # fmt: skip
+def pid_law(
+    integral_kpa: float,
+    e: float,
+    de: float,
+    kp: float,
+    ki: float,
+    kd: float,
+    i_limit_kpa: float,
+    dt: float,
+) -> tuple[float, float]:
     """One positional PID step with a clamped integral term.
 
     The integral is kept as its contribution to the command, ``∫ki·e dt`` in
@@ -92,9 +100,18 @@ def pid_law(integral_kpa: float, e: float, de: float, kp: float, ki: float, kd: 
 
 
 @njit(cache=True)
-def pid_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray, theta: FloatArray,
-               omega: FloatArray, yd: FloatArray, yd_dot: FloatArray, yd_ddot: FloatArray,
-               dt: float, out: FloatArray) -> None:  # fmt: skip
+def pid_kernel(
+    params: FloatArray,
+    state: FloatArray,
+    valid: np.ndarray,
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
     """The PID for five fingers (the kernel convention of :mod:`pamcore.controllers.base`)."""
     for i in range(theta.shape[0]):
         if not valid[i]:

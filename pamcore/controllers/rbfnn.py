@@ -93,10 +93,18 @@ def lyapunov_p(kp: float, kd: float, q: float) -> FloatArray:
 
 
 @njit(cache=True)
-def rbf_adaptive_kernel(params: FloatArray, state: FloatArray, valid: np.ndarray,
-                        theta: FloatArray, omega: FloatArray, yd: FloatArray,
-                        yd_dot: FloatArray, yd_ddot: FloatArray, dt: float,
-                        out: FloatArray) -> None:  # fmt: skip
+def rbf_adaptive_kernel(
+    params: FloatArray,
+    state: FloatArray,
+    valid: np.ndarray,
+    theta: FloatArray,
+    omega: FloatArray,
+    yd: FloatArray,
+    yd_dot: FloatArray,
+    yd_ddot: FloatArray,
+    dt: float,
+    out: FloatArray,
+) -> None:
     for i in range(theta.shape[0]):
         if not valid[i]:
             continue

@@ -15,9 +15,15 @@ def test_an_assessment_from_the_patients_page_and_its_range_confirmed(
     page: Page, e2e_server: E2EServer
 ) -> None:
     # a patient of its own: confirming changes the range other tests rely on
-    r = e2e_server.http.post("/api/v1/patients", headers=e2e_server.headers, json={
-        "code": "E2E-ASSESS", "affected_side": "right",
-        "finger_lengths_mm": [60.0, 75.0, 80.0, 75.0, 60.0]})  # fmt: skip
+    r = e2e_server.http.post(
+        "/api/v1/patients",
+        headers=e2e_server.headers,
+        json={
+            "code": "E2E-ASSESS",
+            "affected_side": "right",
+            "finger_lengths_mm": [60.0, 75.0, 80.0, 75.0, 60.0],
+        },
+    )
     assert r.status_code == 201, r.text
     patient_id = r.json()["id"]
     log_in(page)

@@ -379,11 +379,13 @@ def test_the_hand_is_identified_first_then_shown_in_the_summary(
     page: Page, e2e_server: E2EServer
 ) -> None:
     log_in(page)
-    _start_passive(page, e2e_server.patient_code, reps=1, station=e2e_server.station_id,
-                   hand="identify")  # fmt: skip
+    _start_passive(
+        page, e2e_server.patient_code, reps=1, station=e2e_server.station_id, hand="identify"
+    )
     banner = page.get_by_test_id("identifying")
-    expect(banner).to_contain_text(re.compile(r"Identifying the patient's hand .* \d+ % done"),
-                                   timeout=20_000)  # fmt: skip
+    expect(banner).to_contain_text(
+        re.compile(r"Identifying the patient's hand .* \d+ % done"), timeout=20_000
+    )
     expect(banner).to_be_hidden(timeout=30_000)  # the prescribed movement starts after
     expect(page.get_by_test_id("run-status")).to_have_text("COMPLETED", timeout=30_000)
     page.get_by_test_id("open-summary").click()

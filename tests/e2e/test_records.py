@@ -212,8 +212,11 @@ def test_a_take_s_format_is_chosen_on_upload_and_its_angles_previewed(
     # ... and the form lets the therapist say it, as the API names them.
     formats = takes.get_by_label("Format")
     assert formats.locator("option").evaluate_all("os => os.map(o => o.value)") == [
-        "", "c3d", "marker-csv", "angle-csv"
-    ]  # fmt: skip
+        "",
+        "c3d",
+        "marker-csv",
+        "angle-csv",
+    ]
     expect(takes.get_by_label("Marker set")).to_be_visible()
     formats.select_option("angle-csv")
     expect(takes.get_by_label("Marker set")).to_have_count(0)  # angles need no marker names

@@ -23,10 +23,15 @@ def test_enter_a_fugl_meyer_and_an_ashworth_and_see_their_trends(
     page: Page, e2e_server: E2EServer
 ) -> None:
     http, headers = e2e_server.http, e2e_server.headers
-    r = http.post("/api/v1/patients", headers=headers, json={
-        "code": "E2E-SCALES", "affected_side": "left",
-        "finger_lengths_mm": [60.0, 75.0, 80.0, 75.0, 60.0],
-    })  # fmt: skip
+    r = http.post(
+        "/api/v1/patients",
+        headers=headers,
+        json={
+            "code": "E2E-SCALES",
+            "affected_side": "left",
+            "finger_lengths_mm": [60.0, 75.0, 80.0, 75.0, 60.0],
+        },
+    )
     assert r.status_code == 201, r.text
     patient = r.json()["id"]
     earlier = {  # six weeks before: 0 + 3 × 1 + 4 × 2 = 11 of 24
@@ -88,8 +93,12 @@ def test_enter_a_fugl_meyer_and_an_ashworth_and_see_their_trends(
     assert [s["scale"] for s in stored] == ["fugl-meyer", "fugl-meyer", "modified-ashworth"]
     assert stored[1]["wrist_total"] == 5 and stored[1]["hand_total"] == 14
     assert stored[2]["fingers"] == {
-        "thumb": "1+", "index": "2", "middle": None, "ring": None, "little": "0"
-    }  # fmt: skip
+        "thumb": "1+",
+        "index": "2",
+        "middle": None,
+        "ring": None,
+        "little": "0",
+    }
 
     # Retracting one asks why, then it is gone.
     table.locator("tbody tr").first.get_by_role("button", name="Retract").click()
