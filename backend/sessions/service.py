@@ -68,6 +68,7 @@ from pamcore.controllers import ControllerSetup
 from pamcore.hand_model import HAND_MODEL_CONTROLLERS, TARGET_FRACTION, HandModel, with_hand_model
 from pamcore.identification import identification_commands
 from pamcore.mirror import MirrorMapping
+from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
@@ -107,6 +108,24 @@ def refuse_beyond_range(patient: Patient, params: BaseModel) -> None:
             )
 
 
+def _controller_setup(
+    controller: ControllerSettings,
+    trajectory: Trajectory,
+    flexion: FloatArray,
+    extension: FloatArray,
+) -> ControllerSetup:
+    """The controller's setup for a session: the paper twin's model, RBF centres over
+    ``trajectory``, the patient's range."""
+    return ControllerSetup(
+        pam_model(PlantConfig.paper_twin()),
+        desired_samples(trajectory, LOOP_PERIOD_S),
+        nodes=controller.nodes,
+        seed=controller.seed,
+        flexion_rad=flexion,
+        extension_rad=extension,
+    )
+
+
 def passive_spec(
     driver: dict[str, Any],
     patient: Patient,
@@ -128,14 +147,7 @@ def passive_spec(
         hold_rest_s=params.hold_rest_s,
         repetitions=params.repetitions,
     )
-    setup = ControllerSetup(
-        pam_model(PlantConfig.paper_twin()),
-        desired_samples(trajectory, LOOP_PERIOD_S),
-        nodes=controller.nodes,
-        seed=controller.seed,
-        flexion_rad=flexion,
-        extension_rad=extension,
-    )
+    setup = _controller_setup(controller, trajectory, flexion, extension)
     limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
     return LoopSpec(
         load_driver_config(driver),
@@ -236,14 +248,7 @@ def mirror_spec(
             extension * MIRROR_RANGE_FRACTION,
         )
         mirror = MirrorSpec(live, mapping, cutoff_hz=params.cutoff_hz)
-    setup = ControllerSetup(
-        pam_model(PlantConfig.paper_twin()),
-        desired_samples(trajectory, LOOP_PERIOD_S),
-        nodes=controller.nodes,
-        seed=controller.seed,
-        flexion_rad=flexion,
-        extension_rad=extension,
-    )
+    setup = _controller_setup(controller, trajectory, flexion, extension)
     return LoopSpec(
         load_driver_config(station.driver),
         controller.name,
