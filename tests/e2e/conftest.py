@@ -30,6 +30,7 @@ from playwright.sync_api import (
 )
 
 from backend.app import FRONTEND_DIST, create_app
+from hardware.process import START_TIMEOUT_S
 from pamcore.parameters import table2_arrays
 from tests.api_helpers import PASSWORD, prepare
 from tests.live_server import running
@@ -51,6 +52,9 @@ CHROMIUM_ARGS = [
 THERAPIST = "e2e.therapist"
 TIMEOUT_MS = 15_000
 SCREENSHOT_TIMEOUT_MS = 60_000
+START_TIMEOUT_MS = int(1000 * START_TIMEOUT_S)
+"""How long a session may take to be running: as long as the server waits for its loop
+process (a fresh checkout's first one also compiles and caches the twin's kernels)."""
 # Two cores shared with the server, its control-loop process and Chromium: be patient.
 expect.set_options(timeout=10_000)
 

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.e2e.conftest import START_TIMEOUT_MS, E2EServer, log_in, screenshot
 from tests.e2e.test_console import _run_id
 
 
@@ -25,7 +25,7 @@ def test_an_active_session_shows_its_biofeedback(page: Page, e2e_server: E2EServ
     form.get_by_label("Repetitions").fill("3")
     form.get_by_label("Hold the grasp (s)").fill("0.5")
     form.get_by_test_id("start").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
     feedback = page.get_by_test_id("active-feedback")
     # Its first sample: the first session of a fresh checkout's run also compiles the
     # twin's kernels (numba's cache is empty), seconds on this machine.

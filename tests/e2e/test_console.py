@@ -13,7 +13,7 @@ import numpy as np
 from playwright.sync_api import Dialog, Locator, Page, expect
 
 from pamcore.mirror import PAPER_MARKERS
-from tests.e2e.conftest import E2EServer, log_in, screenshot
+from tests.e2e.conftest import START_TIMEOUT_MS, E2EServer, log_in, screenshot
 from tests.mirror_helpers import grasp_take_points
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
@@ -40,7 +40,7 @@ def _start_passive(
     if hand is not None:
         form.get_by_label("Patient's hand").select_option(hand)
     form.get_by_test_id("start").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
 
 
 def _drawn(page: Page) -> int:
@@ -307,7 +307,7 @@ def test_mirror_mode_from_an_uploaded_take(
     expect(form.get_by_test_id("error-start-cutoff")).to_contain_text("between 0.5 and 10 Hz")
     form.get_by_label("Smoothing (Hz)").fill("3")
     form.get_by_test_id("start").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
     expect(page.get_by_test_id("live-plots")).to_contain_text("healthy hand (mapped)")
     assert_plots_move(page)
     run_id = _run_id(page)  # before the screenshot, which can outlast the 10 s take

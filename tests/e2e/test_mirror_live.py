@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import E2EServer, bearer, log_in, screenshot
+from tests.e2e.conftest import START_TIMEOUT_MS, E2EServer, bearer, log_in, screenshot
 from tests.e2e.test_console import _run_id, assert_plots_move
 from tests.mirror_helpers import streaming_grasps
 
@@ -51,7 +51,7 @@ def _runs_to_completion(page: Page, e2e_server: E2EServer, name: str) -> dict[st
     form = page.get_by_test_id("start-form")
     form.get_by_label("Duration (s)").fill("12")
     form.get_by_test_id("start").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
     expect(page.get_by_test_id("live-plots")).to_contain_text("healthy hand (mapped)")
     assert_plots_move(page)
     screenshot(page, name)

@@ -11,7 +11,13 @@ from pathlib import Path
 
 from playwright.sync_api import Page, expect
 
-from tests.e2e.conftest import SCREENSHOT_TIMEOUT_MS, E2EServer, log_in, screenshot
+from tests.e2e.conftest import (
+    SCREENSHOT_TIMEOUT_MS,
+    START_TIMEOUT_MS,
+    E2EServer,
+    log_in,
+    screenshot,
+)
 
 DEG = 180 / math.pi
 
@@ -165,7 +171,7 @@ def test_a_finger_s_own_peak_is_driven_and_shown_on_the_summary(
     expect(form.get_by_text("at most 119.0° (the ring's measured flexion)")).to_be_visible()
     form.get_by_label("Ring peak (°)").fill("25")
     form.get_by_test_id("start").click()
-    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=20_000)
+    expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
     expect(page.get_by_test_id("ended-panel")).to_contain_text("completed", timeout=45_000)
     # Followed with a patient timeout: on a loaded machine the console's renderer (the 3D
     # hand in software GL) has kept a click on the link waiting more than 15 s.
