@@ -4,6 +4,8 @@ successful repetitions, the assistance per repetition plotted as it is scored)."
 
 from __future__ import annotations
 
+import re
+
 from playwright.sync_api import Page, expect
 
 from tests.e2e.conftest import START_TIMEOUT_MS, E2EServer, log_in, screenshot
@@ -37,7 +39,10 @@ def test_an_active_session_shows_its_biofeedback(page: Page, e2e_server: E2EServ
     # the repetition is scored (fully assisted) and plotted.
     expect(feedback).to_have_attribute("data-phase", "moving", timeout=20_000)
     expect(page.get_by_test_id("assist-plot")).to_be_visible(timeout=20_000)
-    expect(page.get_by_test_id("active-successes")).to_contain_text("of 1")
+    # Scored: one repetition or more by now (the count may run ahead of this check).
+    expect(page.get_by_test_id("active-successes")).to_contain_text(
+        re.compile(r"reached of [123] \(3 planned\)")
+    )
     value = page.get_by_test_id("bar-index").locator(".bar-value")
     expect(value).not_to_have_text("–")
     screenshot(page, "console-active")

@@ -386,7 +386,9 @@ def test_the_hand_is_identified_first_then_shown_in_the_summary(
     expect(banner).to_contain_text(
         re.compile(r"Identifying the patient's hand .* \d+ % done"), timeout=20_000
     )
-    expect(banner).to_be_hidden(timeout=30_000)  # the prescribed movement starts after
+    # The 13 s protocol, then the prescribed movement; the loop's periods are real time but
+    # a loaded machine delays what the page is sent.
+    expect(banner).to_be_hidden(timeout=60_000)
     expect(page.get_by_test_id("run-status")).to_have_text("COMPLETED", timeout=30_000)
     page.get_by_test_id("open-summary").click()
     hand = page.get_by_test_id("hand-model")
