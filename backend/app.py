@@ -8,11 +8,14 @@ session (vented) before it closes the database.
 from __future__ import annotations
 
 import asyncio
+import sys
 from collections.abc import AsyncIterator
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
+from anyio import to_thread
 from fastapi import APIRouter, FastAPI
 from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
@@ -115,6 +118,20 @@ def _open_hand_views(engine: Engine, views: HandViews) -> None:
             views.scene(station_id)
 
 
+SERVER_OPTIONS: dict[str, Any] = {"ws": "websockets-sansio", "ws_per_message_deflate": False}
+"""How uvicorn serves the app (``pamdash serve``, the tests' live server, the benchmarks).
+No per-message compression: each telemetry message would be compressed again for every
+viewer (its compressor keeps per-connection state), the server's largest cost with 20
+viewers; uncompressed they are 1 MB/s on the clinic's network."""
+
+
+SWITCH_INTERVAL_S = 0.001
+"""How long a thread may keep the interpreter while another waits for it (Python's default
+is 5 ms). The event loop that sends telemetry and the emergency stop's thread each wait for
+it after every socket or database call, behind the request threads: at 5 ms a turn, a
+handful of busy requests made a stop wait for hundreds of milliseconds."""
+
+
 def create_app(settings: Settings | None = None) -> FastAPI:
     """The application; nothing is opened until its lifespan starts."""
     settings = settings or get_settings()
@@ -122,6 +139,8 @@ def create_app(settings: Settings | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        to_thread.current_default_thread_limiter().total_tokens = settings.request_threads
+        sys.setswitchinterval(SWITCH_INTERVAL_S)
         engine = make_engine(settings.resolved_database_url())
         require_current(engine)
         abort_interrupted_runs(engine, settings.server_id)
@@ -139,10 +158,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             recording, settings, asyncio.get_running_loop(), on_frame=hands.show_frame
         )
         app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
+        app.state.live_checks = ThreadPoolExecutor(2, thread_name_prefix="live-check")
         try:
             yield
         finally:
             app.state.stop_lane.shutdown(wait=False)
+            app.state.live_checks.shutdown(wait=False)
             await asyncio.to_thread(app.state.sessions.shutdown)
             views.stop_all()
             recording.dispose()

@@ -683,7 +683,7 @@ def _write_secret(directory: Path, name: str, secret: str) -> Path:
 def _serve(args: argparse.Namespace) -> int:
     import uvicorn  # noqa: PLC0415 - the server's stack only for this command
 
-    from backend.app import create_app  # noqa: PLC0415
+    from backend.app import SERVER_OPTIONS, create_app  # noqa: PLC0415
     from backend.bootstrap import first_start  # noqa: PLC0415
     from backend.settings import get_settings  # noqa: PLC0415
 
@@ -715,7 +715,13 @@ def _serve(args: argparse.Namespace) -> int:
                 "(readable by this user only; delete it once noted)",
                 flush=True,
             )
-    uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="info")
+    uvicorn.run(
+        create_app(settings),
+        host=settings.host,
+        port=settings.port,
+        log_level="info",
+        **SERVER_OPTIONS,
+    )
     return 0
 
 

@@ -57,6 +57,11 @@ class Settings(BaseSettings):
     by default half the cores, so a flood of logins leaves the rest to the session."""
     password_check_queue: Annotated[int, Field(ge=0, le=1000)] = 8
     """Logins that may wait for a check; more at once are refused (503, ``Retry-After``)."""
+    request_threads: Annotated[int, Field(ge=1, le=256)] = 8
+    """Requests handled at once in threads (the database's work); more wait their turn on
+    the event loop, which costs nothing. Each thread beside it takes the interpreter in turn
+    with the event loop that sends telemetry, so a few keep telemetry on time under load
+    (Starlette's default is 40)."""
     rate_limit_per_s: Annotated[float, Field(ge=0)] = 20.0
     """API requests per second a client address may send, sustained (0: no limit); beyond
     it, 429 with ``Retry-After``. The dashboard sends a few; emergency stops are exempt."""

@@ -31,6 +31,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import multiprocessing as mp
+import os
 import time
 from collections import Counter
 from concurrent.futures import ProcessPoolExecutor
@@ -48,9 +49,14 @@ from backend.settings import Settings
 class Timed:
     latencies_s: list[float] = field(default_factory=list)
     statuses: Counter[int] = field(default_factory=Counter)
+    late_s: list[float] = field(default_factory=list)
+    """How late each request left its schedule (open-loop loads)."""
+
+    codes: list[int] = field(default_factory=list)
 
     def add(self, latency_s: float, status: int) -> None:
         self.latencies_s.append(latency_s)
+        self.codes.append(status)
         self.statuses[status] += 1
 
     def row(self, name: str) -> str:
@@ -58,29 +64,45 @@ class Timed:
             return f"   {name}: none"
         ms = np.asarray(self.latencies_s) * 1e3
         p50, p99 = np.percentile(ms, [50, 99])
-        codes = ", ".join(f"{code or 'no answer'}×{n}" for code, n in sorted(self.statuses.items()))
+        by_code = np.asarray(self.codes)
+        codes = ", ".join(
+            f"{code or 'no answer'}×{n} (p50 {np.percentile(ms[by_code == code], 50):.0f}, "
+            f"p99 {np.percentile(ms[by_code == code], 99):.0f} ms)"
+            for code, n in sorted(self.statuses.items())
+        )
+        late = (
+            f"; sent late by p50 {np.percentile(self.late_s, 50) * 1e3:.0f} ms, max "
+            f"{max(self.late_s) * 1e3:.0f} ms"
+            if self.late_s
+            else ""
+        )
         return (
             f"   {name}: {ms.size} requests  p50 {p50:7.2f} ms  p99 {p99:7.2f} ms  "
-            f"max {ms.max():8.2f} ms  [{codes}]"
+            f"max {ms.max():8.2f} ms  [{codes}]{late}"
         )
 
 
-async def _stops(srv: Server, seconds: float, out: Timed) -> None:
-    """An emergency stop by station every 0.5 s, timed from send to answer."""
-    async with httpx.AsyncClient(base_url=srv.base, timeout=30.0, headers=srv.auth) as client:
+def _stops(base: str, auth: dict[str, str], station_id: int, seconds: float) -> Timed:
+    """An emergency stop by station every 0.5 s, timed from send to answer (blocking: a
+    person's one request at a time)."""
+    os.setpriority(os.PRIO_PROCESS, 0, 0)  # a worker may have run a niced load before
+    out = Timed()
+    with httpx.Client(base_url=base, timeout=30.0, headers=auth) as client:
         end = time.perf_counter() + seconds
         while time.perf_counter() < end:
             t0 = time.perf_counter()
             try:
-                r = await client.post(f"/api/v1/stations/{srv.station_id}/emergency-stop")
+                r = client.post(f"/api/v1/stations/{station_id}/emergency-stop")
                 out.add(time.perf_counter() - t0, r.status_code)
             except httpx.TransportError:
                 out.add(time.perf_counter() - t0, 0)
-            await asyncio.sleep(max(0.0, 0.5 - (time.perf_counter() - t0)))
+            time.sleep(max(0.0, 0.5 - (time.perf_counter() - t0)))
+    return out
 
 
 async def _reads(base: str, auth: dict[str, str], rate: float, seconds: float, out: Timed) -> None:
-    """``rate`` GETs per second at fixed times (open loop), latency from the schedule."""
+    """``rate`` GETs per second at fixed times (open loop, as far as this process keeps up:
+    ``out.late_s`` is how late each was sent), latency from sending."""
     day = datetime.now(UTC).date().isoformat()
     paths = ["/api/v1/stations", f"/api/v1/bookings?day={day}"]
     limits = httpx.Limits(max_connections=200, max_keepalive_connections=200)
@@ -89,11 +111,13 @@ async def _reads(base: str, auth: dict[str, str], rate: float, seconds: float, o
     ) as client:
 
         async def one(k: int, scheduled: float) -> None:
+            sent = time.perf_counter()
+            out.late_s.append(sent - scheduled)
             try:
                 r = await client.get(paths[k % 2])
-                out.add(time.perf_counter() - scheduled, r.status_code)
+                out.add(time.perf_counter() - sent, r.status_code)
             except httpx.TransportError:
-                out.add(time.perf_counter() - scheduled, 0)
+                out.add(time.perf_counter() - sent, 0)
 
         start = time.perf_counter()
         tasks = []
@@ -148,10 +172,14 @@ def _load(
     kind: str, base: str, auth: dict[str, str], args: argparse.Namespace, seconds: float
 ) -> Timed:
     """One kind of load, run in a process of its own (so that this process's viewers and
-    stops are measured without the load's client work in their way)."""
+    the stops' process are measured without the load's client work in their way). The
+    flood at ``--flood-nice``: an attacker's clients run on other computers, and here
+    their own work (sending 40 MB again and again) would otherwise take the two cores
+    that the server has. The reads measure the API, at the server's priority."""
+    os.setpriority(os.PRIO_PROCESS, 0, args.flood_nice if kind == "flood" else 0)
     out = Timed()
     if kind == "reads":
-        asyncio.run(_reads(base, auth, args.rate, seconds, out))
+        asyncio.run(_reads(base, auth, args.rate / args.read_clients, seconds, out))
     else:
         asyncio.run(_flood(base, args.flooders, args.body_mb, seconds, out))
     return out
@@ -160,23 +188,34 @@ def _load(
 async def _phase(
     srv: Server, run_id: int, name: str, args: argparse.Namespace, pool: ProcessPoolExecutor
 ) -> Overload:
-    stops = Timed()
     watch = LoopWatch(srv, run_id)
     watch.begin()
     seconds = args.duration + 1.0
     loop = asyncio.get_running_loop()
-    kinds: list[str] = {"quiet": [], "reads": ["reads"], "flood": ["reads", "flood"]}[name]
+    reading = ["reads"] * args.read_clients if name != "quiet" else []
+    kinds = reading + (["flood"] if name == "flood" else [])
     loads = [
         loop.run_in_executor(pool, _load, kind, srv.base, srv.auth, args, seconds) for kind in kinds
     ]
-    logs, _ = await asyncio.gather(
-        _watch(srv, run_id, args.viewers, args.duration), _stops(srv, seconds, stops)
-    )
-    timed: list[Timed] = [*(await asyncio.gather(*loads)), Timed(), Timed()]
-    reads, flood = timed[:2]
+    stopping = loop.run_in_executor(pool, _stops, srv.base, srv.auth, srv.station_id, seconds)
+    logs = await _watch(srv, run_id, args.viewers, args.duration)
+    stops = await stopping
+    reads, flood = Timed(), Timed()
+    for kind, timed in zip(kinds, await asyncio.gather(*loads), strict=True):
+        into = reads if kind == "reads" else flood
+        into.latencies_s += timed.latencies_s
+        into.statuses += timed.statuses
+        into.codes += timed.codes
+        into.late_s += timed.late_s
     return Overload(
         name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads, flood
     )
+
+
+def _warm(seconds: float) -> None:
+    """Nothing, for ``seconds``: each of the pool's processes starts (imports) before the
+    phases, not in one."""
+    time.sleep(seconds)
 
 
 def main() -> None:
@@ -184,6 +223,9 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=15.0, help="seconds per phase")
     parser.add_argument("--viewers", type=int, default=20)
     parser.add_argument("--rate", type=float, default=100.0, help="authenticated GETs/s")
+    parser.add_argument(
+        "--read-clients", type=int, default=2, help="processes sending the GETs, each its share"
+    )
     parser.add_argument("--flooders", type=int, default=8)
     parser.add_argument("--body-mb", type=float, default=40.0)
     parser.add_argument(
@@ -192,17 +234,25 @@ def main() -> None:
         default=Settings.model_fields["rate_limit_per_s"].default,
         help="the server's per-address limit, requests/s (0: off)",
     )
+    parser.add_argument(
+        "--flood-nice",
+        type=int,
+        default=10,
+        help="niceness of the flood's client process (0: the server's own priority)",
+    )
     args = parser.parse_args()
     print(
-        f"{machine()}; {args.viewers} viewers, {args.rate:g} GET/s, {args.flooders} "
+        f"{machine()}; {args.viewers} viewers, {args.rate:g} GET/s from {args.read_clients} "
+        f"processes, {args.flooders} "
         f"flooders ({args.body_mb:g} MB bodies, bogus logins), rate limit "
-        f"{args.rate_limit:g}/s per address"
+        f"{args.rate_limit:g}/s per address; flood's clients at nice {args.flood_nice}"
     )
     spawn = mp.get_context("spawn")
     with (
         server(rate_limit_per_s=args.rate_limit) as srv,
-        ProcessPoolExecutor(2, mp_context=spawn) as pool,
+        ProcessPoolExecutor(args.read_clients + 2, mp_context=spawn) as pool,
     ):
+        list(pool.map(_warm, [1.0] * (args.read_clients + 2)))
         run_id = srv.start_session(4 * (args.duration + 15.0))
         time.sleep(2.0)
         for name in ("quiet", "reads", "flood"):
@@ -211,7 +261,7 @@ def main() -> None:
             for row in result.phase.rows():
                 print("   " + row)
             print(result.stops.row("emergency stop"))
-            print(result.reads.row("GETs (from their schedule)"))
+            print(result.reads.row("GETs"))
             print(result.flood.row("flood"), flush=True)
             time.sleep(2.0)  # the limiter's bucket refills; the stops' audit rows land
             for verb in ("reset", "resume"):

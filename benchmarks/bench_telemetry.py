@@ -50,7 +50,7 @@ import uvicorn
 import websockets
 from websockets.exceptions import ConnectionClosed
 
-from backend.app import create_app
+from backend.app import SERVER_OPTIONS, create_app
 from backend.sessions.service import LOOP_PERIOD_S
 from backend.settings import Settings
 from hardware.loop import LoopSample
@@ -89,7 +89,7 @@ def _serve(settings: Settings, port: int) -> None:
         timing = None if runner is None else runner._proc.timing()
         return {} if timing is None else asdict(timing)
 
-    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio")
+    uvicorn.run(app, host="127.0.0.1", port=port, log_level="warning", **SERVER_OPTIONS)
 
 
 @dataclass
@@ -143,6 +143,15 @@ class Server:
         )
         assert r.status_code == 201, r.text
         run_id: int = r.json()["id"]
+        # The loop process starts (a cold checkout first compiles the twin's kernels).
+        deadline = time.monotonic() + 120.0
+        while (
+            self.http.get(f"/api/v1/sessions/{run_id}", headers=self.auth).json()["status"]
+            != "running"
+        ):
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"session {run_id} did not start running")
+            time.sleep(0.2)
         return run_id
 
     def stop_session(self, run_id: int) -> dict[str, Any]:

@@ -11,6 +11,8 @@ from contextlib import contextmanager
 import uvicorn
 from fastapi import FastAPI
 
+from backend.app import SERVER_OPTIONS
+
 
 def free_port() -> int:
     with socket.socket() as s:
@@ -23,9 +25,7 @@ def free_port() -> int:
 def running(app: FastAPI, timeout_s: float = 30.0) -> Iterator[str]:
     """Serve ``app``; its base URL (``http://127.0.0.1:<port>``). Stops on exit."""
     port = free_port()
-    config = uvicorn.Config(
-        app, host="127.0.0.1", port=port, log_level="warning", ws="websockets-sansio"
-    )
+    config = uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning", **SERVER_OPTIONS)
     server = uvicorn.Server(config)
     thread = threading.Thread(target=server.run, daemon=True)
     thread.start()

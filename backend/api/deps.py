@@ -66,6 +66,9 @@ LoginThrottleDep = Annotated[LoginThrottle, Depends(_state("login_throttle"))]
 """The server's password checks and unknown-name throttle (``backend.auth.service``)."""
 StopLaneDep = Annotated[ThreadPoolExecutor, Depends(_state("stop_lane"))]
 """The threads of the emergency stop by station, apart from the request threads."""
+LiveChecksDep = Annotated[ThreadPoolExecutor, Depends(_state("live_checks"))]
+"""The threads that re-check an open telemetry stream's login, apart from the request
+threads (and from the stop's)."""
 
 
 def _unauthorised(message: str) -> HTTPException:
@@ -84,15 +87,21 @@ def token_of(conn: HTTPConnection) -> tuple[str, bool] | None:
     return (cookie, True) if cookie else None
 
 
-def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession | None:
-    """The login behind a request or WebSocket, or ``None``; checks CSRF and origin."""
+def authenticate(
+    conn: HTTPConnection, db: Session, method: str, use: bool = True
+) -> AuthSession | None:
+    """The login behind a request or WebSocket, or ``None``; checks CSRF and origin.
+
+    With ``use`` (and no ``X-Pamdash-Background: 1``) the request counts against the idle
+    logoff, which writes to the database; the emergency stop's lane reads only, so a
+    database busy with writes cannot hold up a stop."""
     found = token_of(conn)
     if found is None:
         return None
     token, from_cookie = found
     settings: Settings = conn.app.state.settings
     background = conn.headers.get(BACKGROUND_HEADER.lower()) == "1"
-    auth = session_for_token(db, token, settings.idle_timeout_s, activity=not background)
+    auth = session_for_token(db, token, settings.idle_timeout_s, activity=use and not background)
     if auth is None or not from_cookie:
         return auth
     if conn.scope["type"] == "websocket":
@@ -107,26 +116,32 @@ def authenticate(conn: HTTPConnection, db: Session, method: str) -> AuthSession 
     return auth
 
 
-def still_logged_in(conn: HTTPConnection) -> bool:
+def still_logged_in(conn: HTTPConnection, engine: Engine | None = None) -> bool:
     """Whether the connection carries a live login, without counting this as its use (for
-    a check before a body is read, and the periodic one of an open WebSocket). Blocking:
-    run it in a thread from async code."""
+    a check before a body is read, and the periodic one of an open WebSocket), read
+    through ``engine`` (default: the server's). Blocking: run it in a thread from async
+    code."""
     found = token_of(conn)
     if found is None:
         return False
     settings: Settings = conn.app.state.settings
-    with Session(conn.app.state.engine) as db:
+    with Session(engine or conn.app.state.engine) as db:
         return session_for_token(db, found[0], settings.idle_timeout_s, activity=False) is not None
 
 
 NOT_LOGGED_IN = "not logged in, or logged off after being idle"
 
 
-def current_login(request: Request, db: SessionDep) -> AuthSession:
-    auth = authenticate(request, db, request.method)
+def require_login(request: Request, db: Session, use: bool = True) -> AuthSession:
+    """The request's login (:func:`authenticate`); 401 without one."""
+    auth = authenticate(request, db, request.method, use)
     if auth is None:
         raise _unauthorised(NOT_LOGGED_IN)
     return auth
+
+
+def current_login(request: Request, db: SessionDep) -> AuthSession:
+    return require_login(request, db)
 
 
 CurrentLogin = Annotated[AuthSession, Depends(current_login)]

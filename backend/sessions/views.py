@@ -10,17 +10,20 @@ from typing import Annotated, Any, Literal
 
 from fastapi import APIRouter, Query, Request, WebSocket, WebSocketDisconnect, status
 from fastapi.responses import StreamingResponse
+from sqlalchemy import Engine
 from sqlalchemy.orm import Session
 
+from backend.api.access import StreamAccess
 from backend.api.deps import (
     CurrentUser,
     EngineDep,
+    LiveChecksDep,
     LiveSessions,
     SessionDep,
     StopLaneDep,
     authenticate,
-    current_login,
     patient_for,
+    require_login,
     run_for,
     still_logged_in,
 )
@@ -222,7 +225,7 @@ def _emergency_stop_lane(
 ) -> StationCommandOut:
     # The sessions' own connection pool: a flood of requests cannot hold this one up.
     with Session(live.engine, expire_on_commit=False) as db:
-        user = current_login(request, db).user
+        user = require_login(request, db, use=False).user  # a read: no write to wait for
         return _by_station(live, db, user, station_id, "emergency-stop")
 
 
@@ -325,20 +328,30 @@ def samples(
     return StreamingResponse(sample_json(run_id, block, points), media_type="application/json")
 
 
+def _live_access(websocket: WebSocket, engine: Engine, run_id: int) -> tuple[StreamAccess, str]:
+    """Who connects and may they watch (blocking: off the event loop)."""
+    with Session(engine) as db:
+        auth = authenticate(websocket, db, "GET")
+        return service.live_access(db, None if auth is None else auth.user, run_id)
+
+
 RECHECK_S = 5.0
 """How often an open telemetry stream checks that its login is still live, s."""
 
 
 @router.websocket("/{run_id}/live")
 async def live(
-    websocket: WebSocket, engine: EngineDep, sessions: LiveSessions, run_id: int
+    websocket: WebSocket,
+    engine: EngineDep,
+    sessions: LiveSessions,
+    checks: LiveChecksDep,
+    run_id: int,
 ) -> None:
     """The session's telemetry at the display rate: JSON messages of type ``sample``
     (angles rad, pressures kPa), ``event`` and ``status``. Same authorisation as REST."""
-    with Session(engine) as db:
-        auth = authenticate(websocket, db, "GET")
-        access, run_status = service.live_access(db, None if auth is None else auth.user, run_id)
-        code = {"allowed": None, "logged_out": 4401, "no_patient": 4404, "forbidden": 4403}[access]
+    loop = asyncio.get_running_loop()
+    access, run_status = await loop.run_in_executor(checks, _live_access, websocket, engine, run_id)
+    code = {"allowed": None, "logged_out": 4401, "no_patient": 4404, "forbidden": 4403}[access]
     await websocket.accept()  # then the close code: refused at the handshake, a browser
     if code is not None:  # would see only "failed", never which refusal it was
         await websocket.close(code=code)
@@ -349,35 +362,38 @@ async def live(
         await websocket.close()
         return
     viewer = runner.telemetry.join()
+    checks_on = sessions.engine
+
+    async def forward() -> None:
+        checked = time.monotonic()
+        check: asyncio.Future[bool] | None = None
+        with contextlib.suppress(WebSocketDisconnect, RuntimeError):
+            while (message := await viewer.queue.get()) is not None:
+                # Logged out, disabled, password changed? Checked beside the stream, on
+                # threads and connections of the sessions' own: a flood cannot hold it up.
+                if check is not None and check.done():
+                    if not check.result():
+                        await websocket.close(code=4401)
+                        return
+                    check = None
+                if check is None and time.monotonic() - checked > RECHECK_S:
+                    checked = time.monotonic()
+                    check = loop.run_in_executor(checks, still_logged_in, websocket, checks_on)
+                await websocket.send_text(message)
+            await websocket.close(code=1013 if viewer.dropped else 1000)
 
     async def watch_close() -> None:
-        with contextlib.suppress(WebSocketDisconnect):
+        with contextlib.suppress(WebSocketDisconnect, RuntimeError):
             while True:
                 await websocket.receive_text()
 
-    closer = asyncio.create_task(watch_close())
-    checked = time.monotonic()
+    # One task sends, one notices the viewer leave; whichever ends first ends both.
+    tasks = {asyncio.create_task(forward()), asyncio.create_task(watch_close())}
     try:
-        while True:
-            getter = asyncio.ensure_future(viewer.queue.get())
-            done, _ = await asyncio.wait({getter, closer}, return_when=asyncio.FIRST_COMPLETED)
-            if closer in done:
-                getter.cancel()
-                return
-            message = getter.result()
-            if message is None:
-                await websocket.close(code=1013 if viewer.dropped else 1000)
-                return
-            if time.monotonic() - checked > RECHECK_S:  # logged out, disabled, password changed
-                checked = time.monotonic()
-                if not await asyncio.to_thread(still_logged_in, websocket):
-                    await websocket.close(code=4401)
-                    return
-            await websocket.send_text(message)
-    except (WebSocketDisconnect, RuntimeError):
-        return
+        await asyncio.wait(tasks, return_when=asyncio.FIRST_COMPLETED)
     finally:
-        closer.cancel()
+        for task in tasks:
+            task.cancel()
         runner.telemetry.leave(viewer)
 
 
