@@ -5,10 +5,12 @@ from __future__ import annotations
 
 import asyncio
 import json
+import os
 import re
 import socket
 import sqlite3
 import statistics
+import threading
 import time
 from collections.abc import Iterator
 from concurrent.futures import ThreadPoolExecutor
@@ -25,6 +27,7 @@ from sqlalchemy.orm import Session
 from viser import __version__ as viser_version
 
 from backend.app import create_app
+from backend.auth.service import CHECK_NICENESS, PasswordChecks, hash_password
 from backend.patients.schemas import RECORD_TEXT_PATTERN
 from backend.storage.database import make_engine
 from backend.storage.models import AuditEntry
@@ -345,6 +348,23 @@ def test_a_flood_of_logins_is_refused_with_retry_after_not_queued_without_end(
     refused = [r for r in answers if r.status_code == 503]
     assert 1 <= len(refused) <= 6 and all(r.headers["Retry-After"] == "1" for r in refused)
     assert {r.status_code for r in answers} == {401, 503}
+
+
+def test_password_checks_run_on_threads_nicer_than_the_server() -> None:
+    """Defect 5 (the flood beside a session): each bogus login costs ~0.3 s of a core, on
+    two cores; the checks run at a lower CPU priority, so the session's telemetry and stop
+    keep theirs."""
+    checks = PasswordChecks(workers=1, queue=0)
+    with checks.slot():
+        assert checks.verify(hash_password("a long enough password"), "a long enough password")
+        assert not checks.verify(hash_password("a long enough password"), "a guess")
+    threads = [t for t in threading.enumerate() if t.name.startswith("password-check")]
+    ours = os.getpriority(os.PRIO_PROCESS, threading.get_native_id())
+    assert threads
+    for thread in threads:
+        assert thread.native_id is not None
+        niceness = os.getpriority(os.PRIO_PROCESS, thread.native_id)
+        assert niceness == min(19, ours + CHECK_NICENESS), (thread.name, niceness)
 
 
 def _raw(base: str, head: str, timeout_s: float = 2.0) -> str:

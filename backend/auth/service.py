@@ -10,11 +10,14 @@ for a minute and then twice as long each time, at most 15 minutes.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
+import os
 import secrets
 import threading
 from collections import OrderedDict
 from collections.abc import Iterator
+from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timedelta
@@ -198,11 +201,23 @@ class LoginsBusyError(Exception):
     """More logins at once than the server checks passwords for; try again shortly."""
 
 
+CHECK_NICENESS = 10
+"""The password checks' threads run this much nicer than the server: a flood of logins
+takes only the CPU that the session's telemetry and stop leave."""
+
+
+def _yield_cpu() -> None:
+    # Linux: a thread's own niceness (setpriority(2) takes a thread id); elsewhere, as is.
+    with contextlib.suppress(OSError, AttributeError):
+        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), CHECK_NICENESS)
+
+
 class PasswordChecks:
     """At most ``workers`` argon2 checks of logins at once (each costs ~0.3 s of a core and
-    64 MiB), and at most ``queue`` more waiting; beyond that a login is refused at once
-    (:class:`LoginsBusyError`: 503 with ``Retry-After``) instead of piling up threads and memory
-    that the running session's server needs."""
+    64 MiB), on threads of their own at a lower CPU priority, and at most ``queue`` more
+    waiting; beyond that a login is refused at once (:class:`LoginsBusyError`: 503 with
+    ``Retry-After``) instead of piling up threads and memory that the running session's
+    server needs."""
 
     def __init__(self, workers: int, queue: int, wait_s: float = 10.0) -> None:
         self.capacity = workers + queue
@@ -210,6 +225,13 @@ class PasswordChecks:
         self._slots = threading.BoundedSemaphore(workers)
         self._inside = 0  # checking or waiting to
         self._lock = threading.Lock()
+        self._threads = ThreadPoolExecutor(
+            workers, thread_name_prefix="password-check", initializer=_yield_cpu
+        )
+
+    def verify(self, password_hash: str, password: str) -> bool:
+        """Whether ``password`` matches (in :meth:`slot`): on the checks' own threads."""
+        return self._threads.submit(_verify, password_hash, password).result()
 
     @contextmanager
     def slot(self) -> Iterator[None]:
@@ -263,11 +285,16 @@ def login(
         LoginsBusyError: too many logins at once (nothing counted).
     """
     with throttle.checks.slot():
-        return _login(db, username, password, attempts, throttle.unknown, now or utcnow())
+        return _login(db, username, password, attempts, throttle, now or utcnow())
 
 
 def _login(
-    db: Session, username: str, password: str, attempts: int, unknown: UnknownNames, now: datetime
+    db: Session,
+    username: str,
+    password: str,
+    attempts: int,
+    throttle: LoginThrottle,
+    now: datetime,
 ) -> Login:
     reserved = db.execute(
         update(User)
@@ -287,9 +314,9 @@ def _login(
     db.commit()
     if reserved is None:
         user = db.scalar(select(User).where(User.username == username))
-        _verify(_DUMMY_HASH, password)  # the same cost as a real check, whatever the reason
+        throttle.checks.verify(_DUMMY_HASH, password)  # a real check's cost, whatever the reason
         if user is None:
-            wait = unknown.reserve(username, attempts, now)
+            wait = throttle.unknown.reserve(username, attempts, now)
             _refuse(db, None, "unknown username" + (", throttled" if wait else ""))
             if wait is None:
                 raise AuthError("wrong username or password")
@@ -301,7 +328,7 @@ def _login(
     user_id, failures = reserved
     user = db.get_one(User, user_id)
     db.refresh(user)
-    if not _verify(user.password_hash, password) or not user.active:
+    if not throttle.checks.verify(user.password_hash, password) or not user.active:
         if failures >= attempts:
             user.locked_until = now + timedelta(seconds=lock_s(failures, attempts))
         _refuse(db, user, f"wrong password or disabled ({failures} in a row)")
