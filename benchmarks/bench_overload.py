@@ -44,6 +44,10 @@ from bench_telemetry import LoopWatch, Phase, Server, _watch, machine, server
 
 from backend.settings import Settings
 
+BURST_S = 2.0
+"""The reads' first seconds, when the rate limiter lets each client address's burst
+(60 requests) through at once."""
+
 
 @dataclass
 class Timed:
@@ -53,11 +57,14 @@ class Timed:
     """How late each request left its schedule (open-loop loads)."""
 
     codes: list[int] = field(default_factory=list)
+    sent_s: list[float] = field(default_factory=list)
+    """When each was sent, from the start of its load."""
 
-    def add(self, latency_s: float, status: int) -> None:
+    def add(self, latency_s: float, status: int, sent_s: float = 0.0) -> None:
         self.latencies_s.append(latency_s)
         self.codes.append(status)
         self.statuses[status] += 1
+        self.sent_s.append(sent_s)
 
     def row(self, name: str) -> str:
         if not self.latencies_s:
@@ -70,6 +77,9 @@ class Timed:
             f"p99 {np.percentile(ms[by_code == code], 99):.0f} ms)"
             for code, n in sorted(self.statuses.items())
         )
+        steady = (np.asarray(self.sent_s) >= BURST_S) & (by_code == 200)
+        if self.late_s and steady.any():  # past the address's burst, which the limiter allows
+            codes += f"; 200 sent after {BURST_S:g} s: p99 {np.percentile(ms[steady], 99):.0f} ms"
         late = (
             f"; sent late by p50 {np.percentile(self.late_s, 50) * 1e3:.0f} ms, max "
             f"{max(self.late_s) * 1e3:.0f} ms"
@@ -115,9 +125,9 @@ async def _reads(base: str, auth: dict[str, str], rate: float, seconds: float, o
             out.late_s.append(sent - scheduled)
             try:
                 r = await client.get(paths[k % 2])
-                out.add(time.perf_counter() - sent, r.status_code)
+                out.add(time.perf_counter() - sent, r.status_code, sent - start)
             except httpx.TransportError:
-                out.add(time.perf_counter() - sent, 0)
+                out.add(time.perf_counter() - sent, 0, sent - start)
 
         start = time.perf_counter()
         tasks = []
@@ -206,6 +216,7 @@ async def _phase(
         into.latencies_s += timed.latencies_s
         into.statuses += timed.statuses
         into.codes += timed.codes
+        into.sent_s += timed.sent_s
         into.late_s += timed.late_s
     return Overload(
         name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads, flood
