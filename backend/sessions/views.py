@@ -372,7 +372,9 @@ async def live(
                 # Logged out, disabled, password changed? Checked beside the stream, on
                 # threads and connections of the sessions' own: a flood cannot hold it up.
                 if check is not None and check.done():
-                    if not check.result():
+                    # A check the database could not answer leaves the stream open: the
+                    # person watching a glove must not lose sight of it to a busy database.
+                    if check.exception() is None and not check.result():
                         await websocket.close(code=4401)
                         return
                     check = None
