@@ -159,6 +159,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         )
         app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
         app.state.live_checks = ThreadPoolExecutor(2, thread_name_prefix="live-check")
+        hands.attach(engine, app.state.sessions, app.state.live_checks)
         try:
             yield
         finally:
@@ -217,7 +218,7 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         api.include_router(router)
     app.include_router(api)
 
-    hands = StationHands(app, views)
+    hands = StationHands(views)
     app.include_router(hand_view_router(views, hands.authorise, hands.shown_on), prefix=API_PREFIX)
 
     if (FRONTEND_DIST / "index.html").is_file():
