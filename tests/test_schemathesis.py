@@ -41,6 +41,7 @@ from schemathesis.specs.openapi.checks import (
 )
 
 from backend.app import API_PREFIX, create_app
+from backend.auth.service import LoginThrottle, UnknownNames
 from backend.settings import Settings
 from tests.api_helpers import PASSWORD, api_rig, prepare
 
@@ -117,7 +118,13 @@ class Fuzzed:
     snapshot: Path
 
     def restore(self) -> None:
+        # The server's memory, not its database: the sessions a scenario started (their
+        # stations would be busy in the next), the unknown names' failed logins.
+        self.app.state.sessions.shutdown()
+        throttle: LoginThrottle = self.app.state.login_throttle
+        self.app.state.login_throttle = LoginThrottle(UnknownNames(), throttle.checks)
         self.app.state.engine.dispose()
+        self.app.state.sessions.engine.dispose()
         with (
             closing(sqlite3.connect(self.snapshot)) as src,
             closing(sqlite3.connect(self.database)) as dst,
@@ -134,7 +141,9 @@ def fuzzed(
     role: str = request.param
     data_dir = tmp_path_factory.mktemp(f"fuzzed-{role}")
     database = data_dir / "pamdash.db"
-    settings, password, _ = prepare(f"sqlite:///{database}", data_dir)
+    # No rate limit (tests/test_hardening.py tests it): it answers by the wall clock, so
+    # a scenario replayed by Hypothesis would meet a different answer.
+    settings, password, _ = prepare(f"sqlite:///{database}", data_dir, rate_limit_per_s=0)
     app = create_app(settings)
     try:
         # schemathesis' ASGI client starts the app's lifespan, which then runs for every
@@ -214,6 +223,9 @@ STATEFUL = hypothesis.settings(
     database=None,
     deadline=None,
     suppress_health_check=list(hypothesis.HealthCheck),
+    # Not shrink and explain: on Python 3.11 explaining traces every line and ran past the
+    # suite's 5-minute timeout; a failure is reported as found, unshrunk.
+    phases=[hypothesis.Phase.explicit, hypothesis.Phase.reuse, hypothesis.Phase.generate],
 )
 """Scenarios of up to 8 calls chained by the links schemathesis infers from the schema
 (a patient created, then read, changed, booked, reported...), 30 of them per role."""
