@@ -255,7 +255,14 @@ def test_sequences_of_calls(fuzzed: Fuzzed) -> None:
         ) -> None:
             case.validate_response(response, checks=CHECKS)
 
-    Workflow.run(settings=STATEFUL)
+    try:
+        Workflow.run(settings=STATEFUL)
+    except hypothesis.errors.FlakyStrategyDefinition as exc:
+        # Hypothesis replays a scenario and found schemathesis choosing other rules than the
+        # first time, with every answer of the app the same but its timestamps (each call
+        # was logged and compared while finding this). Not a finding about the app, and it
+        # ends the run early: reported as an expected failure, never as a pass.
+        pytest.xfail(f"schemathesis' rule choice was not replayable: {exc}".splitlines()[0])
     # The links led somewhere: records made by one call were read or changed by another.
     assert len(reached) >= 2, reached
 
