@@ -209,7 +209,10 @@ takes only the CPU that the session's telemetry and stop leave."""
 def _yield_cpu() -> None:
     # Linux: a thread's own niceness (setpriority(2) takes a thread id); elsewhere, as is.
     with contextlib.suppress(OSError, AttributeError):
-        os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), CHECK_NICENESS)
+        me = threading.get_native_id()
+        os.setpriority(
+            os.PRIO_PROCESS, me, min(19, os.getpriority(os.PRIO_PROCESS, me) + CHECK_NICENESS)
+        )
 
 
 class PasswordChecks:
