@@ -51,20 +51,25 @@ BURST_S = 2.0
 
 @dataclass
 class Timed:
-    latencies_s: list[float] = field(default_factory=list)
-    statuses: Counter[int] = field(default_factory=Counter)
-    late_s: list[float] = field(default_factory=list)
-    """How late each request left its schedule (open-loop loads)."""
+    """Requests' latencies, status codes (0: no answer) and when each was sent, from the
+    start of its load."""
 
+    latencies_s: list[float] = field(default_factory=list)
     codes: list[int] = field(default_factory=list)
     sent_s: list[float] = field(default_factory=list)
-    """When each was sent, from the start of its load."""
+    late_s: list[float] = field(default_factory=list)
+    """How late each request left its schedule (open-loop loads)."""
 
     def add(self, latency_s: float, status: int, sent_s: float = 0.0) -> None:
         self.latencies_s.append(latency_s)
         self.codes.append(status)
-        self.statuses[status] += 1
         self.sent_s.append(sent_s)
+
+    def extend(self, other: Timed) -> None:
+        self.latencies_s += other.latencies_s
+        self.codes += other.codes
+        self.sent_s += other.sent_s
+        self.late_s += other.late_s
 
     def row(self, name: str) -> str:
         if not self.latencies_s:
@@ -75,7 +80,7 @@ class Timed:
         codes = ", ".join(
             f"{code or 'no answer'}×{n} (p50 {np.percentile(ms[by_code == code], 50):.0f}, "
             f"p99 {np.percentile(ms[by_code == code], 99):.0f} ms)"
-            for code, n in sorted(self.statuses.items())
+            for code, n in sorted(Counter(self.codes).items())
         )
         steady = (np.asarray(self.sent_s) >= BURST_S) & (by_code == 200)
         if self.late_s and steady.any():  # past the address's burst, which the limiter allows
@@ -212,12 +217,7 @@ async def _phase(
     stops = await stopping
     reads, flood = Timed(), Timed()
     for kind, timed in zip(kinds, await asyncio.gather(*loads), strict=True):
-        into = reads if kind == "reads" else flood
-        into.latencies_s += timed.latencies_s
-        into.statuses += timed.statuses
-        into.codes += timed.codes
-        into.sent_s += timed.sent_s
-        into.late_s += timed.late_s
+        (reads if kind == "reads" else flood).extend(timed)
     return Overload(
         name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads, flood
     )

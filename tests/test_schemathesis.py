@@ -118,9 +118,7 @@ class Fuzzed:
     snapshot: Path
 
     def restore(self) -> None:
-        # The server's memory, not its database: the sessions a scenario started (their
-        # stations would be busy in the next), the unknown names' failed logins.
-        self.app.state.sessions.shutdown()
+        # The server's memory, not its database: the unknown names' failed logins.
         throttle: LoginThrottle = self.app.state.login_throttle
         self.app.state.login_throttle = LoginThrottle(UnknownNames(), throttle.checks)
         self.app.state.engine.dispose()
