@@ -195,8 +195,9 @@ def live(
 ) -> dict[str, Any]:
     ctx = browser.new_context(viewport={"width": 1366, "height": 1000})
     ctx.add_init_script(PERF_INIT)
-    if not hand:
-        ctx.add_init_script("localStorage.setItem('pamdash.hand', 'hidden')")
+    # Chosen either way: unchosen, the console hides it where WebGL is drawn in software.
+    shown = "shown" if hand else "hidden"
+    ctx.add_init_script(f"localStorage.setItem('pamdash.hand', '{shown}')")
     page = ctx.new_page()
     page.goto(base + "/")
     page.get_by_label("Username").fill("bench.therapist")

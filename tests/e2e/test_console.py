@@ -43,6 +43,14 @@ def _start_passive(
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
 
 
+def show_hand(page: Page) -> None:
+    """Show the console's 3D hand: hidden at first here, where Chromium draws in software
+    (it would hold up the page for seconds), saying so."""
+    hand = page.get_by_role("region", name="3D hand")
+    expect(hand.get_by_test_id("hand-hidden")).to_contain_text("draws 3D in software")
+    hand.get_by_role("button", name="Show").click()
+
+
 def _drawn(page: Page) -> int:
     value = page.get_by_test_id("live-plots").get_attribute("data-drawn-sequence")
     return int(value or -1)
@@ -92,6 +100,7 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
             re.compile(r"^\d+\.\d\d°$")
         )
     expect(page.get_by_test_id("measured-index")).to_have_text(re.compile(r"^-?\d+\.\d°$"))
+    show_hand(page)
     expect(page.get_by_test_id("hand-frame")).to_have_attribute(
         "src", f"/api/v1/stations/{e2e_server.station_id}/view/"
     )

@@ -13,7 +13,7 @@ import re
 from playwright.sync_api import Page, expect
 
 from tests.e2e.conftest import SCREENSHOT_TIMEOUT_MS, E2EServer, log_in, screenshot
-from tests.e2e.test_console import _start_passive, assert_plots_move
+from tests.e2e.test_console import _start_passive, assert_plots_move, show_hand
 
 
 def _shot(page: Page, name: str) -> None:
@@ -29,6 +29,7 @@ def test_every_page_as_the_docs_show_it(page: Page, e2e_server: E2EServer) -> No
     # The patient's station by its number: another test may have added one listed first.
     _start_passive(page, e2e_server.patient_code, reps=2, station=e2e_server.station_id)
     assert_plots_move(page)
+    show_hand(page)
     expect(page.get_by_test_id("glove-indicator")).to_have_attribute(
         "data-level", re.compile("^(pressurised|vented)$")
     )

@@ -25,9 +25,36 @@ function forwardEscape(frame: HTMLIFrameElement): void {
   }
 }
 
-/** The station's 3D hand (viser, in its frame), shown or hidden as this browser last chose. */
+/**
+ * Whether this browser draws WebGL on a GPU. Without one (or with its driver blocked) it
+ * draws in software, and the 3D hand's frame, which shares this page's thread, then holds
+ * the page for seconds at a time: its stop button, its plots and the patient's
+ * instructions with it (8 s measured in headless Chromium on 2 cores).
+ */
+export function drawsOnGpu(): boolean {
+  const canvas = document.createElement("canvas");
+  const gl = canvas.getContext("webgl", { failIfMajorPerformanceCaveat: true });
+  if (gl === null) return false;
+  // Chromium's software WebGL (SwiftShader) passes the caveat test: read its name.
+  const info = gl.getExtension("WEBGL_debug_renderer_info");
+  const renderer = String(gl.getParameter(info ? info.UNMASKED_RENDERER_WEBGL : gl.RENDERER));
+  gl.getExtension("WEBGL_lose_context")?.loseContext();
+  return !SOFTWARE_RENDERERS.test(renderer);
+}
+
+/** The names software WebGL goes by: Chromium's, Mesa's, Windows'. */
+const SOFTWARE_RENDERERS = /swiftshader|llvmpipe|softpipe|software|basic render/i;
+
+/**
+ * The station's 3D hand (viser, in its frame), shown or hidden as this browser last chose;
+ * until it chooses, shown where the browser draws on a GPU and hidden where it does not.
+ */
 export function HandCard({ station }: { station: Station }) {
-  const [showHand, setShowHandState] = useState(() => localStorage.getItem(HAND_KEY) !== "hidden");
+  const [onGpu] = useState(drawsOnGpu);
+  const [showHand, setShowHandState] = useState(() => {
+    const chosen = localStorage.getItem(HAND_KEY);
+    return chosen === null ? onGpu : chosen !== "hidden";
+  });
   const setShowHand = (on: boolean) => {
     localStorage.setItem(HAND_KEY, on ? "shown" : "hidden");
     setShowHandState(on);
@@ -52,7 +79,11 @@ export function HandCard({ station }: { station: Station }) {
           />
         </>
       ) : (
-        <p class="muted small">Hidden (it draws in software on a machine without a GPU).</p>
+        <p class="muted small" data-testid="hand-hidden">
+          {onGpu
+            ? "Hidden."
+            : "Hidden: this browser draws 3D in software (no GPU), which would hold up this page, its stop button and the patient's instructions, for seconds at a time."}
+        </p>
       )}
     </section>
   );
