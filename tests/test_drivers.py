@@ -123,3 +123,38 @@ except PermissionError as exc:
         [sys.executable, "-c", script], capture_output=True, text=True, check=False
     )
     assert out.stdout == "the safety supervisor holds the only command issuer\n", out.stderr
+
+
+COMPILED_AFTER_CONNECT = """
+import numba
+import pamcore.plant as plant
+from hardware.config import SimulatedGloveConfig
+from hardware.drivers.simulated import SimulatedGlove
+
+def compiled():
+    return {n: len(d.signatures) for n, d in vars(plant).items()
+            if isinstance(d, numba.core.registry.CPUDispatcher)}
+
+glove = SimulatedGlove(SimulatedGloveConfig())
+glove.connect()
+after_connect = compiled()
+glove.read_frame()
+print(after_connect == compiled(), sum(after_connect.values()))
+"""
+
+
+def test_the_simulated_glove_compiles_its_twin_at_connect_not_in_the_first_period() -> None:
+    """The loop's first period read the twin first and compiled its kernels then: 4.4 s
+    late on a fresh install's cold cache, 0.7 s even loading them from the cache. In an
+    interpreter of its own (this one may have compiled them already): after ``connect``,
+    the first read compiles nothing more."""
+    done = subprocess.run(
+        [sys.executable, "-c", COMPILED_AFTER_CONNECT],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert done.returncode == 0, done.stderr
+    unchanged, kernels = done.stdout.split()
+    assert unchanged == "True" and int(kernels) >= 2, done.stdout  # plant_step, _measure

@@ -69,8 +69,14 @@ class SimulatedGlove(GloveDriver):
                 if self.config.plant is None
                 else PlantConfig.load(self.config.plant)
             )
+        patient = None if self.config.patient is None else self.config.patient.parameters()
+        # A spare twin steps once first: numba compiles (or loads from its cache) the
+        # twin's kernels here, not in the control loop's first period, which a cold cache
+        # (a fresh install) made seconds late.
+        spare = DigitalTwin(plant, self.config.seed, patient)
+        spare.step(np.zeros(N_FINGERS), np.zeros(N_FINGERS), MAX_STEP_S)
+        spare.measure()
         with self._lock:
-            patient = None if self.config.patient is None else self.config.patient.parameters()
             self._twin = DigitalTwin(plant, self.config.seed, patient)
             self._t0 = self._t_last = self.clock.now()
             self._cmd_a[:] = 0.0
