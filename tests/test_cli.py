@@ -2,14 +2,16 @@
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from backend.cli import main
 from backend.reports.exports import SAMPLE_COLUMNS, sample_csv_header
 from pamcore.metrics import oscillation_statistics
 from pamcore.parameters import FINGERS
@@ -18,13 +20,16 @@ TWIN = Path(__file__).resolve().parents[1] / "examples" / "plants" / "paper-twin
 
 
 def pamdash(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "backend.cli", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        check=False,
-    )
+    """``pamdash args`` through the console script's entry point (:func:`backend.cli.main`)
+    in this interpreter, its output captured: a fresh interpreter per call would import
+    the whole stack again, 3 s each. ``tests/test_package.py`` runs the installed script."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(list(args))
+        except SystemExit as exc:  # argparse's usage errors
+            code = exc.code if isinstance(exc.code, int) else 1
+    return subprocess.CompletedProcess(["pamdash", *args], code, out.getvalue(), err.getvalue())
 
 
 def test_tracking_json_has_the_documented_keys() -> None:
