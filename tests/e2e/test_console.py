@@ -47,7 +47,7 @@ def show_hand(page: Page) -> None:
     """Show the console's 3D hand: hidden at first here, where Chromium draws in software
     (it would hold up the page for seconds), saying so."""
     hand = page.get_by_role("region", name="3D hand")
-    expect(hand.get_by_test_id("hand-hidden")).to_contain_text("draws 3D in software")
+    expect(hand.get_by_test_id("hand-hidden")).to_contain_text("no GPU to draw 3D on")
     hand.get_by_role("button", name="Show").click()
 
 

@@ -82,7 +82,7 @@ export function HandCard({ station }: { station: Station }) {
         <p class="muted small" data-testid="hand-hidden">
           {onGpu
             ? "Hidden."
-            : "Hidden: this browser draws 3D in software (no GPU), which would hold up this page, its stop button and the patient's instructions, for seconds at a time."}
+            : "Hidden: this browser has no GPU to draw 3D on here, and drawing it in software would hold up this page, its stop button and the patient's instructions, for seconds at a time."}
         </p>
       )}
     </section>
