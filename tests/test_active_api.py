@@ -9,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 import httpx
+import pytest
 from sqlalchemy.orm import Session
 
 from backend.app import create_app
@@ -49,6 +50,7 @@ def _server(tmp_path: Path) -> tuple[str, Any, str, int]:
     return url, settings, password, station_id
 
 
+@pytest.mark.slow  # over 10 s: outside make test-fast
 def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
     tmp_path: Path,
 ) -> None:

@@ -73,6 +73,7 @@ def _count(
     return int(n or 0)
 
 
+@pytest.mark.slow  # over 10 s: outside make test-fast
 def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirmed(
     tmp_path: Path,
 ) -> None:
@@ -152,6 +153,7 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         assert patient["range_of_motion"]["id"] == confirmed["id"]  # still the confirmed one
 
 
+@pytest.mark.slow  # over 10 s: outside make test-fast
 @pytest.mark.realtime
 def test_an_assessments_telemetry_tells_the_patient_what_to_do_in_order(tmp_path: Path) -> None:
     """The instruction comes from the protocol running: flex, relax, extend, relax, each

@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from backend.reports.exports import SAMPLE_COLUMNS
 from pamcore.identification import identification_commands
@@ -20,6 +21,7 @@ from pamcore.identification import identification_commands
 ROOT = Path(__file__).resolve().parents[1]
 
 
+@pytest.mark.slow  # over 10 s: outside make test-fast
 def test_glove_identify_on_the_emulated_serial_glove_until_ctrl_c(tmp_path: Path) -> None:
     emulator = subprocess.Popen(
         [sys.executable, "-m", "backend.cli", "glove", "emulate", "--rate", "500"],
