@@ -13,7 +13,8 @@
   :func:`scipy.optimize.least_squares`:
 
   - the pressure path (valve, fill and vent time constants, dead band, rate limits) from
-    command to measured chamber pressure;
+    command to measured chamber pressure, as the sensor reads the pump's ripple (clipped at
+    0, correlated in time: :func:`_sensor_mean`, :func:`_whiten`);
   - the mechanics (the finger's flexion and extension stiffness and damping, the
     hysteresis torque and width) from measured pressure to measured angle;
   - the sensor noise and the pressure ripple from the residuals.
@@ -39,6 +40,7 @@ from typing import Any
 
 import numpy as np
 from scipy.optimize import least_squares
+from scipy.special import ndtr
 
 from pamcore.exceptions import PamcoreError, require_finite_in_range
 from pamcore.model import FloatArray
@@ -668,6 +670,35 @@ def _residual(
     return np.where(np.isfinite(r), r, 0.0)
 
 
+def _sensor_mean(chamber_kpa: list[FloatArray], ripple_kpa: float) -> list[FloatArray]:
+    """What a pressure sensor reads on average, per recording, on a chamber at
+    ``chamber_kpa`` under a Gaussian ripple of standard deviation σ = ``ripple_kpa`` that
+    it clips at 0: E[max(p + r, 0)] = p·Φ(p/σ) + σ·φ(p/σ).
+
+    A vented chamber reads σ/√(2π) on average (0.8 kPa at the rig's 2 kPa), not 0: fitted
+    against 0, the vents and the low pressures would pull the time constants off (the
+    valve's by −8 % on average over twins the fit was not told about, docs/plant.md).
+    """
+    if ripple_kpa <= 0.0:
+        return [np.maximum(p, 0.0) for p in chamber_kpa]
+    out = []
+    for p in chamber_kpa:
+        z = p / ripple_kpa
+        out.append(p * ndtr(z) + ripple_kpa * np.exp(-0.5 * z * z) / math.sqrt(2.0 * math.pi))
+    return out
+
+
+def _whiten(residual: FloatArray, lengths: Sequence[int], rho: float) -> FloatArray:
+    """``residual[k] − ρ·residual[k−1]`` within each recording (``lengths`` samples each).
+
+    The ripple is an Ornstein–Uhlenbeck process, so AR(1) at a fixed sampling interval with
+    ρ = exp(−dt/τ_r): prewhitened, least squares weighs each sample as the ripple's
+    likelihood does (generalised least squares) instead of the ripple's slow swings.
+    """
+    pieces = np.split(residual, np.cumsum(lengths)[:-1])
+    return np.concatenate([q[1:] - rho * q[:-1] for q in pieces])
+
+
 def _rms(r: FloatArray) -> float:
     return float(np.sqrt(np.mean(r * r))) if r.size else math.nan
 
@@ -798,9 +829,22 @@ def _fit_finger(
     row = pack_parameters(base)[i]
     none = np.zeros(0)
 
+    # The pressure residual as the sensor sees the ripple (the base's): against its mean
+    # reading, clipped at 0, and prewhitened, the ripple being correlated in time.
+    rho = math.exp(-dt / cfg.pressure_ripple_time_constant_s)
+
     def pressure_residual(rp: _Replay, x: FloatArray) -> FloatArray:
         sim_a, sim_b = rp.pressures(x, d, fit=True)
-        return np.concatenate([_residual(sim_a, d.pa, d, True), _residual(sim_b, d.pb, d, True)])
+        return np.concatenate(
+            [
+                _whiten(
+                    _residual(_sensor_mean(sim, cfg.pressure_ripple_kpa), meas, d, True),
+                    d.split,
+                    rho,
+                )
+                for sim, meas in ((sim_a, d.pa), (sim_b, d.pb))
+            ]
+        )
 
     def angle_residual(rp: _Replay, x: FloatArray) -> FloatArray:
         return _residual(rp.angles_from_pressure(x, d, fit=True), d.angle, d, True)

@@ -32,13 +32,14 @@ from pamcore.identification import (
     RECORDING_COLUMNS,
     Recording,
     RecordingError,
+    _sensor_mean,
     check_recording,
     identification_commands,
     plant_toml,
     read_recording,
 )
 from pamcore.parameters import CHAMBER_A_MAX_KPA, FINGERS, N_FINGERS
-from pamcore.plant import pack_parameters, replay_commands
+from pamcore.plant import DigitalTwin, pack_parameters, replay_commands
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import simulate
 from pamcore.tracking import trajectory_named
@@ -200,6 +201,22 @@ def test_fit_recovers_the_hidden_twins(cli_fit: tuple[PlantConfig, dict[str, Any
         assert r["holdout_pressure_rms_kpa"] < 2.5
         # Scaling every torque together is invisible: pressure_gain is not told apart.
         assert r["kept_from_base"]["pressure_gain"]["unique_fraction"] < 0.05
+
+
+def test_the_fit_expects_what_the_twins_sensor_reads_of_a_vented_chamber() -> None:
+    """The sensor clips the ripple at 0: a vented chamber of the paper twin reads
+    σ_r/√(2π) on average, as the fit's pressure residual expects, not 0."""
+    paper = PlantConfig.paper_twin()
+    twin = DigitalTwin(paper, 3)
+    vented = np.zeros(N_FINGERS)
+    readings = []
+    for _ in range(6000):  # 60 s at 10 ms: 1,200 ripple time constants
+        twin.step(vented, vented, 0.01)
+        readings.append(twin.measure()[1])
+    sigma = paper.fingers[0].pressure_ripple_kpa
+    (expected,) = _sensor_mean([np.zeros(1)], sigma)
+    assert expected[0] == pytest.approx(sigma / np.sqrt(2.0 * np.pi))
+    assert float(np.mean(readings)) == pytest.approx(expected[0], rel=0.05)
 
 
 def test_fitted_twin_predicts_a_held_out_passive_session(
