@@ -3,6 +3,11 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
+# pytest-xdist's worker processes for every test but those marked `alone`, which run one at
+# a time after them: beside other tests, the browser suite (Chromium draws the 3D hand in
+# software here) and the serial glove's emulator missed their deadlines (docs/performance.md).
+# PYTEST_WORKERS=0 runs everything in one process.
+PYTEST_WORKERS ?= auto
 
 .PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium screenshots
 
@@ -71,12 +76,14 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not alone"
+	$(BIN)/pytest -m alone
 
 # The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
 # (README); `make test` runs them all, with the linters and the frontend's checks.
 test-fast: $(VENV)/.installed-dev
-	$(BIN)/pytest -m "not e2e and not slow"
+	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not e2e and not slow and not alone"
+	$(BIN)/pytest -m "alone and not e2e and not slow"
 
 lint: $(VENV)/.installed-dev
 	$(BIN)/ruff check .

@@ -76,8 +76,8 @@ def database_url(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[str
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """The tiers a test's fixtures and place decide: ``postgres`` for a test on the
-    PostgreSQL server, ``e2e`` for the browser suite (``realtime`` and ``slow`` are
-    marked by hand, where the test is)."""
+    PostgreSQL server, ``e2e`` and ``alone`` for the browser suite (``realtime``, ``slow``
+    and the serial emulator's ``alone`` are marked by hand, where the test is)."""
     for item in items:
         callspec = getattr(item, "callspec", None)
         params = callspec.params.values() if callspec is not None else ()
@@ -88,6 +88,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.postgres)
         if "e2e" in item.path.relative_to(Path(__file__).parent).parts:
             item.add_marker(pytest.mark.e2e)
+            item.add_marker(pytest.mark.alone)  # Chromium draws the 3D hand in software here
 
 
 def pytest_sessionfinish() -> None:

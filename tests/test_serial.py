@@ -51,6 +51,10 @@ from hardware.protocol import (
 from pamcore.parameters import N_FINGERS
 from tests.hardware_helpers import supervised_command
 
+# The firmware emulator is a process of its own whose frames must come within 30 ms:
+# these run alone, after the rest (make test).
+pytestmark = pytest.mark.alone
+
 ROOT = Path(__file__).resolve().parents[1]
 READ_TIMEOUT_S = 0.1
 RIPPLE_TOLERANCE_KPA = 10.0

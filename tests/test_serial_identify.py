@@ -18,6 +18,10 @@ import pytest
 from backend.reports.exports import SAMPLE_COLUMNS
 from pamcore.identification import identification_commands
 
+# The firmware emulator is a process of its own whose frames must come within 30 ms:
+# these run alone, after the rest (make test).
+pytestmark = pytest.mark.alone
+
 ROOT = Path(__file__).resolve().parents[1]
 
 

@@ -22,7 +22,8 @@ from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
 from pamcore.trajectories import PassiveTrajectory
 
-pytestmark = pytest.mark.realtime
+# The emulator is a process of its own whose frames must come within 30 ms: run alone.
+pytestmark = [pytest.mark.realtime, pytest.mark.alone]
 
 PERIOD = 0.01
 SLACK_S = 0.05

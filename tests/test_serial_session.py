@@ -10,7 +10,8 @@ from pathlib import Path
 
 import pytest
 
-pytestmark = [pytest.mark.realtime, pytest.mark.slow]
+# The emulator is a process of its own whose frames must come within 30 ms: run alone.
+pytestmark = [pytest.mark.realtime, pytest.mark.slow, pytest.mark.alone]
 
 ROOT = Path(__file__).resolve().parents[1]
 
