@@ -316,6 +316,14 @@ class ActiveTrajectory(Trajectory):
         if self.pause is not None:
             self.pause()
 
+    def start(self) -> None:
+        """The loop's first tracking period (the loop calls this): the plan's clock starts
+        here, not when the plan was built. The loop process's warm-up comes in between, and
+        on a cold compile cache (a new install) it takes seconds: counted, they used up the
+        patient's wait for the first repetition, and the glove started it."""
+        self._t0 = self.clock.now()
+        self.resumed()
+
     def resumed(self) -> None:
         """The session goes on after a pause (the loop calls this in its first period after
         one): what the EMG sent meanwhile is dropped, and the repetition under way, if any,

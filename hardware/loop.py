@@ -336,6 +336,8 @@ class ControlLoop(PeriodicLoop):
         self._active = trajectory if isinstance(trajectory, ActiveTrajectory) else None
         self._last_desired = np.zeros(N_FINGERS)
         self._was_paused = False
+        self._tracking = False
+        """Whether a tracking period has run (an active plan's clock starts at the first)."""
 
     def _finished(self) -> bool:
         return self._active is not None and self._active.finished
@@ -387,8 +389,11 @@ class ControlLoop(PeriodicLoop):
             self._was_paused = True
             return self._tick_identifying(k, t_s, late_s)
         active = self._active
-        if active is not None and self._was_paused:
+        if active is not None and not self._tracking:
+            active.start()
+        elif active is not None and self._was_paused:
             active.resumed()
+        self._tracking = True
         self._was_paused = False
         self._trajectory_k = k - self._held_periods
         desired, desired_vel, desired_acc = self._desired(self._trajectory_k)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from hardware.active import min_jerk
 from hardware.clock import VirtualClock
@@ -115,3 +116,18 @@ def test_moving_with_the_glove_never_counts_as_pushing_against_it() -> None:
         events = rig.supervisor.events.subscribe(1000)
         rig.run(40.0)
         assert not [e for e in events.drain() if e.alarm.value == "patient_resists"], capacity
+
+
+def test_the_patients_first_wait_starts_with_the_loop_not_when_the_plan_was_built() -> None:
+    # Between building the plan and the loop's first period, the loop process warms up:
+    # seconds on a cold compile cache. The patient still gets the whole wait to start.
+    firsts = []
+    for warm_up_s in (0.0, 20.0):
+        clock = VirtualClock()
+        rig = active_rig(patient_glove(clock, 0.04), active_spec(repetitions=1))
+        clock.advance(warm_up_s)
+        reps = repetitions(rig.run(30.0))
+        assert len(reps) == 1 and rig.supervisor.state == "ok"
+        firsts.append(reps[0])
+    assert [r.initiated_by for r in firsts] == ["patient", "patient"]
+    assert firsts[1].t_s == pytest.approx(firsts[0].t_s, abs=0.05)

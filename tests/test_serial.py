@@ -52,7 +52,7 @@ from pamcore.parameters import N_FINGERS
 from tests.hardware_helpers import supervised_command
 
 # The firmware emulator is a process of its own whose frames must come within 30 ms:
-# these run alone, after the rest (make test).
+# these run alone, after the rest (make test-fast).
 pytestmark = pytest.mark.alone
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -19,7 +19,7 @@ from backend.reports.exports import SAMPLE_COLUMNS
 from pamcore.identification import identification_commands
 
 # The firmware emulator is a process of its own whose frames must come within 30 ms:
-# these run alone, after the rest (make test).
+# these run alone, after the rest (make test-fast).
 pytestmark = pytest.mark.alone
 
 ROOT = Path(__file__).resolve().parents[1]
