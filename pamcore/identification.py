@@ -676,8 +676,9 @@ def _sensor_mean(chamber_kpa: list[FloatArray], ripple_kpa: float) -> list[Float
     it clips at 0: E[max(p + r, 0)] = p·Φ(p/σ) + σ·φ(p/σ).
 
     A vented chamber reads σ/√(2π) on average (0.8 kPa at the rig's 2 kPa), not 0: fitted
-    against 0, the vents and the low pressures would pull the time constants off (the
-    valve's by −8 % on average over twins the fit was not told about, docs/plant.md).
+    against 0, the vents and the low pressures pull the time constants off. With this and
+    :func:`_whiten`, the valve's mean error over twins the fit was not told about went from
+    −7.7 % to −2.0 % (docs/plant.md).
     """
     if ripple_kpa <= 0.0:
         return [np.maximum(p, 0.0) for p in chamber_kpa]
