@@ -11,7 +11,13 @@ comes from this::
         [--family N]
 
 ``--family N`` runs pamdash's controller instead on N hands of the robustness family
-(``pamcore.robustness.varied_plant``, seed 0), through the supervisor.
+(``pamcore.robustness.varied_plant``, seed 0), through the supervisor. ``--active`` runs
+active sessions instead (2 repetitions to 1 rad, 2 s movements, 0.5 s holds, as
+``tests/test_active_api.py``) on simulated patients of several voluntary strengths, three
+noise seeds each, and prints the largest 1.5 s RMS above 1 Hz of the tracking error as
+the supervisor watches it (a finger the plan vents not watched, one the glove may not
+pull back at most 0.05 rad ahead: ``SafetySupervisor.check_frame``) and of the raw error,
+with whether the raw error alone would trip the detector.
 """
 
 from __future__ import annotations
@@ -21,12 +27,19 @@ import platform
 import time
 
 import numpy as np
+from tqdm import tqdm
 
+from hardware.active import ActiveSpec
+from hardware.clock import VirtualClock
+from hardware.config import SimulatedGloveConfig, SimulatedPatientConfig
+from hardware.drivers.simulated import SimulatedGlove
+from hardware.loop import LoopSample
 from hardware.oscillation import OscillationDetector
-from hardware.safety import SafetyLimits
-from hardware.supervised import run_supervised
+from hardware.safety import UNPULLED_LEAD_RAD, SafetyLimits
+from hardware.supervised import active_virtual_rig, run_supervised
 from pamcore.model import FloatArray
 from pamcore.parameters import FINGERS, N_FINGERS
+from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.robustness import varied_plant
 from pamcore.simulation import TrackingRun
@@ -47,19 +60,74 @@ def largest_window_rms(run: TrackingRun, dt_s: float) -> tuple[FloatArray, Float
     finger for the tracking error ``(5,)`` rad, and per chamber ``(5, 2)`` kPa, a chamber
     watched only while it was driven (its last command above zero), as the supervisor
     watches it."""
-    detector = OscillationDetector(np.full(3 * N_FINGERS, 1e300), dt_s)  # out of reach
     error = run.desired_rad - run.measured_rad
     last = np.vstack([np.zeros((1, N_FINGERS, 2)), run.pressure_cmd_kpa[:-1]])
     pressure = np.where(last > 0.0, run.pressure_kpa, np.nan)
-    largest = np.zeros(3 * N_FINGERS)
-    x = np.empty(3 * N_FINGERS)
-    for k in range(error.shape[0]):
-        x[:N_FINGERS] = error[k]
-        x[N_FINGERS : 2 * N_FINGERS] = pressure[k, :, 0]
-        x[2 * N_FINGERS :] = pressure[k, :, 1]
-        detector.update(x)
-        np.maximum(largest, detector.rms, out=largest)
+    x = np.concatenate([error, pressure[:, :, 0], pressure[:, :, 1]], axis=1)
+    largest = largest_rms(x, dt_s)
     return largest[:N_FINGERS], largest[N_FINGERS:].reshape(2, N_FINGERS).T
+
+
+def largest_rms(x: FloatArray, dt_s: float) -> FloatArray:
+    """The largest 1.5 s RMS above 1 Hz the supervisor's detector sees on each column of
+    ``x`` ``(n, channels)`` (NaN: not watched then)."""
+    detector = OscillationDetector(np.full(x.shape[1], 1e300), dt_s)  # out of reach
+    largest = np.zeros(x.shape[1])
+    for row in x:
+        detector.update(np.ascontiguousarray(row))
+        np.maximum(largest, detector.rms, out=largest)
+    return largest
+
+
+def trips(x: FloatArray, threshold: float, dt_s: float) -> bool:
+    """Whether the detector at ``threshold`` trips on any column of ``x`` ``(n, channels)``."""
+    detector = OscillationDetector(np.full(x.shape[1], threshold), dt_s)
+    return any(detector.update(np.ascontiguousarray(row)) for row in x)
+
+
+def watched_error(samples: list[LoopSample]) -> tuple[FloatArray, FloatArray]:
+    """An active session's tracking error ``(n, 5)``, raw and as the supervisor watches it.
+    The plan's ceilings are read from each sample: assistance 0 is a finger the plan vents;
+    outside the release chamber B is forbidden (the grasp, the wait)."""
+    raw = np.array([s.error_rad for s in samples])
+    vented = np.array([s.assistance == 0.0 for s in samples])
+    unpulled = np.array([s.active is not None and s.active.phase != "releasing" for s in samples])
+    watched = np.where(unpulled[:, None], np.maximum(raw, -UNPULLED_LEAD_RAD), raw)
+    return raw, np.where(vented, np.nan, watched)
+
+
+def active(capacities: list[float], seeds: int) -> None:
+    """Active sessions on patients of ``capacities`` N·m, ``seeds`` noise seeds each."""
+    threshold = SafetyLimits().oscillation_error_rad
+    print(
+        f"{platform.node()}, {time.strftime('%Y-%m-%d')}: active sessions (2 repetitions to "
+        f"1 rad, 2 s movements, 0.5 s holds), pamdash's controller, supervised; "
+        f"threshold {threshold:g} rad"
+    )
+    model = pam_model(PlantConfig.paper_twin())
+    rows = []
+    for capacity in tqdm(capacities, desc="patients", unit="patient"):
+        for seed in range(seeds):
+            patient = SimulatedPatientConfig(
+                flexion_capacity_n_m=capacity, fatigue_time_constant_s=1e5
+            )
+            clock = VirtualClock()
+            glove = SimulatedGlove(SimulatedGloveConfig(patient=patient, seed=seed), clock)
+            spec = ActiveSpec.on_model(
+                model, np.ones(N_FINGERS), 2, movement_s=2.0, hold_s=0.5, start_after_s=3.0
+            )
+            rig = active_virtual_rig(glove, spec)
+            samples = rig.run(12.0)
+            raw, watched = watched_error(samples)
+            latched = [e.message for e in rig.supervisor.history if e.latched]
+            seen, unclipped = largest_rms(watched, 0.01).max(), largest_rms(raw, 0.01).max()
+            rows.append(
+                f"  {capacity:4.2f} N·m seed {seed}: lead {-np.nanmin(raw):.2f} rad; watched "
+                f"{seen:.4f} rad, raw {unclipped:.4f} rad (raw alone trips: "
+                f"{'yes' if trips(raw, threshold, 0.01) else 'no'}); "
+                f"latched: {latched[0] if latched else 'none'}"
+            )
+    print("\n".join(rows))
 
 
 def family(hands: int, duration_s: float) -> None:
@@ -97,7 +165,11 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=500.0, help="simulated s")
     parser.add_argument("--controller", action="append", choices=list(RUNS), default=None)
     parser.add_argument("--family", type=int, default=0, help="hands of the robustness family")
+    parser.add_argument("--active", action="store_true", help="active sessions instead")
     args = parser.parse_args()
+    if args.active:
+        active([0.0, 0.03, 0.05, 0.08, 0.1, 0.15, 0.2], 3)
+        return
     if args.family > 0:
         family(args.family, args.duration)
         return

@@ -46,7 +46,7 @@ import contextlib
 import logging
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
@@ -54,13 +54,21 @@ from hardware.clock import Clock
 from hardware.emg import EmgSourceSpec, LslEmgSource
 from hardware.errors import HardwareError
 from hardware.safety import Alarm
-from pamcore.assistance import AssistanceLaw, YieldRule, resistance_rad, shortfall
+from pamcore.assistance import (
+    AssistanceLaw,
+    YieldRule,
+    full_assistance_kpa,
+    resistance_rad,
+    shortfall,
+)
 from pamcore.calibration import calibrate_finger_load
+from pamcore.controllers import ControllerSetup
 from pamcore.emg import EmgIntent
 from pamcore.exceptions import ParameterError, require_finite_in_range
 from pamcore.model import FloatArray, PamModel
 from pamcore.parameters import FINGERS, N_FINGERS
-from pamcore.trajectories import Evaluation, Trajectory
+from pamcore.tracking import desired_samples
+from pamcore.trajectories import Evaluation, PassiveTrajectory, Trajectory
 
 log = logging.getLogger(__name__)
 
@@ -112,6 +120,43 @@ class ActiveSpec:
         full = np.asarray(self.full_kpa if self.full_kpa is not None else np.zeros(0))
         if full.shape != (N_FINGERS,) or not np.all(np.isfinite(full)) or np.any(full < 0):
             raise ParameterError("full_kpa", f"needs {N_FINGERS} finite pressures >= 0, kPa")
+
+    @classmethod
+    def on_model(
+        cls, model: PamModel, target_rad: FloatArray, repetitions: int, **kw: Any
+    ) -> ActiveSpec:
+        """A plan whose full assistance, and whose rule for a patient pushing back, come
+        from ``model``, the glove's static model (the controller's own)."""
+        target = np.asarray(target_rad, dtype=np.float64)
+        return cls(
+            target,
+            repetitions,
+            full_kpa=full_assistance_kpa(model, target),
+            model=model,
+            **kw,
+        )
+
+    def controller_setup(
+        self,
+        model: PamModel,
+        flexion_rad: FloatArray,
+        extension_rad: FloatArray,
+        nodes: int = 10,
+        seed: int = 0,
+    ) -> tuple[ControllerSetup, PassiveTrajectory]:
+        """The tracking controller's set-up for this plan, and the trajectory its RBF
+        centres are placed on: they cover the movement, as a passive session's to the
+        target would."""
+        centres = PassiveTrajectory(peak_rad=self.target_rad, period_s=2.0 * self.movement_s + 1.0)
+        setup = ControllerSetup(
+            model,
+            desired_samples(centres, 0.01),
+            nodes=nodes,
+            seed=seed,
+            flexion_rad=flexion_rad,
+            extension_rad=extension_rad,
+        )
+        return setup, centres
 
     @property
     def trained(self) -> np.ndarray:

@@ -401,7 +401,8 @@ class ControlLoop(PeriodicLoop):
         frame = self._read(t_s, desired, late_s)
         if isinstance(frame, LoopSample):
             return frame
-        sup.check_frame(frame, desired)
+        ceilings = None if active is None else (active.limit_a_kpa, active.limit_b_kpa)
+        sup.check_frame(frame, desired, ceilings)
         angles = np.ascontiguousarray(frame.angles_rad, dtype=np.float64)
         finite = np.where(np.isfinite(angles), angles, 0.0)  # a dropout trips the supervisor
         if not self._have_previous:

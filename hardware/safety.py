@@ -50,6 +50,11 @@ PUSH_PRESSURE_DROP_KPA = 5.0
 the finger go (venting), and one more than twice this below its command is still filling:
 neither is holding the finger, so no ``patient_push`` (the pump's ripple, about 2 kPa, and
 a ramp's lag of a few kPa stay inside)."""
+UNPULLED_LEAD_RAD = 0.05
+"""How far ahead of its setpoint a finger the plan forbids the glove to pull back counts,
+in the oscillation detector's error (:meth:`SafetySupervisor.check_frame`): more than the
+±0.042 rad a sine needs to reach the 0.03 rad RMS that trips, so ringing at the threshold
+passes whole, and ten times the flex sensors' noise."""
 HOLD_RELEASE_BAND_RAD = 0.02
 """A hold at an edge ends only with the finger this far back inside (four times the flex
 sensor's noise), so that noise about the edge does not release and re-engage it."""
@@ -675,10 +680,27 @@ class SafetySupervisor:
                     f"{self._missed_in_row} control deadlines missed in a row",
                 )
 
-    def check_frame(self, frame: SensorFrame, desired_rad: FloatArray | None = None) -> bool:
+    def check_frame(
+        self,
+        frame: SensorFrame,
+        desired_rad: FloatArray | None = None,
+        plan_ceilings_kpa: tuple[FloatArray, FloatArray] | None = None,
+    ) -> bool:
         """Plausibility of one frame, and of the tracking that led to it (``oscillation``,
         given ``desired_rad`` ``(5,)``, the period's setpoint); a failure trips. Returns
         whether all is well.
+
+        ``plan_ceilings_kpa`` are the most the plan lets the controller command of
+        chambers A and B this period, ``(5,)`` each (active training's assist-as-needed;
+        ``None``: no ceiling). Where the plan vents a finger (both zero) no loop runs
+        through the glove and its error is not watched, as a vented chamber's pressure is
+        not: its channel starts over, at rest, once the plan drives it again. Where it
+        forbids chamber B (the grasp: the glove never pulls against the patient), a
+        patient closing faster than the setpoint leaves an error the glove cannot act on,
+        as large as the movement (0.8 rad on the twin) and as slow, whose swing the
+        high-pass lets through in part: that finger counts as at most
+        :data:`UNPULLED_LEAD_RAD` ahead. An error behind the setpoint, which the glove
+        acts on, is watched whole.
 
         Its per-finger checks are compiled (numba), as are :meth:`command`'s caps, rise
         limit and holds: both run every period, up to 1 kHz.
@@ -701,13 +723,17 @@ class SafetySupervisor:
             self._check_fingers(angles, pressures, prev if new else None, frame, now)
             self._setpoint = None if desired_rad is None else np.asarray(desired_rad, np.float64)
             if new and not self.faulted:
-                self._check_oscillation(angles, pressures, desired_rad)
+                self._check_oscillation(angles, pressures, desired_rad, plan_ceilings_kpa)
             if new:
                 self._prev = frame
             return not self.faulted
 
     def _check_oscillation(
-        self, angles: FloatArray, pressures: FloatArray, desired_rad: FloatArray | None
+        self,
+        angles: FloatArray,
+        pressures: FloatArray,
+        desired_rad: FloatArray | None,
+        plan_ceilings_kpa: tuple[FloatArray, FloatArray] | None,
     ) -> None:
         """Feed the detector one sample: each finger's error (when the setpoint is known)
         and each driven chamber's pressure; trip on the first channel that oscillates.
@@ -719,7 +745,13 @@ class SafetySupervisor:
         if desired_rad is None:
             w[:N_FINGERS] = np.nan
         else:
-            np.subtract(desired_rad, angles, out=w[:N_FINGERS])
+            error = w[:N_FINGERS]
+            np.subtract(desired_rad, angles, out=error)
+            if plan_ceilings_kpa is not None:
+                ceiling_a, ceiling_b = plan_ceilings_kpa
+                unpulled = np.asarray(ceiling_b) <= 0.0
+                error[:] = np.where(unpulled, np.maximum(error, -UNPULLED_LEAD_RAD), error)
+                error[unpulled & (np.asarray(ceiling_a) <= 0.0)] = np.nan
         w[N_FINGERS : 2 * N_FINGERS] = np.where(self._last_a > 0.0, pressures[:, 0], np.nan)
         w[2 * N_FINGERS :] = np.where(self._last_b > 0.0, pressures[:, 1], np.nan)
         if not self._oscillation.update(w):

@@ -21,15 +21,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from hardware.active import ActiveSpec, ActiveTrajectory
 from hardware.broadcast import Subscription
 from hardware.clock import VirtualClock
 from hardware.config import FaultSpec, SimulatedGloveConfig
 from hardware.drivers.simulated import SimulatedGlove
+from hardware.emg import LslEmgSource
 from hardware.loop import ControlLoop, LoopSample
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
-from pamcore.controllers import Controller
+from pamcore.controllers import Controller, make_controller
 from pamcore.exceptions import ParameterError
-from pamcore.parameters import N_FINGERS
+from pamcore.parameters import N_FINGERS, table2_arrays
+from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.simulation import MAX_STEPS, TrackingRun
 from pamcore.tracking import TrackingExperiment
@@ -69,6 +72,51 @@ def virtual_rig(
     supervisor = SafetySupervisor(glove, limits, clock, period_s)
     loop = ControlLoop(glove, controller, trajectory, supervisor, period_s, clock)
     return VirtualRig(clock, glove, supervisor, loop)
+
+
+def run_collecting(loop: ControlLoop, seconds: float) -> list[LoopSample]:
+    """Run ``loop`` in this thread for ``seconds`` of its time; every sample it made."""
+    sub = loop.samples.subscribe(10_000_000)
+    loop.run(seconds)
+    loop.samples.unsubscribe(sub)
+    return sub.drain()
+
+
+@dataclass
+class ActiveRig:
+    """An active session's loop on a virtual clock (:func:`active_virtual_rig`)."""
+
+    glove: SimulatedGlove
+    supervisor: SafetySupervisor
+    loop: ControlLoop
+    trajectory: ActiveTrajectory
+    limits: SafetyLimits
+
+    def run(self, seconds: float) -> list[LoopSample]:
+        return run_collecting(self.loop, seconds)
+
+
+def active_virtual_rig(
+    glove: SimulatedGlove,
+    spec: ActiveSpec,
+    emg: LslEmgSource | None = None,
+    controller: str = "pamdash",
+) -> ActiveRig:
+    """The loop an active session's process builds (``backend.sessions.active``), around
+    ``glove`` (connected here; on a :class:`~hardware.clock.VirtualClock` it runs as fast
+    as the CPU goes), with Table 2's range and the paper twin's model for the controller."""
+    clock = glove.clock
+    glove.connect()
+    flexion, extension = table2_arrays()
+    limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
+    supervisor = SafetySupervisor(glove, limits, clock, 0.01)
+    trajectory = ActiveTrajectory(spec, clock, emg, notify=supervisor.notify)
+    setup, _ = spec.controller_setup(pam_model(PlantConfig.paper_twin()), flexion, extension)
+    loop = ControlLoop(
+        glove, make_controller(controller, setup), trajectory, supervisor, 0.01, clock
+    )
+    trajectory.pause = loop.pause
+    return ActiveRig(glove, supervisor, loop, trajectory, limits)
 
 
 class _Recorder(Subscription[LoopSample]):

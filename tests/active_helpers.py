@@ -3,29 +3,20 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from hardware.active import ActiveSpec, ActiveTrajectory
+from hardware.active import ActiveSpec
 from hardware.clock import Clock
 from hardware.config import SimulatedGloveConfig, SimulatedPatientConfig
 from hardware.driver import SensorFrame
 from hardware.drivers.simulated import SimulatedGlove
-from hardware.emg import LslEmgSource
-from hardware.loop import ControlLoop, LoopSample
-from hardware.safety import SafetyLimits, SafetySupervisor
-from pamcore.assistance import full_assistance_kpa
-from pamcore.controllers import ControllerSetup, make_controller
+from hardware.loop import LoopSample
 from pamcore.model import FloatArray
-from pamcore.parameters import table2_arrays
 from pamcore.patient import PatientParameters
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
-from pamcore.tracking import desired_samples
-from pamcore.trajectories import PassiveTrajectory
-from tests.hardware_helpers import run_collecting
 
 NO_FATIGUE_S = 1e5
 Triple = tuple[float, float, float]
@@ -66,61 +57,19 @@ class ResistingPatientGlove(SimulatedGlove):
         super().instruct(-cue if self.elapsed_s() >= self.after_s else cue)
 
 
-def patient_glove(clock: Clock, capacity_n_m: float) -> SimulatedGlove:
+def patient_glove(clock: Clock, capacity_n_m: float, seed: int = 0) -> SimulatedGlove:
     patient = SimulatedPatientConfig(
         flexion_capacity_n_m=capacity_n_m, fatigue_time_constant_s=NO_FATIGUE_S
     )
-    return SimulatedGlove(SimulatedGloveConfig(patient=patient), clock)
+    return SimulatedGlove(SimulatedGloveConfig(patient=patient, seed=seed), clock)
 
 
 def active_spec(target_rad: float = 1.0, repetitions: int = 10, **kw: Any) -> ActiveSpec:
-    target = np.full(5, target_rad)
     kw.setdefault("movement_s", 3.0)
     kw.setdefault("hold_s", 1.0)
     kw.setdefault("start_after_s", 3.0)
     model = pam_model(PlantConfig.paper_twin())
-    return ActiveSpec(
-        target, repetitions, full_kpa=full_assistance_kpa(model, target), model=model, **kw
-    )
-
-
-@dataclass
-class ActiveRig:
-    glove: SimulatedGlove
-    supervisor: SafetySupervisor
-    loop: ControlLoop
-    trajectory: ActiveTrajectory
-    limits: SafetyLimits
-
-    def run(self, seconds: float) -> list[LoopSample]:
-        return run_collecting(self.loop, seconds)
-
-
-def active_rig(
-    glove: SimulatedGlove,
-    spec: ActiveSpec,
-    emg: LslEmgSource | None = None,
-    controller: str = "pamdash",
-) -> ActiveRig:
-    """The loop a session's process builds for active mode, around ``glove``."""
-    clock = glove.clock
-    glove.connect()
-    flexion, extension = table2_arrays()
-    limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
-    supervisor = SafetySupervisor(glove, limits, clock, 0.01)
-    trajectory = ActiveTrajectory(spec, clock, emg, notify=supervisor.notify)
-    centres = PassiveTrajectory(peak_rad=spec.target_rad, period_s=2 * spec.movement_s + 1)
-    setup = ControllerSetup(
-        pam_model(PlantConfig.paper_twin()),
-        desired_samples(centres, 0.01),
-        flexion_rad=flexion,
-        extension_rad=extension,
-    )
-    loop = ControlLoop(
-        glove, make_controller(controller, setup), trajectory, supervisor, 0.01, clock
-    )
-    trajectory.pause = loop.pause
-    return ActiveRig(glove, supervisor, loop, trajectory, limits)
+    return ActiveSpec.on_model(model, np.full(5, target_rad), repetitions, **kw)
 
 
 def repetitions(samples: list[LoopSample]) -> list[Any]:

@@ -13,7 +13,7 @@ from hardware.driver import SupervisedCommand
 from hardware.drivers.simulated import SimulatedGlove
 from hardware.loop import ControlLoop, LoopSample
 from hardware.safety import SafetyLimits, SafetySupervisor
-from hardware.supervised import virtual_rig
+from hardware.supervised import run_collecting, virtual_rig
 from pamcore.controllers import ControllerSetup, make_controller
 from pamcore.parameters import N_FINGERS
 from pamcore.plant import pam_model
@@ -48,14 +48,6 @@ class Rig:
 
     def run(self, seconds: float) -> list[LoopSample]:
         return run_collecting(self.loop, seconds)
-
-
-def run_collecting(loop: ControlLoop, seconds: float) -> list[LoopSample]:
-    """Run ``loop`` in this thread for ``seconds`` of its time; every sample it made."""
-    sub = loop.samples.subscribe(10_000_000)
-    loop.run(seconds)
-    loop.samples.unsubscribe(sub)
-    return sub.drain()
 
 
 def make_rig(

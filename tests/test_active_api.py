@@ -55,8 +55,7 @@ def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
     tmp_path: Path,
 ) -> None:
     url, settings, password, station_id = _server(tmp_path)
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         admin = s.token("admin", password)
         patient = {"flexion_capacity_n_m": 0.05, "fatigue_time_constant_s": 100000.0}
         r = s.http.patch(
@@ -89,7 +88,6 @@ def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
         assert pdf.status_code == 200 and pdf.content.startswith(b"%PDF")
         progress = s.http.get(f"/api/v1/patients/{s.patient_id}/report.pdf", headers=s.auth)
         assert progress.status_code == 200, progress.text
-        s.http.close()
     engine = make_engine(url)
     with Session(engine) as db:
         run_row = db.get(SessionRun, run_id)
@@ -122,8 +120,7 @@ def test_bad_active_parameters_are_named_and_nothing_is_stored(tmp_path: Path) -
             ["parameters", "emg", "offset_ratio"],
         ),
     ]
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         for params, loc in cases:
             r = _start(s, **params)
             assert r.status_code == 422, (params, r.text)
@@ -131,14 +128,12 @@ def test_bad_active_parameters_are_named_and_nothing_is_stored(tmp_path: Path) -
             assert detail["loc"][1:] == loc, (params, detail)
             assert detail["msg"]
         assert s.get("/api/v1/sessions") == []  # not even a failed start: nothing stored
-        s.http.close()
 
 
 def test_an_emg_stream_that_stops_pauses_the_session_named(tmp_path: Path) -> None:
     _url, settings, password, station_id = _server(tmp_path)
     player = EmgPlayer(30.0, stop_at_s=5.0)
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         player.start()
         r = _start(s, intent="emg", emg={"name": player.name}, start_after_s=60.0)
         assert r.status_code == 201, r.text
@@ -149,5 +144,4 @@ def test_an_emg_stream_that_stops_pauses_the_session_named(tmp_path: Path) -> No
         assert any(e["alarm"] == "source_pause" and "EMG" in e["message"] for e in events)
         r = s.http.post(f"/api/v1/sessions/{run_id}/stop", headers=s.auth, json={})
         assert r.status_code == 200, r.text
-        s.http.close()
     player.stop()

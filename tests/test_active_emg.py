@@ -10,7 +10,8 @@ import pytest
 from hardware.clock import MonotonicClock
 from hardware.emg import EmgSourceSpec, EmgStreamError, LslEmgSource, find_emg_stream
 from hardware.loop import LoopSample
-from tests.active_helpers import EmgPlayer, active_rig, active_spec, patient_glove
+from hardware.supervised import active_virtual_rig
+from tests.active_helpers import EmgPlayer, active_spec, patient_glove
 
 
 def _phase_times(samples: list[LoopSample], t0: float) -> list[tuple[str, float]]:
@@ -41,7 +42,7 @@ def test_emg_bursts_start_and_release_the_grasp_and_noise_does_not() -> None:
     )
     emg = LslEmgSource(spec.emg)  # type: ignore[arg-type]
     clock = MonotonicClock()
-    rig = active_rig(patient_glove(clock, 0.0), spec, emg)
+    rig = active_virtual_rig(patient_glove(clock, 0.0), spec, emg)
     sub = rig.loop.samples.subscribe(100_000)
     rig.loop.start()  # warmed up and running before the patient's EMG begins
     player.start()
@@ -70,7 +71,7 @@ def test_a_stream_that_stops_pauses_the_session_vented_and_named() -> None:
     player = EmgPlayer(8.0, stop_at_s=4.0)
     spec = active_spec(repetitions=2, intent="emg", emg=EmgSourceSpec(name=player.name))
     emg = LslEmgSource(spec.emg)  # type: ignore[arg-type]
-    rig = active_rig(patient_glove(MonotonicClock(), 0.0), spec, emg)
+    rig = active_virtual_rig(patient_glove(MonotonicClock(), 0.0), spec, emg)
     events = rig.supervisor.events.subscribe(100)
     sub = rig.loop.samples.subscribe(100_000)
     rig.loop.start()  # warmed up and running before the patient's EMG begins

@@ -7,10 +7,10 @@ import pytest
 
 from hardware.active import min_jerk
 from hardware.clock import VirtualClock
+from hardware.supervised import active_virtual_rig
 from tests.active_helpers import (
     GrowingPatientGlove,
     ResistingPatientGlove,
-    active_rig,
     active_spec,
     patient_glove,
     repetitions,
@@ -20,7 +20,7 @@ from tests.active_helpers import (
 def test_a_patient_growing_stronger_sees_the_assistance_fall() -> None:
     clock = VirtualClock()
     spec = active_spec(repetitions=14)
-    rig = active_rig(GrowingPatientGlove(clock, final_n_m=0.06, over_s=50.0), spec)
+    rig = active_virtual_rig(GrowingPatientGlove(clock, final_n_m=0.06, over_s=50.0), spec)
     reps = repetitions(rig.run(300.0))
     assert len(reps) == 14 and rig.supervisor.state == "ok"
     levels = np.array([r.level[1] for r in reps])  # the index finger's
@@ -34,7 +34,7 @@ def test_a_patient_growing_stronger_sees_the_assistance_fall() -> None:
 
 def test_a_patient_with_no_voluntary_torque_is_fully_assisted() -> None:
     clock = VirtualClock()
-    rig = active_rig(patient_glove(clock, 0.0), active_spec(repetitions=6))
+    rig = active_virtual_rig(patient_glove(clock, 0.0), active_spec(repetitions=6))
     samples = rig.run(200.0)
     reps = repetitions(samples)
     assert len(reps) == 6 and rig.supervisor.state == "ok"
@@ -47,7 +47,7 @@ def test_a_patient_with_no_voluntary_torque_is_fully_assisted() -> None:
 
 def test_the_glove_vents_while_waiting_and_never_pulls_against_the_movement() -> None:
     clock = VirtualClock()
-    rig = active_rig(patient_glove(clock, 0.04), active_spec(repetitions=4))
+    rig = active_virtual_rig(patient_glove(clock, 0.04), active_spec(repetitions=4))
     samples = rig.run(120.0)
     phases = [s.active.phase for s in samples if s.active is not None]
     full = np.asarray(rig.trajectory.spec.full_kpa)
@@ -72,7 +72,7 @@ def test_the_glove_never_pushes_a_finger_beyond_its_range_or_the_chamber_limits(
     # glove never adds to it (chamber A at 0 beyond the range), the hard limit vents and
     # latches, and nothing is commanded afterwards until a person resets.
     clock = VirtualClock()
-    rig = active_rig(patient_glove(clock, 0.2), active_spec(target_rad=1.2, repetitions=3))
+    rig = active_virtual_rig(patient_glove(clock, 0.2), active_spec(target_rad=1.2, repetitions=3))
     events = rig.supervisor.events.subscribe(1000)
     samples = rig.run(30.0)
     lim = rig.limits
@@ -90,7 +90,9 @@ def test_a_patient_pushing_against_the_glove_makes_that_finger_yield_not_fight()
     # open): each finger is vented within the rule's hold and named, and gets nothing until
     # the next movement; the repetitions pushed against are not successes.
     clock = VirtualClock()
-    rig = active_rig(ResistingPatientGlove(clock, 0.04, after_s=8.0), active_spec(repetitions=2))
+    rig = active_virtual_rig(
+        ResistingPatientGlove(clock, 0.04, after_s=8.0), active_spec(repetitions=2)
+    )
     events = rig.supervisor.events.subscribe(1000)
     samples = rig.run(20.0)
     got = events.drain()
@@ -109,10 +111,28 @@ def test_a_patient_pushing_against_the_glove_makes_that_finger_yield_not_fight()
     np.testing.assert_allclose(reps[1].next_level, reps[1].level)  # resisting is not lacking
 
 
+@pytest.mark.parametrize("capacity", [0.05, 0.1])
+def test_a_patient_closing_ahead_of_the_setpoint_is_not_taken_for_ringing(capacity: float) -> None:
+    # A patient who closes the hand faster than the setpoint leads it (by 0.8 rad at
+    # 0.1 N·m): the glove is vented meanwhile (chamber B may not pull against the grasp),
+    # and the slow swing of that error once read as oscillation through the detector's
+    # high-pass (at 0.1 N·m, 2 of 3 sessions faulted; at 0.05 N·m, the API's test once).
+    for seed in range(3):
+        clock = VirtualClock()
+        spec = active_spec(repetitions=2, movement_s=2.0, hold_s=0.5)
+        rig = active_virtual_rig(patient_glove(clock, capacity, seed), spec)
+        samples = rig.run(12.0)
+        assert rig.supervisor.state == "ok", (seed, rig.supervisor.fault)
+        reps = repetitions(samples)
+        assert len(reps) == 2 and all(r.initiated_by == "patient" for r in reps)
+        lead = max(float(-s.error_rad.min()) for s in samples if s.tracking)
+        assert lead > 3.0 * capacity, lead  # the patient did lead, far
+
+
 def test_moving_with_the_glove_never_counts_as_pushing_against_it() -> None:
     for capacity in (0.0, 0.02, 0.05):
         clock = VirtualClock()
-        rig = active_rig(patient_glove(clock, capacity), active_spec(repetitions=3))
+        rig = active_virtual_rig(patient_glove(clock, capacity), active_spec(repetitions=3))
         events = rig.supervisor.events.subscribe(1000)
         rig.run(40.0)
         assert not [e for e in events.drain() if e.alarm.value == "patient_resists"], capacity
@@ -124,7 +144,7 @@ def test_the_patients_first_wait_starts_with_the_loop_not_when_the_plan_was_buil
     firsts = []
     for warm_up_s in (0.0, 20.0):
         clock = VirtualClock()
-        rig = active_rig(patient_glove(clock, 0.04), active_spec(repetitions=1))
+        rig = active_virtual_rig(patient_glove(clock, 0.04), active_spec(repetitions=1))
         clock.advance(warm_up_s)
         reps = repetitions(rig.run(30.0))
         assert len(reps) == 1 and rig.supervisor.state == "ok"

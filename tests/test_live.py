@@ -56,6 +56,12 @@ class Server:
         )
         self.patient_id = r.json()["id"]
 
+    def __enter__(self) -> Server:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.http.close()
+
     def token(self, username: str, password: str) -> dict[str, str]:
         r = self.http.post("/api/v1/auth/token", json={"username": username, "password": password})
         return {"Authorization": f"Bearer {r.json()['access_token']}"}
@@ -95,10 +101,8 @@ class Server:
 @pytest.fixture
 def server(database_url: str, tmp_path: Path) -> Iterator[Server]:
     settings, password, station_id = prepare(database_url, tmp_path, unattended_pause_s=60.0)
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         yield s
-        s.http.close()
 
 
 async def _watch(
@@ -221,8 +225,7 @@ def test_a_second_session_on_a_busy_station_is_409(server: Server) -> None:
 
 def test_a_session_nobody_watches_pauses_and_says_why(database_url: str, tmp_path: Path) -> None:
     settings, password, station_id = prepare(database_url, tmp_path, unattended_pause_s=1.0)
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         run = s.start(repetitions=20)
         paused = s.wait_status(run["id"], "paused", 10.0)
         assert paused["status"] == "paused"
@@ -230,7 +233,6 @@ def test_a_session_nobody_watches_pauses_and_says_why(database_url: str, tmp_pat
         unattended = [e for e in events if e["alarm"] == "unattended"]
         assert unattended and "no one has watched" in unattended[0]["message"]
         s.post(f"/api/v1/sessions/{run['id']}/stop")
-        s.http.close()
 
 
 @pytest.mark.slow
@@ -239,8 +241,7 @@ def test_a_locked_database_delays_the_recording_but_loses_nothing(tmp_path: Path
     settings, password, station_id = prepare(
         f"sqlite:///{database}", tmp_path, unattended_pause_s=60.0
     )
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         run = s.start(repetitions=20)
         time.sleep(1.0)
         blocker = sqlite3.connect(database, timeout=10.0)
@@ -255,4 +256,3 @@ def test_a_locked_database_delays_the_recording_but_loses_nothing(tmp_path: Path
         t = np.asarray(s.get(f"/api/v1/sessions/{run['id']}/samples")["t_s"])
         assert t[-1] > 9.0
         assert np.max(np.diff(t)) < 0.1  # no second of samples lost while the lock was held
-        s.http.close()

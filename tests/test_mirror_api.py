@@ -51,8 +51,7 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
     settings, password, station_id = prepare(
         f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
     )
-    with running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with running(create_app(settings)) as base, Server(base, password, station_id) as s:
         # A grasp every 6 s, mapped onto 90 % of the range: within what the glove can give
         # (benchmarks/bench_mirror_take.py: faster grasps that deep saturate chamber A on
         # the 120 mm PAMs, and no controller then keeps up).
@@ -85,7 +84,6 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
         assert stats["index"]["repetitions"] >= 2  # the take's grasps, reproduced by the glove
         assert s.http.delete(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 204
         assert s.http.get(f"/api/v1/takes/{take['id']}", headers=s.auth).status_code == 404
-        s.http.close()
 
 
 @pytest.mark.realtime
@@ -95,8 +93,11 @@ def test_a_live_lsl_stream_drives_a_mirror_session(tmp_path: Path) -> None:
         f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
     )
     # A grasp every 6 s to 1.5 rad: mapped onto the affected range, about 1.2 rad.
-    with streaming_grasps("pamdash-api", 6.0, 1.5) as name, running(create_app(settings)) as base:
-        s = Server(base, password, station_id)
+    with (
+        streaming_grasps("pamdash-api", 6.0, 1.5) as name,
+        running(create_app(settings)) as base,
+        Server(base, password, station_id) as s,
+    ):
         wrong = _start_mirror(s, station_id, source={"kind": "lsl", "name": "nothing"})
         assert wrong.status_code == 409 and "no LSL stream" in wrong.text
         r = _start_mirror(s, station_id, duration_s=8.0, source={"kind": "lsl", "name": name})
@@ -113,7 +114,6 @@ def test_a_live_lsl_stream_drives_a_mirror_session(tmp_path: Path) -> None:
         # the 6 s grasp varies, and the twin's hysteresis makes it stick and catch up).
         assert index["reached_flexion_rad"] > 0.8 and index["rmse_rad"] < 0.45
         assert float(np.max(measured)) > 0.7 * float(np.max(desired))
-        s.http.close()
 
 
 @pytest.mark.realtime
@@ -129,8 +129,8 @@ def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: P
     with (
         streaming_grasps("pamdash-drop", 6.0, 1.0, quiet) as name,  # one the glove follows
         running(create_app(settings)) as base,
+        Server(base, password, station_id) as s,
     ):
-        s = Server(base, password, station_id)
         r = _start_mirror(s, station_id, duration_s=8.0, source={"kind": "lsl", "name": name})
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
@@ -161,7 +161,6 @@ def test_a_source_dropout_pauses_the_session_and_a_person_resumes_it(tmp_path: P
         assert done["active_s"] > 2.0 and wall > done["active_s"] + 4.0  # paused > 4 s
         index = next(f for f in done["statistics"] if f["finger"] == "index")
         assert index["samples"] == pytest.approx(100 * done["active_s"], abs=2)
-        s.http.close()
 
 
 LAB_NAMES = ["RWRA", *(f"R{f}{k}" for f in ("THM", "IDX", "MID", "RNG", "LIT") for k in (1, 2, 3))]

@@ -13,7 +13,7 @@ from hardware.config import FaultSpec
 from hardware.driver import SensorFrame, SupervisedCommand
 from hardware.oscillation import OscillationDetector
 from hardware.safety import Alarm, SafetyLimits, SafetySupervisor
-from pamcore.parameters import N_FINGERS
+from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.trajectories import PassiveTrajectory
 from tests.hardware_helpers import RecordingGlove, make_rig
 from tests.test_safety import assert_latched_safe, tripped_at
@@ -40,10 +40,12 @@ def _feed(
     pressure_swing_kpa: float = 0.0,
     finger: int = 2,
     phase: float = 0.0,
+    ceilings: tuple[np.ndarray, np.ndarray] | None = None,
 ) -> SafetySupervisor:
     """Frames of a well-behaved controller on the passive protocol (1.2 rad, 25 s): the angle
     follows the setpoint with sensor noise 0.005 rad, the chambers follow their command with
-    2 kPa of ripple; from ``onset_s``, one finger's angle or chamber A swings at 2 Hz."""
+    2 kPa of ripple; from ``onset_s``, one finger's angle or chamber A swings at 2 Hz.
+    ``ceilings``: an active plan's chamber ceilings, handed to the supervisor each frame."""
     clock = VirtualClock()
     sup = SafetySupervisor(RecordingGlove.__new__(RecordingGlove), SafetyLimits(), clock, PERIOD)
     sup.driver = _Null()
@@ -62,7 +64,8 @@ def _feed(
             angles[finger] += angle_swing_rad * swing
             pressures[finger, 0] += pressure_swing_kpa * swing
         clock.sleep_until(t[k])
-        sup.check_frame(SensorFrame(t[k], k + 1, angles, np.maximum(pressures, 0.0)), desired[k])
+        frame = SensorFrame(t[k], k + 1, angles, np.maximum(pressures, 0.0))
+        sup.check_frame(frame, desired[k], ceilings)
         if sup.faulted:
             break
         sup.command(pressure_a[k], np.full(N_FINGERS, 5.0), angles, pressures)
@@ -111,6 +114,28 @@ def test_a_2_hz_oscillation_trips_within_2_s_naming_finger_frequency_amplitude(
     assert 1.6 <= hz <= 2.4
     amplitude = float(sup.fault.message.split("±")[1].split(" ")[0])
     assert 0.5 * (angle + pressure) <= amplitude <= 1.5 * (angle + pressure)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_ringing_in_an_active_grasp_trips_though_the_glove_may_not_pull_back(seed: int) -> None:
+    # The grasp forbids chamber B: a finger ahead of the setpoint counts as at most
+    # 0.05 rad ahead, so a ±0.05 rad ringing, the smallest the 2 Hz test trips, passes whole.
+    onset = 30.0 + 3.7 * seed
+    grasp = (np.full(N_FINGERS, np.inf), np.zeros(N_FINGERS))
+    finger = seed % N_FINGERS
+    sup = _feed(onset + 3.0, seed, onset, 0.05, finger=finger, phase=seed * 1.3, ceilings=grasp)
+    assert sup.fault is not None and sup.fault.alarm is Alarm.OSCILLATION
+    assert sup.fault.timestamp_s - onset <= 2.0 and sup.fault.finger == FINGERS[finger]
+
+
+def test_a_finger_the_plan_vents_is_not_watched_in_error_and_is_again_once_driven() -> None:
+    # No loop runs through the glove on a finger the plan vents (an active session's wait,
+    # a finger yielded to the patient): its error is the patient's movement.
+    vented = (np.zeros(N_FINGERS), np.zeros(N_FINGERS))
+    assert not _feed(40.0, 0, 30.0, 0.2, ceilings=vented).faulted
+    driven = (np.full(N_FINGERS, np.inf), np.full(N_FINGERS, np.inf))
+    sup = _feed(40.0, 0, 30.0, 0.2, ceilings=driven)
+    assert sup.fault is not None and sup.fault.alarm is Alarm.OSCILLATION
 
 
 def test_slow_motion_tracked_late_and_a_vent_are_not_oscillation() -> None:

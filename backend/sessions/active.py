@@ -13,15 +13,12 @@ from hardware.config import load_driver_config
 from hardware.emg import EmgSourceSpec, EmgStreamError, find_emg_stream
 from hardware.process import LoopSpec
 from hardware.safety import SafetyLimits
-from pamcore.assistance import AssistanceLaw, full_assistance_kpa
-from pamcore.controllers import ControllerSetup
+from pamcore.assistance import AssistanceLaw
 from pamcore.emg import EmgSettings
 from pamcore.exceptions import ParameterError
 from pamcore.parameters import FINGERS, N_FINGERS
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
-from pamcore.tracking import desired_samples
-from pamcore.trajectories import PassiveTrajectory
 
 
 def _emg_spec(params: ActiveParameters) -> EmgSourceSpec | None:
@@ -84,7 +81,8 @@ def active_spec(
     except ParameterError as exc:
         raise InvalidFieldError(f"parameters.assistance.{exc.field}", exc.problem) from None
     model = pam_model(PlantConfig.paper_twin())
-    active = ActiveSpec(
+    active = ActiveSpec.on_model(
+        model,
         target,
         params.repetitions,
         movement_s=params.movement_s,
@@ -94,18 +92,9 @@ def active_spec(
         intent=params.intent,
         emg=_emg_spec(params),
         law=law,
-        full_kpa=full_assistance_kpa(model, target),
-        model=model,
     )
-    # The RBF centres cover the movement, as a passive session's to the target would.
-    centres = PassiveTrajectory(peak_rad=target, period_s=2.0 * params.movement_s + 1.0)
-    setup = ControllerSetup(
-        model,
-        desired_samples(centres, 0.01),
-        nodes=controller.nodes,
-        seed=controller.seed,
-        flexion_rad=flexion,
-        extension_rad=extension,
+    setup, centres = active.controller_setup(
+        model, flexion, extension, nodes=controller.nodes, seed=controller.seed
     )
     limits = SafetyLimits(flexion_limit_rad=flexion, extension_limit_rad=extension)
     return LoopSpec(
