@@ -78,7 +78,17 @@ Notify = Callable[[Alarm, str, int | None], object]
 
 RELEASE_BAND_RAD = 0.05
 """How far a patient may open ahead of the release's setpoint before it follows them: ten
-times the flex sensors' noise, so a still finger's noise does not move the setpoint."""
+times the flex sensors' noise, so a still finger's noise does not move the setpoint.
+
+The setpoint only falls along the release (it is the least of the minimum-jerk path, each
+reading plus the band, and itself a period before): followed up and down, it carried each
+reading's noise, and the error (setpoint less the next reading) the difference of two,
+√2 times the sensor's noise, which on gloves with noisy flex sensors (the robustness
+family's, up to 0.024 rad) read as oscillation above 1 Hz in 12 of 32 active sessions.
+Falling only, it follows the lowest readings without lag, and the error's noise is the
+sensor's own. A low pass of the readings instead would have cost a lag, and the lag a
+swing of error at every brisk opening (0.045 rad RMS above 1 Hz at 0.1 N·m, 0.026
+without)."""
 SCORE_WINDOW_S = 0.05
 """The reached angle is the mean of the last this-many seconds before the deadline: one
 frame's sensor noise should not decide a success."""
@@ -264,6 +274,8 @@ class ActiveTrajectory(Trajectory):
         self._phase_t0 = self._t0
         self._from = np.zeros(N_FINGERS)
         self._to = np.zeros(N_FINGERS)
+        self._released = np.full(N_FINGERS, np.inf)
+        """The release's setpoint a period before: it only falls."""
         self._wait_rest = np.zeros(N_FINGERS)
         self._initiated: Literal["patient", "glove"] = "glove"
         self._recent: list[FloatArray] = []
@@ -399,6 +411,7 @@ class ActiveTrajectory(Trajectory):
             self._over_since[:] = np.nan
         elif phase == "releasing":
             self._to = np.zeros(N_FINGERS)
+            self._released[:] = np.inf
             self.level_held = self.last.level if self.last is not None else self.level
 
     def _intended(self, now: float) -> bool:
@@ -475,7 +488,8 @@ class ActiveTrajectory(Trajectory):
             if self.phase == "releasing":
                 # A patient opening faster than the setpoint takes it with them (beyond a
                 # band wider than the sensors' noise): the glove does not hold them back.
-                pos = np.minimum(pos, self._angles + RELEASE_BAND_RAD)
+                pos = np.minimum(np.minimum(pos, self._angles + RELEASE_BAND_RAD), self._released)
+                self._released = np.where(trained, pos, np.inf)
             vel = np.where(trained, span * ds / self.spec.movement_s, 0.0)
             acc = np.where(trained, span * dds / self.spec.movement_s**2, 0.0)
         elif self.phase == "holding":

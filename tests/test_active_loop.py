@@ -7,7 +7,11 @@ import pytest
 
 from hardware.active import min_jerk
 from hardware.clock import VirtualClock
+from hardware.config import SimulatedGloveConfig, SimulatedPatientConfig
+from hardware.drivers.simulated import SimulatedGlove
 from hardware.supervised import active_virtual_rig
+from pamcore.plant_config import PlantConfig
+from pamcore.robustness import varied_plant
 from tests.active_helpers import (
     GrowingPatientGlove,
     ResistingPatientGlove,
@@ -127,6 +131,23 @@ def test_a_patient_closing_ahead_of_the_setpoint_is_not_taken_for_ringing(capaci
         assert len(reps) == 2 and all(r.initiated_by == "patient" for r in reps)
         lead = max(float(-s.error_rad.min()) for s in samples if s.tracking)
         assert lead > 3.0 * capacity, lead  # the patient did lead, far
+
+
+def test_the_release_on_noisy_flex_sensors_is_not_taken_for_ringing() -> None:
+    # Hands of the robustness family, whose flex sensors are up to three times noisier
+    # than the twin's. The release's setpoint followed each reading up and down, and its
+    # error carried the difference of two readings' noise: these three latched
+    # "oscillation" (4-15 Hz, ±0.043 rad) in the release.
+    rng = np.random.default_rng(0)
+    hands = [varied_plant(PlantConfig.paper_twin(), rng) for _ in range(4)][1:]
+    for k, plant in enumerate(hands, start=1):
+        patient = SimulatedPatientConfig(flexion_capacity_n_m=0.05, fatigue_time_constant_s=1e5)
+        glove = SimulatedGlove(SimulatedGloveConfig(patient=patient, seed=k), VirtualClock(), plant)
+        spec = active_spec(repetitions=3, movement_s=2.0, hold_s=0.5)
+        rig = active_virtual_rig(glove, spec)
+        samples = rig.run(16.0)
+        assert rig.supervisor.state == "ok", (k, rig.supervisor.fault)
+        assert len(repetitions(samples)) == 3
 
 
 def test_moving_with_the_glove_never_counts_as_pushing_against_it() -> None:
