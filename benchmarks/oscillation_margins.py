@@ -17,7 +17,10 @@ active sessions instead (2 repetitions to 1 rad, 2 s movements, 0.5 s holds, as
 noise seeds each, and prints the largest 1.5 s RMS above 1 Hz of the tracking error as
 the supervisor watches it (a finger the plan vents not watched, one the glove may not
 pull back at most 0.05 rad ahead: ``SafetySupervisor.check_frame``) and of the raw error,
-with whether the raw error alone would trip the detector.
+with whether the raw error alone would trip the detector. ``--active --family N`` runs them
+on N hands of the robustness family instead of the paper twin (three repetitions, one noise
+seed per hand) and prints, per session, what latched and how many fingers were vented as
+pushing back (``patient_resists``).
 """
 
 from __future__ import annotations
@@ -96,6 +99,56 @@ def watched_error(samples: list[LoopSample]) -> tuple[FloatArray, FloatArray]:
     return raw, np.where(vented, np.nan, watched)
 
 
+def active_session(
+    plant: PlantConfig, capacity: float, seed: int, repetitions: int
+) -> tuple[list[LoopSample], list[str], int]:
+    """One active session on ``plant`` with a patient of ``capacity`` N·m: its samples,
+    the messages of what latched, and how many times a finger was vented as pushing back."""
+    patient = SimulatedPatientConfig(flexion_capacity_n_m=capacity, fatigue_time_constant_s=1e5)
+    glove = SimulatedGlove(SimulatedGloveConfig(patient=patient, seed=seed), VirtualClock(), plant)
+    spec = ActiveSpec.on_model(
+        pam_model(PlantConfig.paper_twin()),
+        np.ones(N_FINGERS),
+        repetitions,
+        movement_s=2.0,
+        hold_s=0.5,
+        start_after_s=3.0,
+    )
+    rig = active_virtual_rig(glove, spec)
+    samples = rig.run(4.0 + 4.0 * repetitions)
+    history = rig.supervisor.history
+    latched = [e.message for e in history if e.latched]
+    return samples, latched, sum(e.alarm.value == "patient_resists" for e in history)
+
+
+def active_family(hands: int, capacities: list[float]) -> None:
+    """Active sessions on ``hands`` hands of the robustness family (seed 0)."""
+    print(
+        f"{platform.node()}, {time.strftime('%Y-%m-%d')}: active sessions (3 repetitions to "
+        f"1 rad, 2 s movements, 0.5 s holds) on {hands} hands of the robustness family, "
+        "pamdash's controller, supervised"
+    )
+    rng = np.random.default_rng(0)
+    plants = [varied_plant(PlantConfig.paper_twin(), rng) for _ in range(hands)]
+    latched_sessions = vented_sessions = 0
+    rows = []
+    for k, plant in enumerate(tqdm(plants, desc="hands", unit="hand")):
+        for capacity in capacities:
+            _, latched, vented = active_session(plant, capacity, k, 3)
+            latched_sessions += bool(latched)
+            vented_sessions += vented > 0
+            rows.append(
+                f"  hand {k} {capacity:4.2f} N·m: fingers vented as pushing back {vented}; "
+                f"latched: {latched[0] if latched else 'none'}"
+            )
+    print("\n".join(rows))
+    n = hands * len(capacities)
+    print(
+        f"sessions that latched: {latched_sessions} of {n}; with a finger vented as "
+        f"pushing back: {vented_sessions} of {n}"
+    )
+
+
 def active(capacities: list[float], seeds: int) -> None:
     """Active sessions on patients of ``capacities`` N·m, ``seeds`` noise seeds each."""
     threshold = SafetyLimits().oscillation_error_rad
@@ -104,22 +157,11 @@ def active(capacities: list[float], seeds: int) -> None:
         f"1 rad, 2 s movements, 0.5 s holds), pamdash's controller, supervised; "
         f"threshold {threshold:g} rad"
     )
-    model = pam_model(PlantConfig.paper_twin())
     rows = []
     for capacity in tqdm(capacities, desc="patients", unit="patient"):
         for seed in range(seeds):
-            patient = SimulatedPatientConfig(
-                flexion_capacity_n_m=capacity, fatigue_time_constant_s=1e5
-            )
-            clock = VirtualClock()
-            glove = SimulatedGlove(SimulatedGloveConfig(patient=patient, seed=seed), clock)
-            spec = ActiveSpec.on_model(
-                model, np.ones(N_FINGERS), 2, movement_s=2.0, hold_s=0.5, start_after_s=3.0
-            )
-            rig = active_virtual_rig(glove, spec)
-            samples = rig.run(12.0)
+            samples, latched, _ = active_session(PlantConfig.paper_twin(), capacity, seed, 2)
             raw, watched = watched_error(samples)
-            latched = [e.message for e in rig.supervisor.history if e.latched]
             seen, unclipped = largest_rms(watched, 0.01).max(), largest_rms(raw, 0.01).max()
             rows.append(
                 f"  {capacity:4.2f} N·m seed {seed}: lead {-np.nanmin(raw):.2f} rad; watched "
@@ -167,6 +209,9 @@ def main() -> None:
     parser.add_argument("--family", type=int, default=0, help="hands of the robustness family")
     parser.add_argument("--active", action="store_true", help="active sessions instead")
     args = parser.parse_args()
+    if args.active and args.family > 0:
+        active_family(args.family, [0.0, 0.03, 0.05, 0.1])
+        return
     if args.active:
         active([0.0, 0.03, 0.05, 0.08, 0.1, 0.15, 0.2], 3)
         return
