@@ -488,6 +488,7 @@ class ActiveTrajectory(Trajectory):
             if self.phase == "releasing":
                 # A patient opening faster than the setpoint takes it with them (beyond a
                 # band wider than the sensors' noise): the glove does not hold them back.
+                # It only falls: followed back up, it would carry each reading's noise.
                 pos = np.minimum(np.minimum(pos, self._angles + RELEASE_BAND_RAD), self._released)
                 self._released = np.where(trained, pos, np.inf)
             vel = np.where(trained, span * ds / self.spec.movement_s, 0.0)
