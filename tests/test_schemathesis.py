@@ -87,8 +87,10 @@ booking, a password of spaces). Not ``negative_data_rejection``: pydantic's lax 
 accepts some values the schema does not describe, harmlessly (``?start=0.5`` is the Unix
 time 0.5 s, not a refused date-time)."""
 MAX_EXAMPLES = 10
-"""Fuzzing-phase examples per operation (the examples and coverage phases add their own
-few): the whole file takes about 20 s."""
+"""Fuzzing-phase examples per operation. The examples and coverage phases add their own:
+the coverage phase's boundary values come to about 700 cases for an operation with a
+body (``POST /bookings``), at about 8 ms of the app's time each. The whole file took
+102 s on two workers of the 2-core VM (2026-12-17)."""
 
 
 def operations() -> list[str]:
