@@ -289,6 +289,9 @@ class ActiveTrajectory(Trajectory):
         """Fingers vented for the rest of this repetition: the patient pushed against them."""
         self._load = None if spec.model is None else calibrate_finger_load(spec.model)
         self._over_since = np.full(N_FINGERS, np.nan)
+        self._setpoint = np.zeros(N_FINGERS)
+        """The setpoint last handed to the loop, rad (the yield rule compares the next frame
+        with it)."""
 
     @property
     def finished(self) -> bool:
@@ -327,9 +330,10 @@ class ActiveTrajectory(Trajectory):
         if self.spec.model is None or self._load is None:
             return
         rule = self.spec.yield_rule
-        r = resistance_rad(self.spec.model, self._load, angles, pressure)
+        r, push = resistance_rad(self.spec.model, self._load, angles, pressure)
         now = self.clock.now()
-        over = self.trained & ~self.yielded & np.isfinite(r) & (r > rule.margin_rad)
+        behind = (self._setpoint - angles) * push >= rule.behind_setpoint_rad
+        over = self.trained & ~self.yielded & np.isfinite(r) & (r > rule.margin_rad) & behind
         self._over_since = np.where(over, np.fmin(self._over_since, now), np.nan)
         for i in np.flatnonzero(over & (now - self._over_since >= rule.hold_s)):
             self.yielded[i] = True
@@ -523,4 +527,5 @@ class ActiveTrajectory(Trajectory):
             self.limit_b_kpa = np.where(self.yielded, 0.0, self.limit_b_kpa)
         cue = 1.0 if grasp or self.phase == "waiting" else -1.0 if self.phase == "releasing" else 0
         self.cue = np.where(trained, cue, 0.0)
+        self._setpoint = pos
         return pos[None, :], vel[None, :], acc[None, :]

@@ -132,22 +132,35 @@ class YieldRule:
     for as long as it pushes)."""
     hold_s: float = 0.3
     """... for this long: then that finger is vented until the next movement."""
+    behind_setpoint_rad: float = 0.1
+    """... and all that time the finger is this far behind its setpoint, in the direction
+    the pressures push. A finger the glove's own controller keeps on its setpoint is moving
+    with the glove: the pressures' lead over it is what the finger's dynamics need
+    (damping, inertia, hysteresis, the chambers' lag), not a push. Without this the rule
+    vented a paralysed patient's fingers on the twin itself in brisk movements (2 s: 3 or
+    4 fingers in 3 repetitions, where the twin's followers lagged the pressures by up to
+    0.8 rad, tracking their setpoint within 0.06), and on 8 of 8 hands of the robustness
+    family. A patient pushing back keeps the finger 0.12-0.27 rad behind (the twin's, at
+    0.04 N·m). Twice the band the release's setpoint keeps above a finger."""
 
     def __post_init__(self) -> None:
         require_finite_in_range("margin_rad", self.margin_rad, 0.1, 2.0)
         require_finite_in_range("hold_s", self.hold_s, 0.0, 5.0)
+        require_finite_in_range("behind_setpoint_rad", self.behind_setpoint_rad, 0.0, 1.0)
 
 
 def resistance_rad(
     model: PamModel, load: FingerLoadCalibration, angle_rad: FloatArray, pressure_kpa: FloatArray
-) -> FloatArray:
+) -> tuple[FloatArray, FloatArray]:
     """How far each finger stays behind the angle its measured chamber pressures alone
     would hold it at (Eq. 21 static, with the finger's passive stiffness on the side the
     pressures push to), in the direction they push, rad, ``(5,)``; above zero something
     pushes back: the patient (co-contraction, a spasm) or the finger's own dynamics, which
-    lag a changing pressure. ``pressure_kpa`` is ``(5, 2)``, chambers A and B."""
+    lag a changing pressure. And that direction, +1 flexion, −1 extension (0: no torque).
+    ``pressure_kpa`` is ``(5, 2)``, chambers A and B."""
     p = np.asarray(pressure_kpa, dtype=np.float64)
     torque = model.pressure_torque(p[:, 0], p[:, 1])
     k = np.where(torque >= 0.0, load.flexion_stiffness_n_m_rad, load.extension_stiffness_n_m_rad)
     held = static_angle(model, p[:, 0], p[:, 1], k)
-    return np.asarray((held - np.asarray(angle_rad)) * np.sign(torque))
+    push = np.sign(torque)
+    return np.asarray((held - np.asarray(angle_rad)) * push), push

@@ -150,13 +150,20 @@ def test_the_release_on_noisy_flex_sensors_is_not_taken_for_ringing() -> None:
         assert len(repetitions(samples)) == 3
 
 
-def test_moving_with_the_glove_never_counts_as_pushing_against_it() -> None:
+@pytest.mark.parametrize("movement_s", [3.0, 2.0])
+def test_moving_with_the_glove_never_counts_as_pushing_against_it(movement_s: float) -> None:
+    # 2 s is the API's briskest movement: there a paralysed finger following the glove
+    # lagged the pressures' static angle by up to 0.8 rad, past the rule's margin, while
+    # it tracked its setpoint within 0.06 rad; 3 or 4 fingers were vented in 3 repetitions.
     for capacity in (0.0, 0.02, 0.05):
-        clock = VirtualClock()
-        rig = active_virtual_rig(patient_glove(clock, capacity), active_spec(repetitions=3))
-        events = rig.supervisor.events.subscribe(1000)
-        rig.run(40.0)
-        assert not [e for e in events.drain() if e.alarm.value == "patient_resists"], capacity
+        for seed in range(2):
+            clock = VirtualClock()
+            spec = active_spec(repetitions=3, movement_s=movement_s)
+            rig = active_virtual_rig(patient_glove(clock, capacity, seed), spec)
+            events = rig.supervisor.events.subscribe(1000)
+            rig.run(4.0 + 3 * (2 * movement_s + 2.0))
+            resists = [e.message for e in events.drain() if e.alarm.value == "patient_resists"]
+            assert not resists, (capacity, seed, resists)
 
 
 def test_the_patients_first_wait_starts_with_the_loop_not_when_the_plan_was_built() -> None:
