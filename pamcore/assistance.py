@@ -140,7 +140,7 @@ class YieldRule:
     vented a paralysed patient's fingers on the twin itself in brisk movements (2 s: 3 or
     4 fingers in 3 repetitions, where the twin's followers lagged the pressures by up to
     0.8 rad, tracking their setpoint within 0.06), and on 8 of 8 hands of the robustness
-    family. A patient pushing back keeps the finger 0.12-0.27 rad behind (the twin's, at
+    family. A patient pushing back keeps the finger 0.1-0.27 rad behind (the twin's, at
     0.04 N·m). Twice the band the release's setpoint keeps above a finger."""
 
     def __post_init__(self) -> None:
