@@ -201,12 +201,14 @@ def test_a_therapy_plan_is_stored_with_its_parameters(rig: ApiRig) -> None:
 
 @pytest.mark.realtime
 def test_background_polling_does_not_keep_a_login_alive(database_url: str, tmp_path: Path) -> None:
-    with api_rig(database_url, tmp_path, idle_timeout_s=1.0) as rig:
+    # Idle 3 s, a request every 0.9 s: a stall of up to 2 s between two requests (a busy
+    # machine; at idle 1 s and 0.45 s the suite once saw a 401 there) does not log off.
+    with api_rig(database_url, tmp_path, idle_timeout_s=3.0) as rig:
         _, t = rig.therapist("t.poll")
         _, other = rig.therapist("t.active")
         poll = {**t, "X-Pamdash-Background": "1"}
-        for _ in range(3):  # 1.35 s: the active login is kept alive, the polling one is not
-            time.sleep(0.45)
+        for _ in range(4):  # 3.6 s: the active login is kept alive, the polling one is not
+            time.sleep(0.9)
             assert rig.client.get("/api/v1/stations", headers=other).status_code == 200
         assert rig.client.get("/api/v1/stations", headers=poll).status_code == 401
 
