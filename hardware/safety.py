@@ -54,7 +54,7 @@ UNPULLED_LEAD_RAD = 0.05
 """How far ahead of its setpoint a finger the plan forbids the glove to pull back counts,
 in the oscillation detector's error (:meth:`SafetySupervisor.check_frame`): more than the
 ±0.042 rad a sine needs to reach the 0.03 rad RMS that trips, so ringing at the threshold
-passes whole, and ten times the flex sensors' noise."""
+passes whole, and six to ten times the twin's flex-sensor noise (0.005-0.008 rad)."""
 HOLD_RELEASE_BAND_RAD = 0.02
 """A hold at an edge ends only with the finger this far back inside (four times the flex
 sensor's noise), so that noise about the edge does not release and re-engage it."""
