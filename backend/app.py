@@ -8,6 +8,7 @@ session (vented) before it closes the database.
 from __future__ import annotations
 
 import asyncio
+import re
 import sys
 from collections.abc import AsyncIterator
 from concurrent.futures import ThreadPoolExecutor
@@ -21,7 +22,7 @@ from fastapi.responses import FileResponse, HTMLResponse
 from fastapi.staticfiles import StaticFiles
 from sqlalchemy import Engine
 from sqlalchemy.orm import Session
-from starlette.datastructures import MutableHeaders
+from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
 from backend.api.errors import COMMON_RESPONSES, install_error_handlers
@@ -45,6 +46,7 @@ from backend.reports.views import router as reports_router
 from backend.scales.views import router as scales_router
 from backend.scheduling.views import router as scheduling_router
 from backend.sessions.service import SessionRegistry
+from backend.sessions.stop_line import LineConfig, StopLine
 from backend.sessions.views import router as sessions_router
 from backend.sessions.views import station_router as station_commands_router
 from backend.settings import Settings, get_settings
@@ -73,7 +75,7 @@ _HEADERS = {
 }
 _CSP = (
     "default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
-    "connect-src 'self'; frame-ancestors 'self'; form-action 'self'; base-uri 'none'"
+    "connect-src 'self' {stop_line}; frame-ancestors 'self'; form-action 'self'; base-uri 'none'"
 )
 
 
@@ -95,7 +97,8 @@ class SecurityHeaders:
         path: str = scope["path"]
         extra = dict(_HEADERS)
         if "/view/" not in path:  # the 3D hand's page needs its own scripts
-            extra["Content-Security-Policy"] = _CSP
+            line: StopLine | None = getattr(scope["app"].state, "stop_line", None)
+            extra["Content-Security-Policy"] = _CSP.format(stop_line=_line_origin(scope, line))
         if path.startswith(API_PREFIX):
             extra["Cache-Control"] = "no-store"
         if scope.get("scheme") == "https":
@@ -109,6 +112,22 @@ class SecurityHeaders:
             await send(message)
 
         await self.app(scope, receive, send_with_headers)
+
+
+_HOST_NAME = re.compile(r"^[A-Za-z0-9.-]+$|^\[[0-9A-Fa-f:.]+\]$")
+
+
+def _line_origin(scope: Scope, line: StopLine | None) -> str:
+    """The stop line's origin, for the page's ``connect-src``: this request's host name on
+    the line's port (nothing without a line or a plain host name)."""
+    if line is None:
+        return ""
+    host = Headers(scope=scope).get("host", "")
+    name = host.rsplit(":", 1)[0] if not host.endswith("]") else host
+    if not _HOST_NAME.match(name):
+        return ""
+    scheme = "https" if scope.get("scheme") == "https" else "http"
+    return f"{scheme}://{name}:{line.port}"
 
 
 def _open_hand_views(engine: Engine, views: HandViews) -> None:
@@ -158,6 +177,15 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             recording, settings, asyncio.get_running_loop(), on_frame=hands.show_frame
         )
         app.state.stop_lane = ThreadPoolExecutor(2, thread_name_prefix="emergency-stop")
+        app.state.stop_line = None
+        if settings.stop_line:
+            line = LineConfig(
+                settings.resolved_database_url(),
+                settings.host,
+                settings.stop_port,
+                settings.idle_timeout_s,
+            )
+            app.state.stop_line = await asyncio.to_thread(app.state.sessions.open_stop_line, line)
         app.state.live_checks = ThreadPoolExecutor(2, thread_name_prefix="live-check")
         hands.attach(engine, app.state.sessions, app.state.live_checks)
         try:

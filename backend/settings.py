@@ -37,6 +37,12 @@ class Settings(BaseSettings):
     hand_view_port: Annotated[int, Field(ge=0, le=65535)] = 8090
     """Port base of the 3D hand's viser servers: station n listens on loopback at
     base + n (0: ports chosen by the system). Browsers reach them through the API."""
+    stop_line: bool = True
+    """Serve the emergency stop on a process and port of its own as well (the stop line,
+    ``backend.sessions.stop_line``), beside the API's own stop routes."""
+    stop_port: Annotated[int, Field(ge=0, le=65535)] = 8001
+    """The stop line's port, on ``host`` (0: chosen by the system). The dashboard finds it
+    in ``/api/v1/auth/me``; behind a TLS proxy it needs a TLS port of its own."""
     idle_timeout_s: Annotated[float, Field(gt=0)] = 15 * 60.0
     """A login unused this long is logged off."""
     secure_cookies: bool = False

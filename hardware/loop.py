@@ -10,13 +10,9 @@ for any (:mod:`hardware.broadcast`).
 
 from __future__ import annotations
 
-import logging
 import math
-import os
 import threading
 from abc import ABC, abstractmethod
-from collections.abc import Iterator
-from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -28,6 +24,7 @@ from hardware.clock import Clock, MonotonicClock
 from hardware.driver import GloveDriver, SensorFrame, SupervisedCommand
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
+from hardware.priority import realtime_priority
 from hardware.safety import SafetySupervisor
 from pamcore.controllers import Controller
 from pamcore.exceptions import require_finite_in_range
@@ -36,33 +33,10 @@ from pamcore.parameters import N_FINGERS
 from pamcore.simulation import VELOCITY_FILTER_S, estimate_velocity
 from pamcore.trajectories import Trajectory
 
-log = logging.getLogger(__name__)
-
 MIN_PERIOD_S = 0.001
 MAX_PERIOD_S = 0.1
 TRAJECTORY_BLOCK = 1000
 """Periods of desired trajectory evaluated at once: one numpy call per block, not per period."""
-
-
-REALTIME_PRIORITY = 50
-
-
-@contextmanager
-def realtime_priority() -> Iterator[bool]:
-    """SCHED_FIFO for the calling thread while inside, if permitted (root or
-    CAP_SYS_NICE); the previous policy is restored on exit, so nothing started
-    afterwards from this thread inherits it."""
-    try:
-        before = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-    except (AttributeError, PermissionError, OSError):
-        log.info("real-time scheduling not permitted; the control loop runs at normal priority")
-        yield False
-        return
-    try:
-        yield True
-    finally:
-        os.sched_setscheduler(0, before[0], before[1])
 
 
 Action = Literal["flex", "relax", "extend"]

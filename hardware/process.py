@@ -34,8 +34,9 @@ from hardware.driver import GloveDriver
 from hardware.emg import LslEmgSource
 from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
-from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop, realtime_priority
+from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop
 from hardware.mirror import MirrorSpec, MirrorTrajectory, open_source
+from hardware.priority import realtime_priority
 from hardware.protocol_run import Protocol, ProtocolRun
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
 from hardware.takes import AngleSource

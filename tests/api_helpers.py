@@ -89,6 +89,8 @@ def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settin
     # The start-up identification adds 13 s to each session; tests/test_hand_model_api.py
     # runs it (and a request's controller.hand_model still asks for it anywhere).
     overrides.setdefault("identify_hand", False)
+    # The emergency stop's own process: tests/test_stop_line.py runs it on a real server.
+    overrides.setdefault("stop_line", False)
     settings = Settings(data_dir=data_dir, database_url=database_url, **overrides)
     engine = make_engine(database_url)
     made = first_start(engine)

@@ -21,18 +21,17 @@ from starlette.requests import HTTPConnection
 
 from backend.api.access import may_see
 from backend.audit import audit
+from backend.auth.credentials import CSRF_HEADER, SAFE_METHODS, token_of
 from backend.auth.service import LoginThrottle, session_for_token
 from backend.errors import NotAllowedError
 from backend.sessions.service import SessionRegistry, stored_run
+from backend.sessions.stop_line import StopLine
 from backend.settings import Settings
 from backend.storage.models import AuthSession, Patient, SessionRun, User
 from backend.storage.rows import stored
 
-COOKIE = "pamdash_session"
-CSRF_HEADER = "X-CSRF-Token"
 BACKGROUND_HEADER = "X-Pamdash-Background"
 """``1`` on a page's own polling: the request does not keep the login from idling out."""
-SAFE_METHODS = frozenset({"GET", "HEAD", "OPTIONS"})
 
 
 def get_db(request: Request) -> Iterator[Session]:
@@ -64,6 +63,8 @@ EngineDep = Annotated[Engine, Depends(_state("engine"))]
 """The server's database engine, for work outside the request's session (streaming)."""
 LoginThrottleDep = Annotated[LoginThrottle, Depends(_state("login_throttle"))]
 """The server's password checks and unknown-name throttle (``backend.auth.service``)."""
+StopLineDep = Annotated[StopLine | None, Depends(_state("stop_line"))]
+"""The emergency stop's own process, if the server runs one (``backend.sessions.stop_line``)."""
 StopLaneDep = Annotated[ThreadPoolExecutor, Depends(_state("stop_lane"))]
 """The threads of the emergency stop by station, apart from the request threads."""
 LiveChecksDep = Annotated[ThreadPoolExecutor, Depends(_state("live_checks"))]
@@ -75,16 +76,6 @@ def _unauthorised(message: str) -> HTTPException:
     return HTTPException(
         status.HTTP_401_UNAUTHORIZED, message, headers={"WWW-Authenticate": "Bearer"}
     )
-
-
-def token_of(conn: HTTPConnection) -> tuple[str, bool] | None:
-    """The client's token and whether it came in the cookie."""
-    header = conn.headers.get("authorization", "")
-    scheme, _, value = header.partition(" ")
-    if scheme.lower() == "bearer" and value:
-        return value.strip(), False
-    cookie = conn.cookies.get(COOKIE)
-    return (cookie, True) if cookie else None
 
 
 def authenticate(

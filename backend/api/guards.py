@@ -26,7 +26,8 @@ from starlette.requests import HTTPConnection
 from starlette.responses import JSONResponse
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
-from backend.api.deps import NOT_LOGGED_IN, SAFE_METHODS, still_logged_in
+from backend.api.deps import NOT_LOGGED_IN, still_logged_in
+from backend.auth.credentials import SAFE_METHODS
 
 JSON_BODY_LIMIT = 64 * 1024
 """Bytes of a JSON request body (the largest real one, a calibration, is under 2 KiB)."""

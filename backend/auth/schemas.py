@@ -38,6 +38,11 @@ class LoginOut(BaseModel):
     user: UserOut
     csrf_token: str = Field(description="send it back in the X-CSRF-Token header")
     idle_timeout_s: float
+    stop_line_port: int | None = Field(
+        default=None,
+        description="the emergency stop's own port on this host (the stop line, "
+        "docs/api.md); none if the server runs without it",
+    )
 
 
 class TokenOut(BaseModel):

@@ -5,18 +5,18 @@ from __future__ import annotations
 from fastapi import APIRouter, HTTPException, Request, Response, status
 
 from backend.api.deps import (
-    COOKIE,
     AdminUser,
     CurrentLogin,
     LiveSessions,
     LoginThrottleDep,
     SessionDep,
     SettingsDep,
-    token_of,
+    StopLineDep,
 )
 from backend.api.json_body import StrictJsonRoute
 from backend.audit import audit
 from backend.auth import service
+from backend.auth.credentials import COOKIE, token_of
 from backend.auth.schemas import Credentials, LoginOut, TokenOut, UserCreate, UserOut, UserUpdate
 
 router = APIRouter(tags=["auth"], route_class=StrictJsonRoute)
@@ -56,6 +56,7 @@ def login(
     throttle: LoginThrottleDep,
     db: SessionDep,
     settings: SettingsDep,
+    line: StopLineDep,
     body: Credentials,
 ) -> LoginOut:
     done = _login(throttle, db, settings, body)
@@ -69,6 +70,7 @@ def login(
         user=UserOut.model_validate(done.user),
         csrf_token=done.csrf_token,
         idle_timeout_s=settings.idle_timeout_s,
+        stop_line_port=None if line is None else line.port,
     )
 
 
@@ -91,11 +93,12 @@ def token(
 
 
 @router.get("/auth/me", summary="Who is logged in, and the CSRF token of this login")
-def me(auth: CurrentLogin, settings: SettingsDep) -> LoginOut:
+def me(auth: CurrentLogin, settings: SettingsDep, line: StopLineDep) -> LoginOut:
     return LoginOut(
         user=UserOut.model_validate(auth.user),
         csrf_token=auth.csrf_token,
         idle_timeout_s=settings.idle_timeout_s,
+        stop_line_port=None if line is None else line.port,
     )
 
 

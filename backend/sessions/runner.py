@@ -557,6 +557,11 @@ class SessionRunner:
             self._set_status("running")
             self._store_event("resumed", "low", f"session resumed by {by}")
 
+    @property
+    def loop_pid(self) -> int | None:
+        """The process id of the session's loop process (the stop line signals it)."""
+        return self._proc.pid
+
     def emergency_stop(self, by: str) -> None:
         """Vent now; allowed in any live state (pressing it twice is harmless)."""
         self._proc.emergency_stop(f"{by} (dashboard)")

@@ -41,6 +41,7 @@ from backend.sessions.schemas import (
     SessionStart,
     TakeSource,
 )
+from backend.sessions.stop_line import LineConfig, StopLine
 from backend.settings import Settings
 from backend.storage.models import (
     ActiveRepetition,
@@ -335,6 +336,34 @@ class SessionRegistry:
         self._starting: set[int] = set()
         self._uses: dict[int, dict[str, int | None]] = {}
         """Per live run, the rows it depends on, by :class:`SessionRun` column (and take)."""
+        self.stop_line: StopLine | None = None
+        """The emergency stop's own process (``backend.sessions.stop_line``), told of every
+        session that starts and ends."""
+
+    def open_stop_line(self, config: LineConfig) -> StopLine:
+        """Start the emergency stop's line (its port: ``.port``)."""
+        self.stop_line = StopLine(config, self._stopped_on_line)
+        return self.stop_line
+
+    def _publish(self) -> None:
+        """Tell the stop line the live sessions' loop processes. Under ``self._lock``."""
+        if self.stop_line is not None:
+            self.stop_line.publish(
+                (r.station_id, r.run_id, r.loop_pid)
+                for r in self._by_station.values()
+                if r.loop_pid is not None
+            )
+
+    def _stopped_on_line(self, run_id: int, user_id: int) -> None:
+        """Someone pressed stop on the line (the loop has vented): the run faults, in their
+        name, with its audit row, as the API's stop by station."""
+        runner = self.runner(run_id)
+        if runner is None:
+            return
+        with Session(self.engine, expire_on_commit=False) as db:
+            user = db.get(User, user_id)
+            if user is not None:
+                command_live(db, user, runner, "emergency-stop", by_station=True)
 
     def runner(self, run_id: int) -> SessionRunner | None:
         with self._lock:
@@ -376,6 +405,7 @@ class SessionRegistry:
             self._by_station.pop(runner.station_id, None)
             self._by_run.pop(runner.run_id, None)
             self._uses.pop(runner.run_id, None)
+            self._publish()
 
     def _claim(self, station_id: int, patient_id: int) -> None:
         with self._lock:
@@ -467,6 +497,7 @@ class SessionRegistry:
                     "started_by_id": user.id,
                     "take_id": getattr(getattr(params, "source", None), "take_id", None),
                 }
+                self._publish()
             if booking is not None:
                 booking.status = "started"
                 db.commit()
@@ -504,6 +535,8 @@ class SessionRegistry:
             runners = list(self._by_run.values())
         for r in runners:
             r.shutdown()
+        if self.stop_line is not None:
+            self.stop_line.close()
 
 
 def _booked_parameters(booking: Booking) -> Any:
