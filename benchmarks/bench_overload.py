@@ -13,15 +13,18 @@ on the station. Each phase lasts ``--duration`` seconds:
    a loop each, half posting a ``--body-mb`` (40) MB JSON array to ``/patients`` (a
    ``Content-Length`` the server can refuse before reading), half posting bogus logins.
 
-Throughout each phase, an emergency stop by station every 0.5 s (the first one faults the
-session; the rest are the harmless repeats a panicking person makes), timed from send to
-answer. Between phases the session is reset and resumed. Printed per phase: telemetry
-latency p50/p99/max and viewers dropped, the GETs' latency from their scheduled time and
-their status codes, the emergency stops' latency p50/p99/max and status codes, the flood's
-status codes, and the control loop's lateness and missed deadlines.
+Throughout each phase, an emergency stop by station every 0.5 s through the API and,
+0.25 s after each, one on the stop line (``backend.sessions.stop_line``), each from a
+process of its own (the first faults the session; the rest are the harmless repeats a
+panicking person makes), timed from send to answer. Between phases the session is reset
+and resumed. Printed per phase: telemetry latency p50/p99/max and viewers dropped, the
+GETs' latency from their scheduled time and their status codes, both stops' latency
+p50/p99/max and status codes, the flood's status codes, and the control loop's lateness
+and missed deadlines.
 
-All clients run in this one process, from one address: the server's per-address rate
-limit (``--rate-limit``, the default 20/s; 0 turns it off) sees them as one client.
+The viewers run in this process, the GETs, the flood and the stops in processes of their
+own, all from one address: the server's per-address rate limit (``--rate-limit``, the
+default 20/s; 0 turns it off) sees them as one client.
 
 Run: ``.venv/bin/python benchmarks/bench_overload.py [--duration 15] [--rate-limit 20]``.
 """
@@ -97,17 +100,18 @@ class Timed:
         )
 
 
-def _stops(base: str, auth: dict[str, str], station_id: int, seconds: float) -> Timed:
-    """An emergency stop by station every 0.5 s, timed from send to answer (blocking: a
-    person's one request at a time)."""
+def _stops(url: str, auth: dict[str, str], seconds: float, offset_s: float) -> Timed:
+    """An emergency stop at ``url`` every 0.5 s from ``offset_s``, timed from send to
+    answer (blocking: a person's one request at a time)."""
     os.setpriority(os.PRIO_PROCESS, 0, 0)  # a worker may have run a niced load before
     out = Timed()
-    with httpx.Client(base_url=base, timeout=30.0, headers=auth) as client:
+    with httpx.Client(timeout=30.0, headers=auth) as client:
         end = time.perf_counter() + seconds
+        time.sleep(offset_s)
         while time.perf_counter() < end:
             t0 = time.perf_counter()
             try:
-                r = client.post(f"/api/v1/stations/{station_id}/emergency-stop")
+                r = client.post(url)
                 out.add(time.perf_counter() - t0, r.status_code)
             except httpx.TransportError:
                 out.add(time.perf_counter() - t0, 0)
@@ -179,6 +183,9 @@ class Overload:
     name: str
     phase: Phase
     stops: Timed
+    """By station, through the API."""
+    line_stops: Timed
+    """By station, on the stop line."""
     reads: Timed
     flood: Timed
 
@@ -201,7 +208,12 @@ def _load(
 
 
 async def _phase(
-    srv: Server, run_id: int, name: str, args: argparse.Namespace, pool: ProcessPoolExecutor
+    srv: Server,
+    run_id: int,
+    name: str,
+    args: argparse.Namespace,
+    pool: ProcessPoolExecutor,
+    line: str,
 ) -> Overload:
     watch = LoopWatch(srv, run_id)
     watch.begin()
@@ -212,14 +224,19 @@ async def _phase(
     loads = [
         loop.run_in_executor(pool, _load, kind, srv.base, srv.auth, args, seconds) for kind in kinds
     ]
-    stopping = loop.run_in_executor(pool, _stops, srv.base, srv.auth, srv.station_id, seconds)
+    by_api = f"{srv.base}/api/v1/stations/{srv.station_id}/emergency-stop"
+    by_line = f"{line}/stations/{srv.station_id}/emergency-stop"
+    stopping = [
+        loop.run_in_executor(pool, _stops, url, srv.auth, seconds, offset)
+        for url, offset in ((by_api, 0.0), (by_line, 0.25))
+    ]
     logs = await _watch(srv, run_id, args.viewers, args.duration)
-    stops = await stopping
+    stops, line_stops = await asyncio.gather(*stopping)
     reads, flood = Timed(), Timed()
     for kind, timed in zip(kinds, await asyncio.gather(*loads), strict=True):
         (reads if kind == "reads" else flood).extend(timed)
     return Overload(
-        name, Phase(args.viewers, args.duration, watch.end(), logs), stops, reads, flood
+        name, Phase(args.viewers, args.duration, watch.end(), logs), stops, line_stops, reads, flood
     )
 
 
@@ -260,18 +277,21 @@ def main() -> None:
     )
     spawn = mp.get_context("spawn")
     with (
-        server(rate_limit_per_s=args.rate_limit) as srv,
-        ProcessPoolExecutor(args.read_clients + 2, mp_context=spawn) as pool,
+        server(rate_limit_per_s=args.rate_limit, stop_line=True, stop_port=0) as srv,
+        ProcessPoolExecutor(args.read_clients + 3, mp_context=spawn) as pool,
     ):
-        list(pool.map(_warm, [1.0] * (args.read_clients + 2)))
+        list(pool.map(_warm, [1.0] * (args.read_clients + 3)))
+        me = srv.http.get("/api/v1/auth/me", headers=srv.auth).json()
+        line = f"http://127.0.0.1:{me['stop_line_port']}"
         run_id = srv.start_session(4 * (args.duration + 15.0))
         time.sleep(2.0)
         for name in ("quiet", "reads", "flood"):
-            result = asyncio.run(_phase(srv, run_id, name, args, pool))
+            result = asyncio.run(_phase(srv, run_id, name, args, pool, line))
             print(f"{name}:", flush=True)
             for row in result.phase.rows():
                 print("   " + row)
-            print(result.stops.row("emergency stop"))
+            print(result.stops.row("emergency stop (API)"))
+            print(result.line_stops.row("emergency stop (line)"))
             print(result.reads.row("GETs"))
             print(result.flood.row("flood"), flush=True)
             time.sleep(2.0)  # the limiter's bucket refills; the stops' audit rows land

@@ -99,7 +99,20 @@ def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         _child_body(spec, conn, samples, events)
 
 
+def _stop_on_signal(supervisor: SafetySupervisor) -> None:
+    """Each SIGUSR1 is an emergency stop, taken by this thread (``sigwait``). A handler
+    would run in the loop's thread between any two of its steps, and again inside itself
+    for a signal that comes while it runs: a storm of stops (a button's bounce, the stop
+    line pressed again and again) overflowed the stack and killed the loop."""
+    while True:
+        signal.sigwait({signal.SIGUSR1})
+        supervisor.emergency_stop("signal SIGUSR1")
+
+
 def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
+    # Blocked in every thread (all start after this), so that only the stop-signal
+    # thread's sigwait takes it; one that comes before the glove is built waits for it.
+    signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGUSR1})
     source: AngleSource | None = None
     emg: LslEmgSource | None = None
     try:
@@ -118,7 +131,9 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         return
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
     loop = _build_loop(spec, driver, supervisor, source, emg, events)
-    signal.signal(signal.SIGUSR1, lambda *_: supervisor.emergency_stop("signal SIGUSR1"))
+    threading.Thread(
+        target=_stop_on_signal, args=(supervisor,), name="stop-signal", daemon=True
+    ).start()
     signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     stop = threading.Event()
     forwarders = [

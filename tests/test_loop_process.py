@@ -102,3 +102,30 @@ def test_the_loop_ends_with_its_trajectory_and_a_pause_does_not_count() -> None:
         assert proc.final_timing.periods >= 140  # ~0.5 s paused + 1 s of trajectory
     finally:
         proc.stop()
+
+
+def test_a_storm_of_stop_signals_never_stalls_the_loop() -> None:
+    """SIGUSR1 (the stop line's, a button's) may come at any instant of the loop's period,
+    hundreds of times: each vents and latches, and the loop keeps its deadlines and
+    answers (docs/safety.md, "the stop line")."""
+    proc = LoopProcess(_spec())
+    proc.start()
+    rng = np.random.default_rng(0)
+    try:
+        time.sleep(0.5)
+        assert proc.pid is not None
+        for _ in range(300):
+            os.kill(proc.pid, signal.SIGUSR1)
+            time.sleep(float(rng.uniform(0.0, 0.004)))
+        _wait_for(proc, Alarm.EMERGENCY_STOP)
+        before = proc.timing()
+        time.sleep(0.5)
+        after = proc.timing()
+        assert before is not None and after is not None, "the loop process did not answer"
+        assert after.periods - before.periods >= 40, "the loop stalled"
+        assert after.missed == before.missed
+        latest = proc.samples()[-1]
+        assert latest.safety_state == "faulted"
+        assert not latest.command_a_kpa.any() and not latest.command_b_kpa.any()
+    finally:
+        proc.stop()
