@@ -699,6 +699,11 @@ def _serve(args: argparse.Namespace) -> int:
         f"pamdash {settings.host}:{settings.port}: open http://{settings.host}:{settings.port}/",
         flush=True,
     )
+    if settings.stop_line and settings.stop_port:
+        print(
+            f"  emergency stop line: http://{settings.host}:{settings.stop_port}/ (docs/api.md)",
+            flush=True,
+        )
     for account in made:
         if sys.stdout.isatty():  # the terminal that asked: shown there, once
             print(

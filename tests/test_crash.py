@@ -75,6 +75,7 @@ def test_sigkill_mid_session_loses_at_most_a_second(database_url: str, tmp_path:
         "PAMDASH_DATA_DIR": str(tmp_path),
         "PAMDASH_PORT": str(port),
         "PAMDASH_HAND_VIEW_PORT": "0",
+        "PAMDASH_STOP_PORT": "0",
         "PAMDASH_UNATTENDED_PAUSE_S": "600",
         "PAMDASH_IDENTIFY_HAND": "false",
     }

@@ -104,12 +104,13 @@ def test_the_wheel_installed_alone_migrates_and_serves_the_dashboard(tmp_path: P
     packaged = [str(site / "backend" / "dashboard"), str(site / "backend" / "migrations")]
     assert where.stdout.split() == packaged
 
-    port = free_port()
+    port, line_port = free_port(), free_port()
     env = {
         **os.environ,
         "PAMDASH_DATA_DIR": str(tmp_path / "data"),
         "PAMDASH_PORT": str(port),
         "PAMDASH_HAND_VIEW_PORT": "0",
+        "PAMDASH_STOP_PORT": str(line_port),
     }
     env.pop("DATABASE_URL", None)
     pamdash = str(venv / "bin" / "pamdash")
@@ -139,6 +140,8 @@ def test_the_wheel_installed_alone_migrates_and_serves_the_dashboard(tmp_path: P
         asset = next((ROOT / "frontend" / "dist" / "assets").glob("*.js"))
         served = httpx.get(f"{base}/assets/{asset.name}", timeout=10.0)
         assert served.status_code == 200 and served.content == asset.read_bytes()
+        line = httpx.get(f"http://127.0.0.1:{line_port}/health", timeout=10.0)
+        assert line.json() == {"status": "ok"}  # the emergency stop's line, from the wheel
     finally:
         server.send_signal(signal.SIGTERM)
         server.wait(30)

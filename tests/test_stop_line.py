@@ -103,7 +103,7 @@ def test_anyone_logged_in_vents_a_station_on_the_line_and_the_run_faults_in_thei
         with sqlite3.connect(line.db_path) as db:
             (audited,) = db.execute(
                 "SELECT count(*) FROM audit_log WHERE username = 't.bystander' AND detail LIKE ?",
-                (f"session {run_id} on station%emergency-stop",),
+                (f"session {run_id} on station%emergency-stop (stop line)",),
             ).fetchone()
     assert audited == 1
     line.end(run_id)

@@ -363,7 +363,7 @@ class SessionRegistry:
         with Session(self.engine, expire_on_commit=False) as db:
             user = db.get(User, user_id)
             if user is not None:
-                command_live(db, user, runner, "emergency-stop", by_station=True)
+                command_live(db, user, runner, "emergency-stop", by_station=True, via="stop line")
 
     def runner(self, run_id: int) -> SessionRunner | None:
         with self._lock:
@@ -640,6 +640,7 @@ def command_live(
     verb: Verb,
     reason: str = "",
     by_station: bool = False,
+    via: str = "",
 ) -> None:
     """Authorise and do ``verb`` on a live session, from this server's memory: it works
     whatever the database says (the run's row or its patient gone, the database locked).
@@ -647,7 +648,8 @@ def command_live(
     An emergency stop by station is anyone's who is logged in (a person beside the glove
     must be able to vent it, and learns nothing of the patient); the rest is for admins and
     the patient's therapists (a patient missing from the database: admins only). The audit
-    row is written with the session's own writes, so a busy database does not delay it.
+    row is written with the session's own writes, so a busy database does not delay it; it
+    names the path (``via``: "stop line") if not the API.
 
     Raises:
         NotAllowedError: not the user's patient. ConflictError: the session's state does
@@ -660,6 +662,8 @@ def command_live(
         db.commit()
         raise NotAllowedError(f"patient {runner.patient_id} is not assigned to you")
     what = f"session {runner.run_id} on station {runner.station_id}: {verb}"
+    if via:
+        what += f" ({via})"
     entry = audit_entry(user, "update", "session", runner.patient_id, what)
     _act(runner, user, verb, reason)
     if not runner.defer(lambda s: s.add(entry)):

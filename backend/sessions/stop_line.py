@@ -213,6 +213,8 @@ def _child_main(config: LineConfig, conn: Connection) -> None:
             return
         targets = _Targets()
         engine = make_engine(config.database_url, pool_size=1, max_overflow=1)
+        with Session(engine) as db:  # the first stop finds the connection open, the query built
+            session_for_token(db, "warm-up", config.idle_timeout_s, activity=False)
         app = _app(engine, config, targets, conn)
         server = uvicorn.Server(
             uvicorn.Config(app, log_level="warning", lifespan="off", access_log=False)

@@ -117,7 +117,11 @@ def e2e_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[E2EServer]:
     data = tmp_path_factory.mktemp("e2e")
     # Nobody watches a session between two steps of a test longer than this.
     settings, admin_password, station_id = prepare(
-        f"sqlite:///{data / 'pamdash.db'}", data, unattended_pause_s=600.0
+        f"sqlite:///{data / 'pamdash.db'}",
+        data,
+        unattended_pause_s=600.0,
+        stop_line=True,  # the page's emergency stop takes both paths
+        stop_port=0,
     )
     app = create_app(settings)
     with running(app) as base, httpx.Client(base_url=base, timeout=30) as http:

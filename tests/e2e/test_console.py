@@ -7,13 +7,21 @@ from __future__ import annotations
 
 import math
 import re
+import time
 from pathlib import Path
 
 import numpy as np
 from playwright.sync_api import Dialog, Locator, Page, expect
 
 from pamcore.mirror import PAPER_MARKERS
-from tests.e2e.conftest import START_TIMEOUT_MS, E2EServer, log_in, screenshot
+from tests.e2e.conftest import (
+    START_TIMEOUT_MS,
+    THERAPIST,
+    E2EServer,
+    bearer,
+    log_in,
+    screenshot,
+)
 from tests.mirror_helpers import grasp_take_points
 
 FINGERS = ("thumb", "index", "middle", "ring", "little")
@@ -41,6 +49,10 @@ def _start_passive(
         form.get_by_label("Patient's hand").select_option(hand)
     form.get_by_test_id("start").click()
     expect(page.get_by_test_id("run-status")).to_have_text("RUNNING", timeout=START_TIMEOUT_MS)
+
+
+SOFTWARE_GL_TIMEOUT_MS = 150_000
+"""How long a key may wait for a page that draws the 3D hand in software."""
 
 
 def show_hand(page: Page) -> None:
@@ -112,7 +124,11 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     )
     # The emergency stop from the keyboard, wherever the focus is: in the 3D hand's frame
     # too (its own document, which the page listens in).
-    page.frame_locator('[data-testid="hand-frame"]').locator("body").press("Escape")
+    # Chromium draws it in software here (SwiftShader), in the page's own thread: the key
+    # waited 27-72 s for that thread on 2026-12-18 (the 2-core VM), which is why the
+    # console hides the hand where there is no GPU (docs/safety.md).
+    hand_frame = page.frame_locator('[data-testid="hand-frame"]')
+    hand_frame.locator("body").press("Escape", timeout=SOFTWARE_GL_TIMEOUT_MS)
     expect(page.get_by_test_id("run-status")).to_have_text("FAULTED")
     # The glove's state from its measured pressures, in words.
     indicator = page.get_by_test_id("glove-indicator")
@@ -120,6 +136,18 @@ def test_a_passive_session_live_then_emergency_stop_and_reset(
     expect(indicator).to_contain_text("vented: every chamber below 10 kPa")
     expect(page.get_by_test_id("fault-reason")).to_contain_text("emergency")
     expect(page.get_by_test_id("live-events")).to_contain_text("emergency stop")
+    # On both paths: the stop line's too (the page's CSP, the line's CORS, the cookie and
+    # the CSRF token all right), audited in the therapist's name.
+    on_line = f"session {_run_id(page)} on station {e2e_server.station_id}: emergency-stop"
+    admin = bearer(e2e_server.http, "admin", e2e_server.admin_password)
+    query: dict[str, str | int] = {"username": THERAPIST, "limit": 50}
+    deadline = time.monotonic() + 5.0  # written with the session's own writes
+    details: list[str] = []
+    while f"{on_line} (stop line)" not in details and time.monotonic() < deadline:
+        time.sleep(0.1)
+        r = e2e_server.http.get("/api/v1/audit", headers=admin, params=query)
+        details = [e["detail"] for e in r.json()["entries"]]
+    assert f"{on_line} (stop line)" in details, details
     # Vented: every valve commanded to 0 kPa at once; the chambers' measured pressure
     # falls to zero within the sensors' noise and the supply's ripple (a few kPa).
     expect(page.get_by_test_id("vent-state")).to_contain_text("Every valve is commanded to 0 kPa")

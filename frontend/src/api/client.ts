@@ -15,6 +15,12 @@ import type { paths } from "./schema";
 
 export const csrf = { token: "" };
 
+/**
+ * The server's emergency stop line (docs/api.md): the stop on a process and port of its
+ * own, which overload of the API cannot delay; `null` if the server runs without one.
+ */
+export const stopLine: { port: number | null } = { port: null };
+
 /** false while the server cannot be reached. */
 export const serverReachable = new Store(true);
 

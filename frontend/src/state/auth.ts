@@ -12,7 +12,7 @@
  * activity, and once a minute a request without the background header tells the server
  * so too. When the session ends, or the console is left, the login idles out again.
  */
-import { api, csrf, onLoggedOut, unwrap } from "../api/client";
+import { api, csrf, onLoggedOut, stopLine, unwrap } from "../api/client";
 import type { User } from "../api/types";
 import { Store } from "../lib/store";
 
@@ -63,8 +63,9 @@ export function formatDuration(totalS: number): string {
   return seconds === 0 ? `${minutes} min` : `${minutes} min ${seconds} s`;
 }
 
-function accept(user: User, token: string, idleTimeoutS: number): void {
+function accept(user: User, token: string, idleTimeoutS: number, linePort?: number | null): void {
   csrf.token = token;
+  stopLine.port = linePort ?? null;
   lastActivity = Date.now();
   auth.set({ kind: "user", user, idleTimeoutS });
   startIdleWatch();
@@ -72,6 +73,7 @@ function accept(user: User, token: string, idleTimeoutS: number): void {
 
 function forget(message: string): void {
   csrf.token = "";
+  stopLine.port = null;
   stopIdleWatch();
   idleWarning.set(null);
   auth.set({ kind: "anonymous", message });
@@ -85,7 +87,7 @@ onLoggedOut.handler = (message) => {
 export async function restore(): Promise<void> {
   try {
     const me = await unwrap(api.GET("/api/v1/auth/me"));
-    accept(me.user, me.csrf_token, me.idle_timeout_s);
+    accept(me.user, me.csrf_token, me.idle_timeout_s, me.stop_line_port);
   } catch {
     forget("");
   }
@@ -93,7 +95,7 @@ export async function restore(): Promise<void> {
 
 export async function login(username: string, password: string): Promise<void> {
   const out = await unwrap(api.POST("/api/v1/auth/login", { body: { username, password } }));
-  accept(out.user, out.csrf_token, out.idle_timeout_s);
+  accept(out.user, out.csrf_token, out.idle_timeout_s, out.stop_line_port);
 }
 
 export async function logout(message = "You have logged out."): Promise<void> {

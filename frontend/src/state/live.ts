@@ -6,7 +6,7 @@
  * stop then always has its targets, and a session is never left unwatched because
  * the therapist opened the schedule.
  */
-import { api, BACKGROUND_HEADERS, errorInfo, unwrap } from "../api/client";
+import { api, BACKGROUND_HEADERS, csrf, errorInfo, stopLine, unwrap } from "../api/client";
 import { LIVE_STATUSES, type Session, type Station } from "../api/types";
 import { Store } from "../lib/store";
 import { LiveSession } from "../live/session";
@@ -94,7 +94,33 @@ export interface EstopResult {
   message: string;
 }
 
-/** The emergency stop: every live session this page can see, at once. */
+/**
+ * The emergency stop on the server's stop line: the login's cookie, and its CSRF token as
+ * a plain-text body (a request the browser sends without a preflight). Whether the line
+ * signalled the session's loop; false without a line or an answer.
+ */
+async function stopOnLine(runId: number): Promise<boolean> {
+  if (stopLine.port === null) return false;
+  const line = `${location.protocol}//${location.hostname}:${stopLine.port}`;
+  const url = `${line}/sessions/${runId}/emergency-stop`;
+  try {
+    const r = await fetch(url, {
+      method: "POST",
+      credentials: "include",
+      headers: { "Content-Type": "text/plain" },
+      body: csrf.token,
+    });
+    return r.ok;
+  } catch {
+    return false;
+  }
+}
+
+/**
+ * The emergency stop: every live session this page can see, at once, each on two paths:
+ * the stop line and the API. The first to confirm answers; the API's answer, when it
+ * comes, also updates the session's status on the page.
+ */
 export async function emergencyStopAll(): Promise<EstopResult[]> {
   const ids = new Set<number>();
   for (const s of followed.get()) {
@@ -106,19 +132,27 @@ export async function emergencyStopAll(): Promise<EstopResult[]> {
   }
   const results = await Promise.all(
     [...ids].map(async (runId): Promise<EstopResult> => {
-      try {
-        const run = await unwrap(
-          api.POST("/api/v1/sessions/{run_id}/emergency-stop", { params: { path: { run_id: runId } } }),
-        );
-        const live = followed.get().find((s) => s.runId === runId);
-        live?.info.set({ ...live.info.get(), status: run.status, fault: run.fault ?? null });
-        return { runId, ok: true, message: `session ${runId}: ${run.status}, glove vented` };
-      } catch (e) {
-        const info = errorInfo(e);
-        return { runId, ok: info.status === 409, message: `session ${runId}: ${info.message}` };
-      }
+      const byApi = stopByApi(runId);
+      const vented = { runId, ok: true, message: `session ${runId}: glove vented (stop line)` };
+      const byLine = stopOnLine(runId).then((ok) => (ok ? vented : byApi));
+      return Promise.race([byApi, byLine]);
     }),
   );
   void refreshStations();
   return results;
+}
+
+/** The emergency stop through the API; its answer updates the session on the page. */
+async function stopByApi(runId: number): Promise<EstopResult> {
+  try {
+    const run = await unwrap(
+      api.POST("/api/v1/sessions/{run_id}/emergency-stop", { params: { path: { run_id: runId } } }),
+    );
+    const live = followed.get().find((s) => s.runId === runId);
+    live?.info.set({ ...live.info.get(), status: run.status, fault: run.fault ?? null });
+    return { runId, ok: true, message: `session ${runId}: ${run.status}, glove vented` };
+  } catch (e) {
+    const info = errorInfo(e);
+    return { runId, ok: info.status === 409, message: `session ${runId}: ${info.message}` };
+  }
 }
