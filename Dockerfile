@@ -46,7 +46,7 @@ RUN pip install --no-cache-dir --no-deps /tmp/wheels/*.whl && rm -rf /tmp/wheels
 USER pamdash
 ENV PAMDASH_HOST=0.0.0.0 PAMDASH_DATA_DIR=/data
 VOLUME /data
-EXPOSE 8000
+EXPOSE 8000 8001
 HEALTHCHECK --interval=10s --timeout=3s --start-period=30s --retries=3 \
     CMD ["python", "-c", "import urllib.request; urllib.request.urlopen('http://127.0.0.1:8000/api/v1/health', timeout=2)"]
 CMD ["sh", "-c", "pamdash db upgrade && pamdash serve"]

@@ -25,6 +25,7 @@ services:
       DATABASE_URL: postgresql+psycopg://pamdash:${PAMDASH_DB_PASSWORD}@db:5432/pamdash
     ports:
       - "127.0.0.1:8000:8000"
+      - "127.0.0.1:8001:8001" # the emergency stop's line (docs/api.md)
     volumes:
       - appdata:/data
 volumes:

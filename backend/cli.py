@@ -12,6 +12,7 @@ import logging
 import math
 import os
 import signal
+import socket
 import sys
 import threading
 from collections.abc import Callable, Sequence
@@ -669,6 +670,19 @@ def _engine_or_exit() -> Engine:
     return engine
 
 
+def _require_free_port(host: str, port: int, what: str) -> None:
+    """Raises ValueError naming ``what`` if ``port`` cannot be listened on now."""
+    try:
+        with socket.create_server((host, port)):
+            pass
+    except OSError as exc:
+        why = os.strerror(exc.errno) if exc.errno else str(exc)
+        raise ValueError(
+            f"port {port} for {what} cannot be used ({why}): free it, or set "
+            "PAMDASH_STOP_PORT to another port"
+        ) from None
+
+
 def _write_secret(directory: Path, name: str, secret: str) -> Path:
     """Write ``secret`` to a new file only its owner may read (mode 0600)."""
     directory.mkdir(parents=True, exist_ok=True)
@@ -693,6 +707,8 @@ def _serve(args: argparse.Namespace) -> int:
     if args.port is not None:
         settings.port = int(args.port)
     engine = _engine_or_exit()
+    if settings.stop_line and settings.stop_port:
+        _require_free_port(settings.host, settings.stop_port, "the emergency stop's line")
     made = first_start(engine, demo=args.demo)
     engine.dispose()
     print(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -82,6 +83,21 @@ def test_serve_refuses_an_unmigrated_database_and_names_the_fix(tmp_path: Path) 
     assert out.returncode == 2
     assert out.stderr.strip().endswith("run: pamdash db upgrade")
     assert "Traceback" not in out.stderr
+
+
+@pytest.mark.slow
+def test_serve_with_the_stop_line_s_port_taken_says_so_and_starts_nothing(tmp_path: Path) -> None:
+    """The emergency stop's line (docs/api.md) cannot listen: one sentence, no server."""
+    env = {"PAMDASH_DATA_DIR": str(tmp_path)}
+    assert pamdash("db", "upgrade", env=env).returncode == 0
+    with socket.create_server(("127.0.0.1", 0)) as taken:
+        port = taken.getsockname()[1]
+        out = pamdash("serve", "--port", "1", env={**env, "PAMDASH_STOP_PORT": str(port)})
+    assert out.returncode == 2, out.stderr
+    assert out.stderr.strip().splitlines() == [
+        f"pamdash: error: port {port} for the emergency stop's line cannot be used (Address "
+        "already in use): free it, or set PAMDASH_STOP_PORT to another port"
+    ]
 
 
 @pytest.mark.slow
