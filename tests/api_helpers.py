@@ -25,6 +25,8 @@ from backend.storage.models import Station
 from tests.databases import create_pg, drop_pg, migrate, pg_template
 
 PASSWORD = "a long enough test password"
+LONG_PASSIVE = {"mode": "passive", "peak_rad": 0.8, "period_s": 4.0, "repetitions": 100}
+"""A passive session that outlasts a module's tests (400 s): they stop it themselves."""
 
 
 @dataclass

@@ -20,11 +20,10 @@ import httpx2
 import pytest
 
 from backend.sessions.stop_line import Target, _Targets, start_time
+from tests.api_helpers import LONG_PASSIVE as PASSIVE
 from tests.api_helpers import PASSWORD, ApiRig, api_rig
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
-
-PASSIVE = {"mode": "passive", "peak_rad": 0.8, "period_s": 4.0, "repetitions": 100}
 
 
 @dataclass

@@ -21,11 +21,10 @@ import numpy as np
 import pytest
 
 from hardware.takes import Take, write_angle_csv
+from tests.api_helpers import LONG_PASSIVE as PASSIVE
 from tests.api_helpers import PASSWORD, ApiRig, api_rig
 
 pytestmark = [pytest.mark.realtime, pytest.mark.slow]
-
-PASSIVE = {"mode": "passive", "peak_rad": 0.8, "period_s": 4.0, "repetitions": 100}
 
 
 @dataclass
