@@ -19,7 +19,7 @@ from pathlib import Path
 import httpx2
 import pytest
 
-from backend.sessions.stop_line import Target, _Targets, start_time
+from backend.sessions.stop_line import LoopTargets, Target, start_time
 from tests.api_helpers import LONG_PASSIVE as PASSIVE
 from tests.api_helpers import PASSWORD, ApiRig, api_rig
 
@@ -184,7 +184,7 @@ def test_the_line_never_signals_a_process_that_only_has_the_id_the_server_named(
         assert proc.stdout is not None and proc.stdout.readline() == "ready\n"
         started = start_time(proc.pid)
         assert started is not None
-        targets = _Targets()
+        targets = LoopTargets()
         targets.replace([Target(1, 10, proc.pid, started + 1)])  # another process's start
         assert targets.signal(1, None) is None
         assert proc.poll() is None

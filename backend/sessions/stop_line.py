@@ -152,7 +152,7 @@ class StopLine:
         self._conn.close()
 
 
-class _Targets:
+class LoopTargets:
     """The line's pidfds of the live sessions' loop processes."""
 
     def __init__(self) -> None:
@@ -211,7 +211,7 @@ def _child_main(config: LineConfig, conn: Connection) -> None:
         except OSError as exc:
             conn.send(("error", f"port {config.port}: {exc.strerror}"))
             return
-        targets = _Targets()
+        targets = LoopTargets()
         engine = make_engine(config.database_url, pool_size=1, max_overflow=1)
         with Session(engine) as db:  # the first stop finds the connection open, the query built
             session_for_token(db, "warm-up", config.idle_timeout_s, activity=False)
@@ -228,7 +228,7 @@ def _child_main(config: LineConfig, conn: Connection) -> None:
             engine.dispose()
 
 
-def _follow(conn: Connection, targets: _Targets, server: Any) -> None:
+def _follow(conn: Connection, targets: LoopTargets, server: Any) -> None:
     while True:
         try:
             kind, arg = conn.recv()
@@ -245,7 +245,7 @@ def _answer(body: dict[str, Any], headers: dict[str, str], status: int = 200) ->
     return JSONResponse(body, status, headers=headers)
 
 
-def _app(engine: Engine, config: LineConfig, targets: _Targets, conn: Connection) -> Starlette:
+def _app(engine: Engine, config: LineConfig, targets: LoopTargets, conn: Connection) -> Starlette:
     send_lock = threading.Lock()
 
     def cors(request: Request) -> dict[str, str]:
