@@ -25,6 +25,7 @@ from sqlalchemy.orm import Session
 from starlette.datastructures import Headers, MutableHeaders
 from starlette.types import ASGIApp, Message, Receive, Scope, Send
 
+from backend.api.deps import StopLineDep
 from backend.api.errors import COMMON_RESPONSES, install_error_handlers
 from backend.api.guards import (
     JSON_BODY_LIMIT,
@@ -228,8 +229,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
     api = APIRouter(prefix=API_PREFIX, max_body_size=JSON_BODY_LIMIT, responses=COMMON_RESPONSES)
 
     @api.get("/health", tags=["server"], summary="Liveness, without logging in")
-    def health() -> dict[str, str]:
-        return {"status": "ok", "version": VERSION}
+    def health(line: StopLineDep) -> dict[str, str]:
+        """``stop_line``: ``listening``, ``down`` (its process has died: the API's stop
+        still works, the dashboard falls back to it) or ``off`` (``PAMDASH_STOP_LINE``)."""
+        state = "off" if line is None else "listening" if line.alive else "down"
+        return {"status": "ok", "version": VERSION, "stop_line": state}
 
     for router in (
         auth_router,

@@ -8,6 +8,8 @@ HTTP on loopback; a passive session's real loop process is what it signals.
 
 from __future__ import annotations
 
+import os
+import signal
 import sqlite3
 import subprocess
 import sys
@@ -165,6 +167,7 @@ def test_the_dashboard_may_reach_the_line(line: Line) -> None:
     assert f"connect-src 'self' http://bed-3.clinic:{port};" in r.headers["content-security-policy"]
     r = httpx2.get(f"{line.url}/health")
     assert r.json() == {"status": "ok"}
+    assert line.rig.client.get("/api/v1/health").json()["stop_line"] == "listening"
 
 
 TRAPS_USR1 = (
@@ -195,3 +198,28 @@ def test_the_line_never_signals_a_process_that_only_has_the_id_the_server_named(
         assert proc.wait(5) == 0
         assert targets.signal(1, None) is None  # gone: nothing to signal, no error
         targets.close()
+
+
+def test_a_dead_line_shows_in_health_and_the_api_s_stop_still_works(
+    tmp_path: Path,
+) -> None:
+    """The line's process killed: ``/health`` says ``down`` (for monitoring), and the
+    dashboard's other path, the API, still vents."""
+    with api_rig(
+        f"sqlite:///{tmp_path / 'pamdash.db'}", tmp_path, stop_line=True, stop_port=0
+    ) as rig:
+        _, auth = rig.therapist("t.dead-line")
+        patient = rig.patient(auth, "P-DEAD-LINE")
+        body = {"patient_id": patient, "station_id": rig.station_id, "parameters": PASSIVE}
+        r = rig.client.post("/api/v1/sessions", headers=auth, json=body)
+        assert r.status_code == 201, r.text
+        run_id = r.json()["id"]
+        stop_line = rig.client.app.state.stop_line  # type: ignore[attr-defined]
+        os.kill(stop_line.pid, signal.SIGKILL)
+        deadline = time.monotonic() + 5.0
+        while stop_line.alive and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert rig.client.get("/api/v1/health").json()["stop_line"] == "down"
+        r = rig.client.post(f"/api/v1/sessions/{run_id}/emergency-stop", headers=auth)
+        assert r.status_code == 200 and r.json()["status"] == "faulted", r.text
+        rig.client.post(f"/api/v1/sessions/{run_id}/stop", headers=auth)

@@ -132,6 +132,15 @@ class StopLine:
                 except Exception:  # the glove is vented already; the record is what failed
                     log.exception("recording an emergency stop from the stop line failed")
 
+    @property
+    def alive(self) -> bool:
+        """Whether the line's process still runs."""
+        return self._proc.is_alive()
+
+    @property
+    def pid(self) -> int | None:
+        return self._proc.pid
+
     def publish(self, targets: Iterable[tuple[int, int, int]]) -> None:
         """The live sessions now: (station id, run id, loop process id) each."""
         named = []
