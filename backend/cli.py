@@ -670,15 +670,15 @@ def _engine_or_exit() -> Engine:
     return engine
 
 
-def _require_free_port(host: str, port: int, what: str) -> None:
-    """Raises ValueError naming ``what`` if ``port`` cannot be listened on now."""
+def _require_free_stop_port(host: str, port: int) -> None:
+    """Raises ValueError if the stop line cannot listen on ``port`` now."""
     try:
         with socket.create_server((host, port)):
             pass
     except OSError as exc:
         why = os.strerror(exc.errno) if exc.errno else str(exc)
         raise ValueError(
-            f"port {port} for {what} cannot be used ({why}): free it, or set "
+            f"port {port} for the emergency stop's line cannot be used ({why}): free it, or set "
             "PAMDASH_STOP_PORT to another port"
         ) from None
 
@@ -708,7 +708,7 @@ def _serve(args: argparse.Namespace) -> int:
         settings.port = int(args.port)
     engine = _engine_or_exit()
     if settings.stop_line and settings.stop_port:
-        _require_free_port(settings.host, settings.stop_port, "the emergency stop's line")
+        _require_free_stop_port(settings.host, settings.stop_port)
     made = first_start(engine, demo=args.demo)
     engine.dispose()
     print(

@@ -4,8 +4,8 @@ own, that vents a station's glove by signalling its loop process.
 Every other request shares the server's process with the rest: its interpreter, its event
 loop, its cores. Under a flood of requests that is enough to hold an emergency stop for
 tens of milliseconds on two cores (``docs/performance.md``). This process does nothing
-else: it reads the login from the database (its own engine, reading only) and sends the
-station's loop process SIGUSR1, on which the loop vents and latches
+else: it reads the login from the database (its own engine; a live login is only read)
+and sends the station's loop process SIGUSR1, on which the loop vents and latches
 (``hardware.process``). It runs SCHED_FIFO below the loop, so neither the server nor a
 flood preempts it, and the loop still preempts it. The server tells it which loop process
 drives which station over a pipe; it answers who pressed the stop back over the same pipe,
@@ -102,8 +102,9 @@ class StopLine:
 
     def __init__(self, config: LineConfig, on_stop: Callable[[int, int], None]) -> None:
         self._on_stop = on_stop
-        self._conn, child = mp.get_context("spawn").Pipe()
-        self._proc = mp.get_context("spawn").Process(
+        ctx = mp.get_context("spawn")
+        self._conn, child = ctx.Pipe()
+        self._proc = ctx.Process(
             target=_child_main, args=(config, child), name="pamdash-stop-line", daemon=True
         )
         self._proc.start()
@@ -250,13 +251,7 @@ def _follow(conn: Connection, targets: LoopTargets, server: Any) -> None:
             return
 
 
-def _answer(body: dict[str, Any], headers: dict[str, str], status: int = 200) -> JSONResponse:
-    return JSONResponse(body, status, headers=headers)
-
-
 def _app(engine: Engine, config: LineConfig, targets: LoopTargets, conn: Connection) -> Starlette:
-    send_lock = threading.Lock()
-
     def cors(request: Request) -> dict[str, str]:
         origin = request.headers.get("origin")
         if origin is None or not _same_host(origin, request):
@@ -265,40 +260,42 @@ def _app(engine: Engine, config: LineConfig, targets: LoopTargets, conn: Connect
 
     async def stop(request: Request) -> JSONResponse:
         headers = {"Cache-Control": "no-store", **cors(request)}
+
+        def refused(status: int, detail: str) -> JSONResponse:
+            return JSONResponse({"detail": detail}, status, headers=headers)
+
         too_long = f"the body may hold at most {MAX_BODY_BYTES} bytes"
         length = request.headers.get("content-length", "0")
         if not length.isdigit() or int(length) > MAX_BODY_BYTES:
-            return _answer({"detail": too_long}, headers, 413)
+            return refused(413, too_long)
         found = token_of(request)
         if found is None:
-            return _answer({"detail": "not logged in"}, headers, 401)
+            return refused(401, "not logged in")
         body = await request.body()
         if len(body) > MAX_BODY_BYTES:
-            return _answer({"detail": too_long}, headers, 413)
+            return refused(413, too_long)
         token, from_cookie = found
         with Session(engine) as db:
             auth = session_for_token(db, token, config.idle_timeout_s, activity=False)
             if auth is None:
-                return _answer({"detail": "not logged in"}, headers, 401)
+                return refused(401, "not logged in")
             user_id, csrf_token = auth.user_id, auth.csrf_token
         if from_cookie:
-            sent = body.decode("utf-8", "replace").strip()
             if not headers.get("Access-Control-Allow-Origin"):
-                return _answer(
-                    {"detail": "a login cookie from a page of another host"}, headers, 403
-                )
+                return refused(403, "a login cookie from a page of another host")
+            sent = body.decode("utf-8", "replace").strip()
             if not secrets.compare_digest(sent.encode(), csrf_token.encode()):
-                return _answer({"detail": "the body must be the login's CSRF token"}, headers, 403)
+                return refused(403, "the body must be the login's CSRF token")
         ident = int(request.path_params["ident"])
         by_station = request.url.path.startswith("/stations/")
         target = targets.signal(ident if by_station else None, None if by_station else ident)
         if target is None:
             where = f"station {ident}" if by_station else f"session {ident}"
-            return _answer({"detail": f"no session is running on {where}"}, headers, 409)
-        with send_lock, contextlib.suppress(OSError):
+            return refused(409, f"no session is running on {where}")
+        with contextlib.suppress(OSError):  # only this event loop's thread sends
             conn.send(("stopped", (target.run_id, user_id)))
         out = {"station_id": target.station_id, "run_id": target.run_id, "signalled": True}
-        return _answer(out, headers)
+        return JSONResponse(out, headers=headers)
 
     async def health(request: Request) -> JSONResponse:
         return JSONResponse({"status": "ok"})
