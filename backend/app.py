@@ -8,6 +8,7 @@ session (vented) before it closes the database.
 from __future__ import annotations
 
 import asyncio
+import gc
 import re
 import sys
 from collections.abc import AsyncIterator
@@ -55,6 +56,7 @@ from backend.stations.service import active_station_ids
 from backend.stations.views import router as stations_router
 from backend.storage.database import make_engine, require_current
 from backend.storage.recorder import abort_interrupted_runs
+from hardware.priority import settle_heap
 
 API_PREFIX = "/api/v1"
 _PACKAGED_DASHBOARD = Path(__file__).resolve().parent / "dashboard"
@@ -189,9 +191,11 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.stop_line = await asyncio.to_thread(app.state.sessions.open_stop_line, line)
         app.state.live_checks = ThreadPoolExecutor(2, thread_name_prefix="live-check")
         hands.attach(engine, app.state.sessions, app.state.live_checks)
+        settle_heap()  # the 170 ms full collection off every telemetry stream's path
         try:
             yield
         finally:
+            gc.unfreeze()  # what this app held is collectable again (tests run many apps)
             app.state.stop_lane.shutdown(wait=False)
             app.state.live_checks.shutdown(wait=False)
             await asyncio.to_thread(app.state.sessions.shutdown)

@@ -29,6 +29,7 @@ compiled call for all channels (``docs/performance.md``).
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -206,6 +207,12 @@ class OscillationDetector:
         self._ring[:] = 0.0
         self._counters[:] = 0
         self.tripped[:] = False
+
+    def warm_up(self) -> None:
+        """Compile (or load from numba's cache) the kernel, on a copy: changes nothing.
+        Otherwise the supervisor's first new frame compiles it, and with a cold cache (a
+        new install) that took 1.3 s of a period, with the watchdog already running."""
+        copy.deepcopy(self).update(np.zeros(self.thresholds.size))
 
     def update(self, x: FloatArray) -> bool:
         """One sample of every channel; whether any channel trips now (see :attr:`tripped`)."""

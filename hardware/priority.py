@@ -1,9 +1,11 @@
-"""Real-time scheduling for the threads that must not wait behind a busy computer: the
+"""Real-time habits for the processes that must not wait behind a busy computer: the
 control loop (``hardware.loop``) and, below it, the emergency stop's line
-(``backend.sessions.stop_line``)."""
+(``backend.sessions.stop_line``). Real-time scheduling keeps other programs from
+delaying them; a settled heap keeps their own garbage collector from doing so."""
 
 from __future__ import annotations
 
+import gc
 import logging
 import os
 from collections.abc import Iterator
@@ -31,3 +33,18 @@ def realtime_priority(priority: int = REALTIME_PRIORITY) -> Iterator[bool]:
         yield True
     finally:
         os.sched_setscheduler(0, before[0], before[1])
+
+
+def settle_heap() -> None:
+    """Collect what start-up left behind, then put every object that survived out of the
+    cyclic garbage collector's reach (``gc.freeze``), once a process has built what it
+    keeps for its life.
+
+    A full collection walks every live object while holding the GIL: in a loop process
+    (numpy, numba, scipy imported: ~110,000 objects) it took 45 ms on an idle machine of
+    this project's CI and 55-70 ms on a busy one, long enough for the watchdog's 50 ms
+    to vent a healthy session (``loop_stalled``); in the server (~180,000) it took 170 ms,
+    stalling every telemetry stream. Frozen, a collection walks only what was made since.
+    Called once more later it also freezes what was built in between."""
+    gc.collect()
+    gc.freeze()

@@ -36,7 +36,7 @@ from hardware.errors import HardwareError
 from hardware.hand_identification import StartupIdentification
 from hardware.loop import ControlLoop, LoopSample, LoopTiming, PeriodicLoop
 from hardware.mirror import MirrorSpec, MirrorTrajectory, open_source
-from hardware.priority import realtime_priority
+from hardware.priority import realtime_priority, settle_heap
 from hardware.protocol_run import Protocol, ProtocolRun
 from hardware.safety import SafetyEvent, SafetyLimits, SafetySupervisor
 from hardware.takes import AngleSource
@@ -171,6 +171,7 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         t.start()
     threading.Thread(target=listen, daemon=True).start()
     loop.warm_up()
+    settle_heap()
     conn.send(("ready", None))
     try:
         loop.run(spec.duration_s, watchdog=True)

@@ -662,6 +662,7 @@ class SafetySupervisor:
             1.0,
             1.0,
         )
+        self._oscillation.warm_up()
 
     # -- per-period checks -----------------------------------------------------
 

@@ -54,7 +54,7 @@ from starlette.routing import Route
 from backend.auth.credentials import token_of
 from backend.auth.service import session_for_token
 from backend.storage.database import make_engine
-from hardware.priority import REALTIME_PRIORITY, realtime_priority
+from hardware.priority import REALTIME_PRIORITY, realtime_priority, settle_heap
 
 log = logging.getLogger(__name__)
 
@@ -230,6 +230,7 @@ def _child_main(config: LineConfig, conn: Connection) -> None:
             uvicorn.Config(app, log_level="warning", lifespan="off", access_log=False)
         )
         threading.Thread(target=_follow, args=(conn, targets, server), daemon=True).start()
+        settle_heap()
         conn.send(("ready", sock.getsockname()[1]))
         try:
             server.run(sockets=[sock])
