@@ -210,8 +210,8 @@ class OscillationDetector:
 
     def warm_up(self) -> None:
         """Compile (or load from numba's cache) the kernel, on a copy: changes nothing.
-        Otherwise the supervisor's first new frame compiles it, and with a cold cache (a
-        new install) that took 1.3 s of a period, with the watchdog already running."""
+        Otherwise the supervisor's first new frame compiles it, in the loop's first
+        period: 1.3 s of it on a cold cache (a new install)."""
         copy.deepcopy(self).update(np.zeros(self.thresholds.size))
 
     def update(self, x: FloatArray) -> bool:

@@ -3,8 +3,9 @@ garbage collection walks only what was made since its start.
 
 numba compiles a kernel on its first call, or loads it from its cache (``__pycache__``):
 seconds on a new install's cold cache, ~15 ms on a warm one, in whichever period first
-calls it, while the watchdog already runs. A kernel first called after the warm-up stalled
-the first session of a fresh clone for 1.3 s and vented it (``loop_stalled``, in CI).
+calls it. The oscillation detector's, first called after the warm-up, took 1.3 s of the
+first period of a fresh clone's first session, and its garbage brought a 125 ms full
+collection into the running session, past the watchdog's 50 ms.
 Each case runs in a fresh interpreter, where nothing is compiled yet."""
 
 from __future__ import annotations
