@@ -3,9 +3,9 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-# make test-fast's pytest-xdist worker processes, for its tests not marked `alone`, which run
-# one at a time after them: beside other tests, the serial glove's emulator missed its
-# deadlines (docs/performance.md). PYTEST_WORKERS=0 runs them all in one process.
+# pytest-xdist worker processes for the tests not marked `alone` (make test and test-fast);
+# those marked `alone` run one at a time after them: beside other tests, the serial glove's
+# emulator missed its deadlines (docs/performance.md). PYTEST_WORKERS=0: one process.
 PYTEST_WORKERS ?= auto
 
 .PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium screenshots
@@ -75,7 +75,8 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not alone"
+	$(BIN)/pytest -m alone
 
 # The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
 # (README); `make test` runs them all, with the linters and the frontend's checks.

@@ -24,6 +24,7 @@ def _phase_times(samples: list[LoopSample], t0: float) -> list[tuple[str, float]
     return out
 
 
+@pytest.mark.alone  # its timing failed beside another test worker (pytest -n 2)
 @pytest.mark.slow  # over 10 s: outside make test-fast
 def test_emg_bursts_start_and_release_the_grasp_and_noise_does_not() -> None:
     player = EmgPlayer(

@@ -271,6 +271,7 @@ def test_conflicts_and_listings_show_another_therapists_data_only_as_existing(
         c.post(f"/api/v1/sessions/{run_id}/stop", headers=a)
 
 
+@pytest.mark.alone  # its timing failed beside another test worker (pytest -n 2)
 @pytest.mark.slow
 def test_parallel_wrong_logins_are_all_counted_and_unknown_names_locked_alike(
     database_url: str, tmp_path: Path

@@ -235,6 +235,7 @@ def test_a_session_nobody_watches_pauses_and_says_why(database_url: str, tmp_pat
         s.post(f"/api/v1/sessions/{run['id']}/stop")
 
 
+@pytest.mark.alone  # its timing failed beside another test worker (pytest -n 2)
 @pytest.mark.slow
 def test_a_locked_database_delays_the_recording_but_loses_nothing(tmp_path: Path) -> None:
     database = tmp_path / "pamdash.db"
