@@ -14,6 +14,8 @@ import gc
 import multiprocessing as mp
 import queue
 import sys
+import threading
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from time import perf_counter
@@ -36,6 +38,7 @@ from pamcore.trajectories import PassiveTrajectory
 pytestmark = pytest.mark.realtime
 
 PERIOD_S = 0.01
+Commands = tuple[tuple[float, str], ...]
 
 
 def _compiled() -> dict[str, int]:
@@ -49,15 +52,25 @@ def _compiled() -> dict[str, int]:
     }
 
 
-def _compiled_while_running(spec: LoopSpec, seconds: float) -> list[str]:
-    """As the loop process does: build, warm up; then run ``seconds`` of real time and name
-    each kernel that compiled (or loaded from the cache) meanwhile."""
+def _compiled_while_running(spec: LoopSpec, seconds: float, commands: Commands) -> list[str]:
+    """As the loop process does: build, warm up; then run ``seconds`` of real time, with
+    each of ``commands`` (pause, resume, stop, reset) at its time, s, and name each kernel
+    that compiled (or loaded from the cache) meanwhile."""
     driver = make_driver(spec.driver)
     driver.connect()
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
     loop = _build_loop(spec, driver, supervisor, None, None, queue.Queue())
+    actions: dict[str, Callable[[], None]] = {
+        "pause": loop.pause,
+        "resume": loop.resume,
+        "stop": lambda: supervisor.emergency_stop("test"),
+        "reset": lambda: supervisor.reset("test"),
+    }
+    timers = [threading.Timer(at, actions[name]) for at, name in commands]
     loop.warm_up()
     before = _compiled()
+    for timer in timers:
+        timer.start()
     try:
         loop.run(seconds)
     finally:
@@ -86,8 +99,14 @@ def test_no_kernel_compiles_once_a_loop_runs() -> None:
     # The hand identified first (13 s), then a controller built for it takes over; first,
     # so that the other cases run beside it.
     identified = replace(_passive("default"), identify_target_rad=(0.6,) * 5)
-    cases = {"identification first": (identified, 14.5), "active": (_active(), 3.0)}
-    cases |= {f"passive, {name}": (_passive(name), 1.5) for name in CONTROLLERS}
+    cases: dict[str, tuple[LoopSpec, float, Commands]] = {
+        "identification first": (identified, 14.5, ()),
+        "active": (_active(), 3.0, ()),
+    }
+    cases |= {f"passive, {name}": (_passive(name), 1.5, ()) for name in CONTROLLERS}
+    # What the dashboard's buttons do, in the order a session meets them.
+    buttons = ((0.4, "pause"), (0.7, "resume"), (1.0, "stop"), (1.2, "pause"), (1.4, "reset"))
+    cases["paused, stopped, reset"] = (_passive("default"), 2.5, (*buttons, (1.6, "resume")))
     # A new interpreter for each case: in this one, earlier tests compiled everything.
     with ProcessPoolExecutor(2, mp.get_context("spawn"), max_tasks_per_child=1) as pool:
         runs = {case: pool.submit(_compiled_while_running, *a) for case, a in cases.items()}
