@@ -42,9 +42,8 @@ def settle_heap() -> None:
 
     A full collection walks every live object while holding the GIL: in a loop process
     (numpy, numba, scipy imported: ~110,000 objects) it took 45 ms on an idle machine of
-    this project's CI and 55-70 ms on a busy one, long enough for the watchdog's 50 ms
-    to vent a healthy session (``loop_stalled``); in the server (~180,000) it took 170 ms,
-    stalling every telemetry stream. Frozen, a collection walks only what was made since.
-    Called once more later it also freezes what was built in between."""
+    this project's CI, and 125 ms in a first session after numba's compile, against the
+    watchdog's 50 ms (``loop_stalled``); in the server (~180,000 objects) 170 ms, holding
+    every telemetry stream. Frozen, a collection walks only what was made since."""
     gc.collect()
     gc.freeze()
