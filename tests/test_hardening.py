@@ -469,3 +469,33 @@ def test_the_3d_hand_is_authorised_again_when_another_patients_session_starts(
             (patient,),
         ).fetchone()[0]
     assert denied == 1
+
+
+def test_failed_logins_are_audited_and_the_api_docs_are_not_fetched_from_elsewhere(
+    rig: ApiRig,
+) -> None:
+    """Defect 14: failed logins were not audited, and ``/api/v1/docs`` loaded Swagger UI
+    from a CDN that the app's own CSP blocked (a blank page). The docs are off; the schema
+    is served (docs/api.md says why there is no page)."""
+    rig.therapist("t.fourteen")
+    for username in ("t.fourteen", "nobody.here"):
+        r = rig.client.post(
+            "/api/v1/auth/token", json={"username": username, "password": "not the password"}
+        )
+        assert r.status_code == 401, r.text
+    engine = make_engine(rig.settings.resolved_database_url())
+    with Session(engine) as db:
+        rows = db.execute(
+            select(AuditEntry.username, AuditEntry.detail)
+            .where(AuditEntry.action == "denied", AuditEntry.resource == "login")
+            .order_by(AuditEntry.id)
+        ).all()
+    engine.dispose()
+    assert [tuple(row) for row in rows] == [
+        ("t.fourteen", "wrong password or disabled (1 in a row)"),
+        ("-", "unknown username"),
+    ]
+    for page in ("/api/v1/docs", "/api/v1/redoc"):
+        r = rig.client.get(page)
+        assert r.status_code == 404 and "cdn" not in r.text.lower(), (page, r.text[:200])
+    assert rig.client.get("/api/v1/openapi.json").status_code == 200

@@ -71,6 +71,9 @@ def test_migrations_create_the_schema(engine: Engine) -> None:
         with engine.connect() as conn:
             assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
             assert conn.execute(text("PRAGMA foreign_keys")).scalar() == 1
+            # FULL (2): a commit is on disk when it returns (issue 13, defect 14; the cost
+            # is in docs/performance.md)
+            assert conn.execute(text("PRAGMA synchronous")).scalar() == 2
 
 
 def test_a_session_s_samples_round_trip_within_resolution(engine: Engine) -> None:
