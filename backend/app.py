@@ -191,11 +191,13 @@ def create_app(settings: Settings | None = None) -> FastAPI:
             app.state.stop_line = await asyncio.to_thread(app.state.sessions.open_stop_line, line)
         app.state.live_checks = ThreadPoolExecutor(2, thread_name_prefix="live-check")
         hands.attach(engine, app.state.sessions, app.state.live_checks)
-        settle_heap()  # the 170 ms full collection off every telemetry stream's path
+        if settings.settle_heap:
+            settle_heap()
         try:
             yield
         finally:
-            gc.unfreeze()  # what this app held is collectable again (tests run many apps)
+            if settings.settle_heap:
+                gc.unfreeze()  # what this app held is collectable again (tests run many)
             app.state.stop_lane.shutdown(wait=False)
             app.state.live_checks.shutdown(wait=False)
             await asyncio.to_thread(app.state.sessions.shutdown)

@@ -40,6 +40,10 @@ class Settings(BaseSettings):
     stop_line: bool = True
     """Serve the emergency stop on a process and port of its own as well (the stop line,
     ``backend.sessions.stop_line``), beside the API's own stop routes."""
+    settle_heap: bool = True
+    """Once started, collect the server's garbage and freeze what survived
+    (``hardware.priority.settle_heap``): a later full collection walks only what came
+    after, instead of holding every telemetry stream for ~170 ms."""
     stop_port: Annotated[int, Field(ge=0, le=65535)] = 8001
     """The stop line's port, on ``host`` (0: chosen by the system). The dashboard finds it
     in ``/api/v1/auth/me``; behind a TLS proxy it needs a TLS port of its own."""

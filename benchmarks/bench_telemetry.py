@@ -176,6 +176,7 @@ def server(**overrides: Any) -> Iterator[Server]:
     with tempfile.TemporaryDirectory(prefix="pamdash-bench-") as tmp:
         overrides.setdefault("unattended_pause_s", 3600.0)
         overrides.setdefault("hand_view_port", 0)
+        overrides.setdefault("settle_heap", True)  # the product's default (tests' is off)
         settings, admin_password, station_id = prepare(
             f"sqlite:///{Path(tmp) / 'pamdash.db'}", Path(tmp), **overrides
         )

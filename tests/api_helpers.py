@@ -93,6 +93,9 @@ def prepare(database_url: str, data_dir: Path, **overrides: Any) -> tuple[Settin
     overrides.setdefault("identify_hand", False)
     # The emergency stop's own process: tests/test_stop_line.py runs it on a real server.
     overrides.setdefault("stop_line", False)
+    # A collection of the whole test process at each app's start: 0.2 s each, for nothing
+    # a test of the API checks (the overload benchmark and the browser suite's server do).
+    overrides.setdefault("settle_heap", False)
     settings = Settings(data_dir=data_dir, database_url=database_url, **overrides)
     engine = make_engine(database_url)
     made = first_start(engine)

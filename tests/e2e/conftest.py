@@ -122,6 +122,7 @@ def e2e_server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[E2EServer]:
         unattended_pause_s=600.0,
         stop_line=True,  # the page's emergency stop takes both paths
         stop_port=0,
+        settle_heap=True,  # as a clinic's server
     )
     app = create_app(settings)
     with running(app) as base, httpx.Client(base_url=base, timeout=30) as http:
