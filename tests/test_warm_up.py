@@ -28,7 +28,7 @@ from hardware.active import ActiveSpec
 from hardware.config import SimulatedGloveConfig, make_driver
 from hardware.priority import settle_heap
 from hardware.process import LoopSpec, _build_loop
-from hardware.safety import SafetyLimits, SafetySupervisor
+from hardware.safety import Alarm, SafetyLimits, SafetySupervisor
 from pamcore.controllers import CONTROLLERS, ControllerSetup
 from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
@@ -54,8 +54,12 @@ def _compiled() -> dict[str, int]:
 
 def _compiled_while_running(spec: LoopSpec, seconds: float, commands: Commands) -> list[str]:
     """As the loop process does: build, warm up; then run ``seconds`` of real time, with
-    each of ``commands`` (pause, resume, stop, reset) at its time, s, and name each kernel
-    that compiled (or loaded from the cache) meanwhile."""
+    each of ``commands`` (pause, resume, stop, reset) at its time, s. Names each kernel
+    that compiled (or loaded from the cache) meanwhile, and each time the loop was late
+    enough for the supervisor to say so.
+
+    Other alarms (an oscillation's trip, the case's own emergency stop) are the
+    supervisor's doing, tested where it is: they do not fail a case here."""
     driver = make_driver(spec.driver)
     driver.connect()
     supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
@@ -75,8 +79,11 @@ def _compiled_while_running(spec: LoopSpec, seconds: float, commands: Commands) 
         loop.run(seconds)
     finally:
         driver.disconnect()
-    assert not supervisor.faulted, supervisor.history
-    return sorted(k for k, n in _compiled().items() if n > before.get(k, 0))
+    late = sorted(k for k, n in _compiled().items() if n > before.get(k, 0))
+    for event in supervisor.history:
+        if event.alarm in (Alarm.LOOP_STALLED, Alarm.DEADLINE_MISSED):
+            late.append(f"{event.alarm.value}: {event.message}")
+    return late
 
 
 def _passive(controller: str) -> LoopSpec:
