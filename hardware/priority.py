@@ -43,7 +43,8 @@ def settle_heap() -> None:
     A full collection walks every live object while holding the GIL: in a loop process
     (numpy, numba, scipy imported: ~110,000 objects) it took 45 ms on an idle machine of
     this project's CI, and 125 ms in a first session after numba's compile, against the
-    watchdog's 50 ms (``loop_stalled``); in the server (~180,000 objects) 170 ms, holding
-    every telemetry stream. Frozen, a collection walks only what was made since."""
+    watchdog's 50 ms (``loop_stalled``); with the server's imports (~180,000 objects)
+    170 ms, during which no telemetry stream is served. Frozen, a collection walks only
+    what was made since."""
     gc.collect()
     gc.freeze()
