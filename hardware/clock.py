@@ -1,4 +1,5 @@
-"""Clocks for the control loop: the machine's monotonic clock, or a virtual one for tests."""
+"""Clocks for the control loop: the machine's monotonic clock; a virtual one for tests and
+benchmarks; a paced one for a simulated glove run faster than real time."""
 
 from __future__ import annotations
 
@@ -55,3 +56,38 @@ class VirtualClock(Clock):
         """Move time forward by ``seconds``."""
         with self._lock:
             self._now += seconds
+
+
+class PacedClock(Clock):
+    """A simulated glove's own time, at most ``speed`` times as fast as the wall clock.
+
+    Like :class:`VirtualClock` it jumps to each deadline, so a loop on it is never late
+    and the twin advances by whole periods whatever the computer does; like
+    :class:`MonotonicClock` it waits, while it would otherwise run ahead of ``speed``
+    times the wall clock's pace, so a server can stream and record every sample. On a
+    busy computer it falls behind that pace instead of missing deadlines."""
+
+    def __init__(self, speed: float, start_s: float = 0.0) -> None:
+        if not speed >= 1.0:
+            raise ValueError(f"speed must be at least 1 (real time), not {speed}")
+        self.speed = speed
+        self._now = start_s
+        self._wall_origin = time.perf_counter()
+        self._origin = start_s
+        self._lock = threading.Lock()
+
+    def now(self) -> float:
+        with self._lock:
+            return self._now
+
+    def sleep_until(self, deadline_s: float) -> None:
+        wall = self._wall_origin + (deadline_s - self._origin) / self.speed
+        remaining = wall - time.perf_counter()
+        if remaining > 0.0:
+            time.sleep(remaining)
+        with self._lock:
+            if remaining < 0.0:
+                # Behind the pace (a busy computer): it starts again from here rather than
+                # rushing the periods through to catch up.
+                self._wall_origin, self._origin = time.perf_counter(), deadline_s
+            self._now = max(self._now, deadline_s)

@@ -14,7 +14,7 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, TypeAdapter, ValidationError
 
 from hardware.calibration import FlexCalibration
-from hardware.clock import Clock
+from hardware.clock import Clock, MonotonicClock, PacedClock
 from hardware.errors import DriverConfigError
 from pamcore.patient import (
     FATIGUE_TIME_CONSTANT_S,
@@ -106,6 +106,12 @@ class SimulatedGloveConfig(BaseModel):
     patient: SimulatedPatientConfig | None = None
     """The patient's voluntary torque and fatigue; none (a paralysed hand) when absent.
     The patient does what the glove's driver is told to instruct (``GloveDriver.instruct``)."""
+    speed: Annotated[float, Field(ge=1.0, le=1000.0)] = 1.0
+    """How many times faster than the wall clock the twin's time runs: 1 (real time) for a
+    demonstration or a bedside rehearsal; above 1 the twin runs on its own clock
+    (:class:`~hardware.clock.PacedClock`), for research sessions (an identification's
+    4½-minute protocol in seconds) and tests. Sessions that follow a live stream (a mirror
+    source, EMG) need 1."""
 
 
 class SerialGloveConfig(BaseModel):
@@ -170,6 +176,14 @@ def load_driver_config(
         loc = ".".join(str(x) for x in err["loc"][1:])
         raise DriverConfigError(f"driver {kind}: {loc}: {err['msg']}") from None
     return config
+
+
+def loop_clock(config: SimulatedGloveConfig | SerialGloveConfig | NiDaqGloveConfig) -> Clock:
+    """The clock a session on this glove runs on: the wall clock, or a sped-up simulated
+    glove's own (``SimulatedGloveConfig.speed``)."""
+    if isinstance(config, SimulatedGloveConfig) and config.speed > 1.0:
+        return PacedClock(config.speed)
+    return MonotonicClock()
 
 
 def make_driver(

@@ -28,8 +28,14 @@ from typing import Any
 import numpy as np
 
 from hardware.active import ActiveSpec, ActiveTrajectory
-from hardware.clock import MonotonicClock
-from hardware.config import NiDaqGloveConfig, SerialGloveConfig, SimulatedGloveConfig, make_driver
+from hardware.clock import Clock, MonotonicClock
+from hardware.config import (
+    NiDaqGloveConfig,
+    SerialGloveConfig,
+    SimulatedGloveConfig,
+    loop_clock,
+    make_driver,
+)
 from hardware.driver import GloveDriver
 from hardware.emg import LslEmgSource
 from hardware.errors import HardwareError
@@ -83,11 +89,16 @@ class LoopSpec:
 
 
 def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
-    while not stop.wait(FORWARD_EVERY_S):
+    """Every ``FORWARD_EVERY_S``, what ``sub`` holds to ``out``; once more when stopped, so
+    that the loop's last periods reach the parent too."""
+    while True:
+        stopped = stop.wait(FORWARD_EVERY_S)
         for item in sub.drain():
             # If the parent is behind it loses samples; the loop loses nothing.
             with contextlib.suppress(queue.Full):
                 out.put_nowait(item)
+        if stopped:
+            return
 
 
 def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
@@ -116,12 +127,19 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
     source: AngleSource | None = None
     emg: LslEmgSource | None = None
     try:
+        clock = loop_clock(spec.driver)
+        live = spec.mirror is not None or (spec.active is not None and spec.active.intent == "emg")
+        if live and not isinstance(clock, MonotonicClock):
+            raise HardwareError(
+                "a simulated glove faster than real time cannot follow a live stream "
+                "(a mirror source, EMG): set its speed to 1"
+            )
         if spec.mirror is not None:
             source = open_source(spec.mirror.source)
         if spec.active is not None and spec.active.intent == "emg":
             assert spec.active.emg is not None  # ActiveSpec checks it
             emg = LslEmgSource(spec.active.emg)
-        driver = make_driver(spec.driver)
+        driver = make_driver(spec.driver, clock)
         driver.connect()
     except (HardwareError, PamcoreError) as exc:
         for opened in (source, emg):
@@ -129,8 +147,8 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
                 opened.close()
         conn.send(("error", str(exc)))  # the parent raises it: one clear sentence
         return
-    supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
-    loop = _build_loop(spec, driver, supervisor, source, emg, events)
+    supervisor = SafetySupervisor(driver, spec.limits, clock, spec.period_s)
+    loop = _build_loop(spec, driver, supervisor, clock, source, emg, events)
     threading.Thread(
         target=_stop_on_signal, args=(supervisor,), name="stop-signal", daemon=True
     ).start()
@@ -222,13 +240,15 @@ def _build_loop(
     spec: LoopSpec,
     driver: GloveDriver,
     supervisor: SafetySupervisor,
+    clock: Clock,
     source: AngleSource | None,
     emg: LslEmgSource | None,
     events: Any,
 ) -> PeriodicLoop:
-    """The protocol's run, or the control loop of the spec's controller and trajectory."""
+    """The protocol's run, or the control loop of the spec's controller and trajectory,
+    all on the glove's ``clock``."""
     if spec.protocol is not None:
-        return ProtocolRun(driver, spec.protocol, supervisor, spec.period_s)
+        return ProtocolRun(driver, spec.protocol, supervisor, spec.period_s, clock)
     if spec.setup is None or spec.trajectory is None:
         raise ValueError("a session without a protocol needs a controller setup and trajectory")
     trajectory: Trajectory = spec.trajectory
@@ -242,7 +262,7 @@ def _build_loop(
         trajectory = MirrorTrajectory(
             source,
             m.mapping,
-            MonotonicClock(),
+            clock,
             m.cutoff_hz,
             m.policy,
             m.max_rate_rad_s,
@@ -251,7 +271,7 @@ def _build_loop(
         )
     if spec.active is not None:
         trajectory = ActiveTrajectory(
-            spec.active, MonotonicClock(), emg, notify=supervisor.notify, pause=pause_loop
+            spec.active, clock, emg, notify=supervisor.notify, pause=pause_loop
         )
     loop = ControlLoop(
         driver,
@@ -259,6 +279,7 @@ def _build_loop(
         trajectory,
         supervisor,
         spec.period_s,
+        clock,
         startup=_startup(spec, spec.setup, events),
     )
     loops.append(loop)

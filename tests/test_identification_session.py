@@ -2,7 +2,9 @@
 the simulated glove on a twin the fit is not told about; the session's samples CSV, fitted
 by ``pamdash twin fit``, gives that twin back within tests/test_twin_fit.py's tolerances.
 
-The protocol runs in real time (272 s): this is the slowest test of the suite, on purpose.
+The simulated glove runs its time 20 times as fast as the wall clock (``speed``, on a
+:class:`~hardware.clock.PacedClock`): the protocol's 272 s of glove time in about 14 s, through
+the same loop process, recorder and export as a session in real time.
 """
 
 from __future__ import annotations
@@ -14,19 +16,17 @@ from pathlib import Path
 import pytest
 
 from backend.app import create_app
-from pamcore.identification import plant_toml
+from pamcore.identification import identification_commands, plant_toml
 from pamcore.plant_config import PlantConfig
 from tests.api_helpers import prepare
 from tests.live_server import running
 from tests.test_live import Server
 from tests.test_twin_fit import HIDDEN_SEED, _check_recovery, _hidden_plant, _run
 
+SPEED = 20.0
 
-@pytest.mark.realtime
+
 @pytest.mark.slow
-# The protocol runs 272 s in real time, then the fit compiles and runs: past the suite's
-# 300 s default, within this.
-@pytest.mark.timeout(600)
 def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path) -> None:
     hidden = _hidden_plant(HIDDEN_SEED)
     plant_file = tmp_path / "hidden.toml"
@@ -37,7 +37,12 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
     with running(create_app(settings)) as base:
         server = Server(base, password, station_id)
         admin = server.token("admin", password)
-        driver = {"type": "simulated", "plant": str(plant_file), "seed": HIDDEN_SEED}
+        driver = {
+            "type": "simulated",
+            "plant": str(plant_file),
+            "seed": HIDDEN_SEED,
+            "speed": SPEED,
+        }
         r = server.http.patch(
             f"/api/v1/stations/{station_id}", headers=admin, json={"driver": driver}
         )
@@ -55,14 +60,14 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
         run = r.json()
         assert run["mode"] == "identification" and run["controller"] == "open-loop"
         seen: list[float] = []
-        deadline = time.monotonic() + 400.0
+        deadline = time.monotonic() + 20 * identification_commands().duration_s / SPEED
         while time.monotonic() < deadline:
             now = server.get(f"/api/v1/sessions/{run['id']}")
             if now["status"] != "running":
                 break
             if now["progress_percent"] is not None:
                 seen.append(now["progress_percent"])
-            time.sleep(5.0)
+            time.sleep(0.2)
         assert now["status"] == "completed", now
         assert now["end_reason"] == "the identification protocol ran to its end"
         assert now["progress_percent"] == 100.0

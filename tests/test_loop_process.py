@@ -11,6 +11,8 @@ import pytest
 
 from hardware.config import SerialGloveConfig, SimulatedGloveConfig
 from hardware.errors import HardwareError
+from hardware.loop import LoopSample
+from hardware.mirror import LslSourceSpec, MirrorSpec
 from hardware.process import LoopProcess, LoopSpec
 from hardware.safety import Alarm, SafetyEvent, SafetyLimits
 from pamcore.controllers import ControllerSetup
@@ -18,6 +20,8 @@ from pamcore.plant import pam_model
 from pamcore.plant_config import PlantConfig
 from pamcore.tracking import desired_samples
 from pamcore.trajectories import PassiveTrajectory
+from tests.hardware_helpers import make_rig
+from tests.test_mirror_loop import MAPPING
 
 pytestmark = pytest.mark.realtime
 
@@ -128,3 +132,58 @@ def test_a_storm_of_stop_signals_never_stalls_the_loop() -> None:
         assert not latest.command_a_kpa.any() and not latest.command_b_kpa.any()
     finally:
         proc.stop()
+
+
+def test_a_simulated_glove_faster_than_real_time_is_the_virtual_clock_s_run_in_less_time() -> None:
+    """``speed``: the loop process runs the twin on its own paced clock. Every period is
+    kept and none is late, the run is the same one a virtual clock makes in this process
+    (same twin, seed and controller), and it takes a tenth of the wall time or little more."""
+    base = _spec()
+    fast = LoopSpec(
+        SimulatedGloveConfig(speed=10.0),
+        base.controller,
+        base.setup,
+        base.trajectory,
+        base.limits,
+        0.01,
+        duration_s=4.0,
+    )
+    proc = LoopProcess(fast)
+    proc.start()
+    started = time.perf_counter()
+    samples: list[LoopSample] = []
+    try:
+        while not proc.ended and time.perf_counter() - started < 10.0:
+            samples += proc.samples()
+            time.sleep(0.02)
+        wall_s = time.perf_counter() - started
+        samples += proc.samples()
+    finally:
+        proc.stop()
+    assert 0.4 <= wall_s < 2.0, wall_s
+    assert [s.sequence for s in samples] == list(range(1, 401))  # nothing dropped
+    assert proc.final_timing is not None and proc.final_timing.missed == 0
+    assert proc.final_timing.max_s == 0.0  # a deadline reached is never late on this clock
+    rig = make_rig()
+    expected = rig.run(4.0)
+    np.testing.assert_allclose(
+        [s.measured_rad for s in samples], [s.measured_rad for s in expected], atol=1e-9
+    )
+    np.testing.assert_allclose(
+        [s.command_a_kpa for s in samples], [s.command_a_kpa for s in expected], atol=1e-9
+    )
+
+
+def test_a_simulated_glove_faster_than_real_time_refuses_a_live_stream() -> None:
+    base = _spec()
+    mirror = MirrorSpec(LslSourceSpec(name="healthy-hand"), MAPPING)
+    spec = LoopSpec(
+        SimulatedGloveConfig(speed=5.0),
+        base.controller,
+        base.setup,
+        base.trajectory,
+        base.limits,
+        mirror=mirror,
+    )
+    with pytest.raises(HardwareError, match="faster than real time cannot follow a live stream"):
+        LoopProcess(spec).start()

@@ -25,7 +25,7 @@ import pytest
 from numba.core.dispatcher import Dispatcher
 
 from hardware.active import ActiveSpec
-from hardware.config import SimulatedGloveConfig, make_driver
+from hardware.config import SimulatedGloveConfig, loop_clock, make_driver
 from hardware.priority import settle_heap
 from hardware.process import LoopSpec, _build_loop
 from hardware.safety import Alarm, SafetyLimits, SafetySupervisor
@@ -60,10 +60,11 @@ def _compiled_while_running(spec: LoopSpec, seconds: float, commands: Commands) 
 
     Other alarms (an oscillation's trip, the case's own emergency stop) are the
     supervisor's doing, tested where it is: they do not fail a case here."""
-    driver = make_driver(spec.driver)
+    clock = loop_clock(spec.driver)
+    driver = make_driver(spec.driver, clock)
     driver.connect()
-    supervisor = SafetySupervisor(driver, spec.limits, period_s=spec.period_s)
-    loop = _build_loop(spec, driver, supervisor, None, None, queue.Queue())
+    supervisor = SafetySupervisor(driver, spec.limits, clock, spec.period_s)
+    loop = _build_loop(spec, driver, supervisor, clock, None, None, queue.Queue())
     actions: dict[str, Callable[[], None]] = {
         "pause": loop.pause,
         "resume": loop.resume,
