@@ -26,15 +26,14 @@ PATIENT = {"flexion_capacity_n_m": [0.02, 0.05, 0.04, 0.05, 0.02], "extension_ca
 
 @contextmanager
 def _assessment_rig(
-    tmp_path: Path, seed: int, therapist: str, code: str
+    tmp_path: Path, seed: int, therapist: str, code: str, speed: float = 1.0
 ) -> Iterator[tuple[ApiRig, dict[str, str], int]]:
-    """A server whose station's simulated glove has :data:`PATIENT` in it; a therapist's
-    headers and a patient of theirs."""
+    """A server whose station's simulated glove has :data:`PATIENT` in it (its time
+    ``speed`` times the wall clock's); a therapist's headers and a patient of theirs."""
     with api_rig(f"sqlite:///{tmp_path / 'db.sqlite'}", tmp_path, unattended_pause_s=600.0) as rig:
+        driver = {"type": "simulated", "seed": seed, "patient": PATIENT, "speed": speed}
         r = rig.client.patch(
-            f"{V}/stations/{rig.station_id}",
-            headers=rig.admin(),
-            json={"driver": {"type": "simulated", "seed": seed, "patient": PATIENT}},
+            f"{V}/stations/{rig.station_id}", headers=rig.admin(), json={"driver": driver}
         )
         assert r.status_code == 200, r.text
         _, headers = rig.therapist(therapist)
@@ -63,6 +62,14 @@ def _wait_completed(rig: ApiRig, headers: dict[str, str], run_id: int, timeout_s
     raise AssertionError(f"session {run_id} still running")
 
 
+def _glove_seconds(rig: ApiRig, headers: dict[str, str], run_id: int) -> float:
+    """How long a run lasted on its glove's clock: its samples' last time."""
+    r = rig.client.get(f"{V}/sessions/{run_id}/samples", headers=headers, params={"format": "csv"})
+    assert r.status_code == 200, r.text
+    last = r.text.strip().splitlines()[-1]
+    return float(last.split(",")[0])
+
+
 def _count(
     rig: ApiRig, model: type[SessionRun | RangeOfMotionRecord | ResistanceRecord], patient_id: int
 ) -> int:
@@ -73,11 +80,12 @@ def _count(
     return int(n or 0)
 
 
-@pytest.mark.slow  # over 10 s: outside make test-fast
 def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirmed(
     tmp_path: Path,
 ) -> None:
-    with _assessment_rig(tmp_path, 3, "t.assess", "P-ASSESS") as (rig, headers, pid):
+    # The glove's time 10 times the wall clock's (``speed``): what the patient lives through
+    # is the glove's time, checked below; the telemetry's test below runs in real time.
+    with _assessment_rig(tmp_path, 3, "t.assess", "P-ASSESS", speed=10.0) as (rig, headers, pid):
         # No confirmed range: the passive test and the resistance index are refused, naming
         # the finger, and nothing is stored (not even a run).
         r = _start(rig, headers, pid, tests=["passive_range"])
@@ -91,7 +99,7 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         # The active test needs no range; its result waits for a therapist.
         r = _start(rig, headers, pid, tests=["active_range"])
         assert r.status_code == 201, r.text
-        run = _wait_completed(rig, headers, r.json()["id"], 60.0)
+        run = _wait_completed(rig, headers, r.json()["id"], 20.0)
         assert run["status"] == "completed", run
         assert run["end_reason"] == "the assessment ran to its end"
         ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
@@ -127,12 +135,11 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         r = rig.client.post(f"{V}/patients/{pid}/range-of-motion", headers=headers, json=goniometer)
         assert r.status_code == 201 and r.json()["confirmed_by"] == "T.Assess", r.text
         confirmed = r.json()
-        t0 = time.monotonic()
         r = _start(rig, headers, pid)
         assert r.status_code == 201, r.text
-        run = _wait_completed(rig, headers, r.json()["id"], 150.0)
+        run = _wait_completed(rig, headers, r.json()["id"], 30.0)
         assert run["status"] == "completed", run
-        assert time.monotonic() - t0 < 120.0
+        assert _glove_seconds(rig, headers, run["id"]) < 120.0
         ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
         new = [x for x in ranges if x["run_id"] == run["id"]]
         assert sorted(x["source"] for x in new) == ["glove, active", "glove, passive"]

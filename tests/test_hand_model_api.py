@@ -8,8 +8,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import pytest
-
 from tests.api_helpers import ApiRig, api_rig
 
 V = "/api/v1"
@@ -39,12 +37,17 @@ def _until_ended(rig: ApiRig, t: dict[str, str], run: int) -> tuple[dict[str, An
     return got, seen
 
 
-@pytest.mark.realtime
-@pytest.mark.slow
 def test_a_session_identifies_the_hand_stores_it_and_the_next_reuses_it(
     database_url: str, tmp_path: Path
 ) -> None:
     with api_rig(database_url, tmp_path, unattended_pause_s=120.0, identify_hand=True) as rig:
+        # The glove's time 5 times the wall clock's: the protocol and the 4 s of tracking
+        # are the glove's (``active_s``), in less of the suite's time.
+        driver = {"type": "simulated", "speed": 5.0}
+        r = rig.client.patch(
+            f"{V}/stations/{rig.station_id}", headers=rig.admin(), json={"driver": driver}
+        )
+        assert r.status_code == 200, r.text
         _, t = rig.therapist("t.hand")
         patient = rig.patient(t, "P-HAND")
         # Nothing to reuse yet: named, nothing started.
