@@ -30,6 +30,7 @@ ACTIVE = {
     "hold_s": 0.5,
     "start_after_s": 3.0,
 }
+SPEED = 4.0
 
 
 def _start(s: Server, **parameters: Any) -> httpx.Response:
@@ -50,7 +51,6 @@ def _server(tmp_path: Path) -> tuple[str, Any, str, int]:
     return url, settings, password, station_id
 
 
-@pytest.mark.slow  # over 10 s: outside make test-fast
 def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
     tmp_path: Path,
 ) -> None:
@@ -61,13 +61,15 @@ def test_an_active_session_runs_streams_stores_and_reports_its_repetitions(
         r = s.http.patch(
             f"/api/v1/stations/{station_id}",
             headers=admin,
-            json={"driver": {"type": "simulated", "patient": patient}},
+            # The glove's time 4 times the wall clock's: the plan's waits, movements and
+            # holds are the glove's, watched live for 7 s of it.
+            json={"driver": {"type": "simulated", "patient": patient, "speed": SPEED}},
         )
         assert r.status_code == 200, r.text
         r = _start(s)
         assert r.status_code == 201, r.text
         run_id = r.json()["id"]
-        got = asyncio.run(_watch(base, run_id, s.auth, 7.0))
+        got = asyncio.run(_watch(base, run_id, s.auth, 7.0 / SPEED))
         samples = [m for m in got if m["type"] == "sample" and "active" in m]
         assert samples and {"phase", "level", "target_rad", "successes"} <= set(
             samples[-1]["active"]
