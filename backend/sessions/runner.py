@@ -537,8 +537,9 @@ class SessionRunner:
     def _pause_locked(self, reason: str, alarm: str = "paused") -> None:
         self._proc.pause()
         self.pause_reason = reason
-        self._set_status("paused")
+        # The event first: whoever sees the session paused finds why in its events.
         self._store_event(alarm, "medium", f"session paused, glove vented: {reason}")
+        self._set_status("paused")
 
     def pause(self, by: str, reason: str = "") -> None:
         with self._lock:
@@ -554,8 +555,8 @@ class SessionRunner:
             self._require(("paused",), "resume")
             self._proc.resume()
             self.pause_reason = None
-            self._set_status("running")
             self._store_event("resumed", "low", f"session resumed by {by}")
+            self._set_status("running")
 
     @property
     def loop_pid(self) -> int | None:
