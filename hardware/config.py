@@ -178,10 +178,16 @@ def load_driver_config(
     return config
 
 
+def in_real_time(config: SimulatedGloveConfig | SerialGloveConfig | NiDaqGloveConfig) -> bool:
+    """Whether a session on this glove runs against the wall clock: every glove but a
+    simulated one sped up (``SimulatedGloveConfig.speed``)."""
+    return not (isinstance(config, SimulatedGloveConfig) and config.speed > 1.0)
+
+
 def loop_clock(config: SimulatedGloveConfig | SerialGloveConfig | NiDaqGloveConfig) -> Clock:
     """The clock a session on this glove runs on: the wall clock, or a sped-up simulated
-    glove's own (``SimulatedGloveConfig.speed``)."""
-    if isinstance(config, SimulatedGloveConfig) and config.speed > 1.0:
+    glove's own."""
+    if isinstance(config, SimulatedGloveConfig) and not in_real_time(config):
         return PacedClock(config.speed)
     return MonotonicClock()
 

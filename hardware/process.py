@@ -16,6 +16,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import multiprocessing as mp
+import os
 import queue
 import signal
 import threading
@@ -28,11 +29,12 @@ from typing import Any
 import numpy as np
 
 from hardware.active import ActiveSpec, ActiveTrajectory
-from hardware.clock import Clock, MonotonicClock
+from hardware.clock import Clock
 from hardware.config import (
     NiDaqGloveConfig,
     SerialGloveConfig,
     SimulatedGloveConfig,
+    in_real_time,
     loop_clock,
     make_driver,
 )
@@ -55,6 +57,8 @@ log = logging.getLogger(__name__)
 
 FORWARD_EVERY_S = 0.005
 START_TIMEOUT_S = 60.0
+SIMULATION_NICENESS = 10
+"""How much lower a simulated glove faster than real time is scheduled (``os.nice``)."""
 FLUSH_TIMEOUT_S = 2.0
 """At its end, how long the child waits to hand its last samples and events over, s."""
 
@@ -106,8 +110,15 @@ def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
     # and a helper thread (forwarder, pipe listener, watchdog, the queues' feeders) that
     # held it while preempted by the busy server would stall the loop (priority inversion:
     # 80-100 ms stalls under API load with only the loop's thread real-time).
-    with realtime_priority():
-        _child_body(spec, conn, samples, events)
+    if in_real_time(spec.driver):
+        with realtime_priority():
+            _child_body(spec, conn, samples, events)
+        return
+    # A simulated glove faster than real time has no hand that waits on it, and runs as
+    # fast as its pace allows: it yields the processor to everything else, a real glove's
+    # loop above all, instead of taking a core from it.
+    os.nice(SIMULATION_NICENESS)
+    _child_body(spec, conn, samples, events)
 
 
 def _stop_on_signal(supervisor: SafetySupervisor) -> None:
@@ -129,7 +140,7 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
     try:
         clock = loop_clock(spec.driver)
         live = spec.mirror is not None or (spec.active is not None and spec.active.intent == "emg")
-        if live and not isinstance(clock, MonotonicClock):
+        if live and not in_real_time(spec.driver):
             raise HardwareError(
                 "a simulated glove faster than real time cannot follow a live stream "
                 "(a mirror source, EMG): set its speed to 1"

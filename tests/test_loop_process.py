@@ -45,6 +45,9 @@ def test_loop_process_runs_stops_on_command_and_on_signal() -> None:
     proc = LoopProcess(_spec())
     proc.start()
     try:
+        assert proc.pid is not None
+        if os.geteuid() == 0:  # permitted here: the loop process is real-time
+            assert os.sched_getscheduler(proc.pid) == os.SCHED_FIFO
         time.sleep(1.5)
         samples = proc.samples()
         assert len(samples) > 50
@@ -137,7 +140,8 @@ def test_a_storm_of_stop_signals_never_stalls_the_loop() -> None:
 def test_a_simulated_glove_faster_than_real_time_is_the_virtual_clock_s_run_in_less_time() -> None:
     """``speed``: the loop process runs the twin on its own paced clock. Every period is
     kept and none is late, the run is the same one a virtual clock makes in this process
-    (same twin, seed and controller), and it takes a tenth of the wall time or little more."""
+    (same twin, seed and controller), and it takes a tenth of the wall time or little more,
+    at a low priority."""
     base = _spec()
     fast = LoopSpec(
         SimulatedGloveConfig(speed=10.0),
@@ -153,6 +157,11 @@ def test_a_simulated_glove_faster_than_real_time_is_the_virtual_clock_s_run_in_l
     started = time.perf_counter()
     samples: list[LoopSample] = []
     try:
+        # No hand waits on it: not real-time, and below everything else on the processor
+        # (a real glove's loop beside it, above all).
+        assert proc.pid is not None
+        assert os.sched_getscheduler(proc.pid) == os.SCHED_OTHER
+        assert os.getpriority(os.PRIO_PROCESS, proc.pid) >= 10
         while not proc.ended and time.perf_counter() - started < 10.0:
             samples += proc.samples()
             time.sleep(0.02)
