@@ -3,10 +3,13 @@
 PYTHON ?= python3.11
 VENV := .venv
 BIN := $(VENV)/bin
-# pytest-xdist worker processes for the tests not marked `alone` (make test and test-fast);
-# those marked `alone` run one at a time after them: beside other tests, the serial glove's
-# emulator missed its deadlines (docs/performance.md). PYTEST_WORKERS=0: one process.
-PYTEST_WORKERS ?= auto
+# pytest-xdist worker processes for the tests not marked `alone` (make test and test-fast):
+# one more than the cores, as many tests wait on the wall clock (a loop process, a live
+# server). Then the browser suite on E2E_WORKERS Chromiums, and the other tests marked
+# `alone` one at a time: beside other tests, the serial glove's emulator missed its
+# deadlines (docs/performance.md). PYTEST_WORKERS=0: one process.
+PYTEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
+E2E_WORKERS ?= 2
 
 .PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium screenshots
 
@@ -76,7 +79,8 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
 	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not alone"
-	$(BIN)/pytest -m alone
+	$(BIN)/pytest -n $(E2E_WORKERS) -m e2e
+	$(BIN)/pytest -m "alone and not e2e"
 
 # The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
 # (README); `make test` runs them all, with the linters and the frontend's checks.

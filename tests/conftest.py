@@ -88,7 +88,9 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.postgres)
         if "e2e" in item.path.relative_to(Path(__file__).parent).parts:
             item.add_marker(pytest.mark.e2e)
-            item.add_marker(pytest.mark.alone)  # Chromium draws the 3D hand in software here
+            # Not beside the rest of the suite: Chromium draws the 3D hand in software here.
+            # `make test` runs the browser suite on two workers of its own (E2E_WORKERS).
+            item.add_marker(pytest.mark.alone)
 
 
 def pytest_sessionfinish() -> None:

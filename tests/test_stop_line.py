@@ -95,8 +95,15 @@ def test_anyone_logged_in_vents_a_station_on_the_line_and_the_run_faults_in_thei
     assert took < 1.0, f"the line waited {took:.2f} s"
     run = line.wait_status(run_id, "faulted")
     assert "emergency_stop" in str(run["fault"]), run
-    events = line.rig.client.get(f"/api/v1/sessions/{run_id}/events", headers=line.auth).json()
-    assert any("SIGUSR1" in e["message"] for e in events), events  # the loop vented on it
+    # The loop vented on the signal: its own event comes through the session's pump, which
+    # may be after the session shows faulted.
+    deadline = time.monotonic() + 5.0
+    events: list[dict[str, str]] = []
+    while not any("SIGUSR1" in e["message"] for e in events):
+        assert time.monotonic() < deadline, events
+        time.sleep(0.05)
+        url = f"/api/v1/sessions/{run_id}/events"
+        events = line.rig.client.get(url, headers=line.auth).json()
     deadline = time.monotonic() + 5.0
     audited = 0
     while audited == 0 and time.monotonic() < deadline:
