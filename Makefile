@@ -7,7 +7,8 @@ BIN := $(VENV)/bin
 # one more than the cores, as many tests wait on the wall clock (a loop process, a live
 # server). Then the browser suite on E2E_WORKERS Chromiums, and the other tests marked
 # `alone` one at a time: beside other tests, the serial glove's emulator missed its
-# deadlines (docs/performance.md). PYTEST_WORKERS=0: one process.
+# deadlines (docs/performance.md). PYTEST_WORKERS=0: one process. `--dist loadgroup`: the
+# tests of one `xdist_group` share a worker, and so their module's costly fixtures.
 PYTEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
 E2E_WORKERS ?= 2
 
@@ -78,14 +79,14 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/ruff format --check .
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
-	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not alone"
+	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not alone"
 	$(BIN)/pytest -n $(E2E_WORKERS) -m e2e
 	$(BIN)/pytest -m "alone and not e2e"
 
 # The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
 # (README); `make test` runs them all, with the linters and the frontend's checks.
 test-fast: $(VENV)/.installed-dev
-	$(BIN)/pytest -n $(PYTEST_WORKERS) -m "not e2e and not slow and not alone"
+	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not e2e and not slow and not alone"
 	$(BIN)/pytest -m "alone and not e2e and not slow"
 
 lint: $(VENV)/.installed-dev

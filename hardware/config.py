@@ -93,6 +93,11 @@ class SimulatedPatientConfig(BaseModel):
         )
 
 
+MAX_SPEED = 20.0
+"""The fastest a simulated glove may run, in multiples of real time: the server recorded every
+sample of an identification session at 100 Hz so (``tests/test_identification_session.py``)."""
+
+
 class SimulatedGloveConfig(BaseModel):
     """The digital twin behind the driver interface."""
 
@@ -106,7 +111,7 @@ class SimulatedGloveConfig(BaseModel):
     patient: SimulatedPatientConfig | None = None
     """The patient's voluntary torque and fatigue; none (a paralysed hand) when absent.
     The patient does what the glove's driver is told to instruct (``GloveDriver.instruct``)."""
-    speed: Annotated[float, Field(ge=1.0, le=1000.0)] = 1.0
+    speed: Annotated[float, Field(ge=1.0, le=MAX_SPEED)] = 1.0
     """How many times faster than the wall clock the twin's time runs: 1 (real time) for a
     demonstration or a bedside rehearsal; above 1 the twin runs on its own clock
     (:class:`~hardware.clock.PacedClock`), for research sessions (an identification's

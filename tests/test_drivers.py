@@ -32,6 +32,8 @@ from tests.hardware_helpers import supervised_command
             {"type": "simulated", "faults": [{"kind": "gremlin", "start_s": 1}]},
             "driver simulated: faults.0.kind:",
         ),
+        ({"type": "simulated", "speed": 0.5}, "driver simulated: speed: Input should be greater"),
+        ({"type": "simulated", "speed": 50}, "driver simulated: speed: Input should be less"),
     ],
 )
 def test_bad_driver_configs_are_one_clear_line(data: dict[str, object], says: str) -> None:

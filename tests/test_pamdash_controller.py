@@ -55,6 +55,7 @@ def test_pamdash_is_the_products_default() -> None:
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("pamdash_passive")
 def test_passive_protocol_tracks_within_0_05_rad_and_beats_rbfnno(
     passive: dict[str, TrackingRun],
 ) -> None:
@@ -67,6 +68,7 @@ def test_passive_protocol_tracks_within_0_05_rad_and_beats_rbfnno(
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("pamdash_passive")
 def test_passive_protocol_never_goes_beyond_the_prescription(
     passive: dict[str, TrackingRun],
 ) -> None:
@@ -79,6 +81,7 @@ def test_passive_protocol_never_goes_beyond_the_prescription(
 
 
 @pytest.mark.slow
+@pytest.mark.xdist_group("pamdash_passive")
 def test_passive_protocol_has_no_limit_cycle(passive: dict[str, TrackingRun]) -> None:
     run = passive["pamdash"]
     stable = _stable(run, 250.0)

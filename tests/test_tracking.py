@@ -45,6 +45,7 @@ def seeded_runs(paper_twin: PlantConfig) -> list[TrackingRun]:
 
 
 @pytest.mark.parametrize("seed", range(5))
+@pytest.mark.xdist_group("seeded_runs")
 def test_paper_rbfnno_does_not_ring_on_the_twin(seeded_runs: list[TrackingRun], seed: int) -> None:
     """Above 1 Hz the error stays under 0.03 rad RMS and chamber A's command under 10 kPa RMS,
     on every finger: Figure 17's "error convergence is fast" with no limit cycle."""
@@ -57,6 +58,7 @@ def test_paper_rbfnno_does_not_ring_on_the_twin(seeded_runs: list[TrackingRun], 
     assert np.all(hf_command <= 10.0), dict(zip(FINGERS, hf_command.round(2), strict=True))
 
 
+@pytest.mark.xdist_group("seeded_runs")
 def test_short_pams_jitter_more_than_long_ones(seeded_runs: list[TrackingRun]) -> None:
     """Section 4.4: the shorter PAMs' "jitter and vibration are more pronounced"."""
     for run in seeded_runs:
@@ -93,12 +95,14 @@ def sine_runs(paper_twin: PlantConfig) -> dict[str, TrackingRun]:
 
 
 @pytest.mark.parametrize("finger", FINGERS)
+@pytest.mark.xdist_group("sine_runs")
 def test_rbfnno_settles_on_the_paper_sine(sine_runs: dict[str, TrackingRun], finger: str) -> None:
     s = sine_runs["rbfnno"].statistics()[finger]
     assert s.stable.mean_error_rad < 0.7 * s.initial.mean_error_rad
 
 
 @pytest.mark.parametrize("baseline", ["pid", "fuzzy-pid", "bpnn"])
+@pytest.mark.xdist_group("sine_runs")
 def test_rbfnno_beats_the_baselines_on_the_paper_sine(
     sine_runs: dict[str, TrackingRun], baseline: str
 ) -> None:

@@ -105,6 +105,11 @@ def _run(argv: list[str]) -> tuple[int, str]:
     return rc, out.getvalue()
 
 
+# One worker runs this file (make test's `--dist loadgroup`): its module fixtures record
+# and fit the hidden twin once, not once per worker.
+pytestmark = pytest.mark.xdist_group("twin_fit")
+
+
 @pytest.fixture(scope="module")
 def workdir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return tmp_path_factory.mktemp("twinfit")
