@@ -45,13 +45,18 @@ def _start_mirror(s: Server, station_id: int, **parameters: object) -> httpx.Res
     )
 
 
-@pytest.mark.realtime
-@pytest.mark.slow
 def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Path) -> None:
     settings, password, station_id = prepare(
         f"sqlite:///{tmp_path / 'p.db'}", tmp_path, unattended_pause_s=60.0
     )
     with running(create_app(settings)) as base, Server(base, password, station_id) as s:
+        # A take is no live stream: the glove may play it 4 times faster than real time.
+        r = s.http.patch(
+            f"/api/v1/stations/{station_id}",
+            headers=s.token("admin", password),
+            json={"driver": {"type": "simulated", "speed": 4.0}},
+        )
+        assert r.status_code == 200, r.text
         # A grasp every 6 s, mapped onto 90 % of the range: within what the glove can give
         # (benchmarks/bench_mirror_take.py: faster grasps that deep saturate chamber A on
         # the 120 mm PAMs, and no controller then keeps up).
