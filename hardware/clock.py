@@ -58,7 +58,7 @@ class VirtualClock(Clock):
             self._now += seconds
 
 
-class PacedClock(Clock):
+class PacedClock(VirtualClock):
     """A simulated glove's own time, at most ``speed`` times as fast as the wall clock.
 
     Like :class:`VirtualClock` it jumps to each deadline, so a loop on it is never late
@@ -70,24 +70,18 @@ class PacedClock(Clock):
     def __init__(self, speed: float, start_s: float = 0.0) -> None:
         if not speed >= 1.0:
             raise ValueError(f"speed must be at least 1 (real time), not {speed}")
+        super().__init__(start_s)
         self.speed = speed
-        self._now = start_s
         self._wall_origin = time.perf_counter()
         self._origin = start_s
-        self._lock = threading.Lock()
-
-    def now(self) -> float:
-        with self._lock:
-            return self._now
 
     def sleep_until(self, deadline_s: float) -> None:
         wall = self._wall_origin + (deadline_s - self._origin) / self.speed
         remaining = wall - time.perf_counter()
         if remaining > 0.0:
             time.sleep(remaining)
-        with self._lock:
-            if remaining < 0.0:
-                # Behind the pace (a busy computer): it starts again from here rather than
-                # rushing the periods through to catch up.
-                self._wall_origin, self._origin = time.perf_counter(), deadline_s
-            self._now = max(self._now, deadline_s)
+        elif remaining < 0.0:
+            # Behind the pace (a busy computer): it starts again from here rather than
+            # rushing the periods through to catch up.
+            self._wall_origin, self._origin = time.perf_counter(), deadline_s
+        super().sleep_until(deadline_s)
