@@ -11,7 +11,6 @@ Each case runs in a fresh interpreter, where nothing is compiled yet."""
 from __future__ import annotations
 
 import gc
-import multiprocessing as mp
 import queue
 import sys
 import threading
@@ -27,7 +26,7 @@ from numba.core.dispatcher import Dispatcher
 from hardware.active import ActiveSpec
 from hardware.config import SimulatedGloveConfig, loop_clock, make_driver
 from hardware.priority import settle_heap
-from hardware.process import LoopSpec, _build_loop
+from hardware.process import LoopSpec, _build_loop, _context
 from hardware.safety import Alarm, SafetyLimits, SafetySupervisor
 from pamcore.controllers import CONTROLLERS, ControllerSetup
 from pamcore.plant import pam_model
@@ -115,8 +114,9 @@ def test_no_kernel_compiles_once_a_loop_runs() -> None:
     # What the dashboard's buttons do, in the order a session meets them.
     buttons = ((0.4, "pause"), (0.7, "resume"), (1.0, "stop"), (1.2, "pause"), (1.4, "reset"))
     cases["paused, stopped, reset"] = (_passive("default"), 2.5, (*buttons, (1.6, "resume")))
-    # A new interpreter for each case: in this one, earlier tests compiled everything.
-    with ProcessPoolExecutor(2, mp.get_context("spawn"), max_tasks_per_child=1) as pool:
+    # Each case in a new fork of the loop processes' own fork server, which has imported
+    # the stack and never run a kernel: in this interpreter, earlier tests compiled them all.
+    with ProcessPoolExecutor(2, _context(), max_tasks_per_child=1) as pool:
         runs = {case: pool.submit(_compiled_while_running, *a) for case, a in cases.items()}
         late = {case: run.result(timeout=120) for case, run in runs.items()}
     assert late == {case: [] for case in cases}
