@@ -106,19 +106,13 @@ def _forward(sub: Any, out: Any, stop: threading.Event) -> None:
 
 
 def _child_main(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
-    # Every thread of this process real-time, not only the loop's: the loop needs the GIL,
-    # and a helper thread (forwarder, pipe listener, watchdog, the queues' feeders) that
-    # held it while preempted by the busy server would stall the loop (priority inversion:
-    # 80-100 ms stalls under API load with only the loop's thread real-time).
-    if in_real_time(spec.driver):
-        with realtime_priority():
-            _child_body(spec, conn, samples, events)
-        return
-    # A simulated glove faster than real time has no hand that waits on it, and runs as
-    # fast as its pace allows: it yields the processor to everything else, a real glove's
-    # loop above all, instead of taking a core from it.
-    os.nice(SIMULATION_NICENESS)
-    _child_body(spec, conn, samples, events)
+    realtime = in_real_time(spec.driver)
+    if not realtime:
+        # A simulated glove faster than real time has no hand that waits on it, and runs as
+        # fast as its pace allows: it yields the processor to everything else, a real
+        # glove's loop above all, instead of taking a core from it.
+        os.nice(SIMULATION_NICENESS)
+    _child_body(spec, conn, samples, events, realtime)
 
 
 def _stop_on_signal(supervisor: SafetySupervisor) -> None:
@@ -131,7 +125,9 @@ def _stop_on_signal(supervisor: SafetySupervisor) -> None:
         supervisor.emergency_stop("signal SIGUSR1")
 
 
-def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> None:
+def _child_body(
+    spec: LoopSpec, conn: Connection, samples: Any, events: Any, realtime: bool
+) -> None:
     # Blocked in every thread (all start after this), so that only the stop-signal
     # thread's sigwait takes it; one that comes before the glove is built waits for it.
     signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGUSR1})
@@ -160,68 +156,76 @@ def _child_body(spec: LoopSpec, conn: Connection, samples: Any, events: Any) -> 
         return
     supervisor = SafetySupervisor(driver, spec.limits, clock, spec.period_s)
     loop = _build_loop(spec, driver, supervisor, clock, source, emg, events)
-    threading.Thread(
-        target=_stop_on_signal, args=(supervisor,), name="stop-signal", daemon=True
-    ).start()
-    signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
-    stop = threading.Event()
-    forwarders = [
-        threading.Thread(
-            target=_forward, args=(loop.samples.subscribe(4096), samples, stop), daemon=True
-        ),
-        threading.Thread(
-            target=_forward, args=(supervisor.events.subscribe(4096), events, stop), daemon=True
-        ),
-    ]
-
-    def listen() -> None:
-        while True:
-            try:
-                kind, arg = conn.recv()
-            except (EOFError, OSError):
-                supervisor.emergency_stop("the parent process went away")
-                loop.request_stop()
-                return
-            if kind == "estop":
-                supervisor.emergency_stop(arg)
-            elif kind == "reset":
-                supervisor.reset(arg)
-            elif kind == "pause":
-                loop.pause()
-            elif kind == "resume":
-                loop.resume()
-            elif kind == "timing":
-                conn.send(("timing", loop.timing()))
-            elif kind == "stop":
-                loop.request_stop()
-                return
-
-    for t in forwarders:
-        t.start()
-    threading.Thread(target=listen, daemon=True).start()
+    # Built and warmed up at normal priority: compiling (seconds on a cold cache) at
+    # real-time priority could take a core from another station's running loop.
     loop.warm_up()
     settle_heap()
-    conn.send(("ready", None))
-    try:
-        loop.run(spec.duration_s, watchdog=True)
-    finally:
-        supervisor.stop_watchdog()
-        supervisor.vent()
-        driver.disconnect()
-        for opened in (source, emg):
-            if opened is not None:
-                opened.close()
-        log.warning("control loop stopped: glove vented and disconnected")
-        stop.set()
+    # From here every thread of this process real-time, not only the loop's: the loop needs
+    # the GIL, and a helper thread (forwarder, pipe listener, watchdog, the queues' feeders)
+    # that held it while preempted by the busy server would stall the loop (priority
+    # inversion: 80-100 ms stalls under API load with only the loop's thread real-time).
+    # A SIGUSR1 that came meanwhile waits for the stop-signal thread (blocked until then).
+    with realtime_priority() if realtime else contextlib.nullcontext(False):
+        threading.Thread(
+            target=_stop_on_signal, args=(supervisor,), name="stop-signal", daemon=True
+        ).start()
+        signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
+        stop = threading.Event()
+        forwarders = [
+            threading.Thread(
+                target=_forward, args=(loop.samples.subscribe(4096), samples, stop), daemon=True
+            ),
+            threading.Thread(
+                target=_forward, args=(supervisor.events.subscribe(4096), events, stop), daemon=True
+            ),
+        ]
+
+        def listen() -> None:
+            while True:
+                try:
+                    kind, arg = conn.recv()
+                except (EOFError, OSError):
+                    supervisor.emergency_stop("the parent process went away")
+                    loop.request_stop()
+                    return
+                if kind == "estop":
+                    supervisor.emergency_stop(arg)
+                elif kind == "reset":
+                    supervisor.reset(arg)
+                elif kind == "pause":
+                    loop.pause()
+                elif kind == "resume":
+                    loop.resume()
+                elif kind == "timing":
+                    conn.send(("timing", loop.timing()))
+                elif kind == "stop":
+                    loop.request_stop()
+                    return
+
         for t in forwarders:
-            t.join()
-        # Everything into the pipes before "stopped": the parent's last drain, on that
-        # message, then finds the last samples.
-        _flush_or_drop((samples, events), FLUSH_TIMEOUT_S)
-        with contextlib.suppress(OSError):  # the parent may be gone
-            if isinstance(loop, ProtocolRun):
-                conn.send(("result", loop.protocol.result()))
-            conn.send(("stopped", loop.timing()))
+            t.start()
+        threading.Thread(target=listen, daemon=True).start()
+        conn.send(("ready", None))
+        try:
+            loop.run(spec.duration_s, watchdog=True)
+        finally:
+            supervisor.stop_watchdog()
+            supervisor.vent()
+            driver.disconnect()
+            for opened in (source, emg):
+                if opened is not None:
+                    opened.close()
+            log.warning("control loop stopped: glove vented and disconnected")
+            stop.set()
+            for t in forwarders:
+                t.join()
+            # Everything into the pipes before "stopped": the parent's last drain, on that
+            # message, then finds the last samples.
+            _flush_or_drop((samples, events), FLUSH_TIMEOUT_S)
+            with contextlib.suppress(OSError):  # the parent may be gone
+                if isinstance(loop, ProtocolRun):
+                    conn.send(("result", loop.protocol.result()))
+                conn.send(("stopped", loop.timing()))
 
 
 def _startup(spec: LoopSpec, setup: ControllerSetup, events: Any) -> StartupIdentification | None:
