@@ -57,6 +57,9 @@ def test_takes_upload_refuse_preview_and_a_mirror_session_from_one(tmp_path: Pat
             json={"driver": {"type": "simulated", "speed": 4.0}},
         )
         assert r.status_code == 200, r.text
+        # A live stream is not: refused, naming why.
+        live = _start_mirror(s, station_id, source={"kind": "lsl", "name": "healthy-hand"})
+        assert live.status_code == 409 and "faster than real time" in live.text, live.text
         # A grasp every 6 s, mapped onto 90 % of the range: within what the glove can give
         # (benchmarks/bench_mirror_take.py: faster grasps that deep saturate chamber A on
         # the 120 mm PAMs, and no controller then keeps up).
