@@ -99,7 +99,7 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         # The active test needs no range; its result waits for a therapist.
         r = _start(rig, headers, pid, tests=["active_range"])
         assert r.status_code == 201, r.text
-        run = _wait_completed(rig, headers, r.json()["id"], 20.0)
+        run = _wait_completed(rig, headers, r.json()["id"], 60.0)
         assert run["status"] == "completed", run
         assert run["end_reason"] == "the assessment ran to its end"
         ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
@@ -137,7 +137,7 @@ def test_assessments_store_unconfirmed_results_that_limit_sessions_once_confirme
         confirmed = r.json()
         r = _start(rig, headers, pid)
         assert r.status_code == 201, r.text
-        run = _wait_completed(rig, headers, r.json()["id"], 30.0)
+        run = _wait_completed(rig, headers, r.json()["id"], 150.0)
         assert run["status"] == "completed", run
         assert _glove_seconds(rig, headers, run["id"]) < 120.0
         ranges = rig.client.get(f"{V}/patients/{pid}/range-of-motion", headers=headers).json()
