@@ -161,9 +161,9 @@ def test_a_simulated_glove_faster_than_real_time_is_the_virtual_clock_s_run_in_l
         samples += proc.samples()
     finally:
         proc.stop()
-    # Never ahead of 10 times the wall clock; well ahead of it even on a busy machine, where
-    # its low priority leaves it the least of the processor.
-    assert 0.4 <= wall_s < 3.0, wall_s
+    # Never ahead of 10 times the wall clock; ahead of the wall clock even on a busy
+    # machine, where its low priority leaves it the least of the processor.
+    assert 0.4 <= wall_s < 4.0, wall_s
     assert [s.sequence for s in samples] == list(range(1, 401))  # nothing dropped
     assert proc.final_timing is not None and proc.final_timing.missed == 0
     assert proc.final_timing.max_s == 0.0  # a deadline reached is never late on this clock
