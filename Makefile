@@ -5,12 +5,11 @@ VENV := .venv
 BIN := $(VENV)/bin
 # pytest-xdist worker processes for the tests not marked `alone` (make test and test-fast):
 # one more than the cores, as many tests wait on the wall clock (a loop process, a live
-# server). Then the browser suite on E2E_WORKERS Chromiums, and the other tests marked
-# `alone` one at a time: beside other tests, the serial glove's emulator missed its
-# deadlines (docs/performance.md). PYTEST_WORKERS=0: one process. `--dist loadgroup`: the
-# tests of one `xdist_group` share a worker, and so their module's costly fixtures.
+# server). Then those marked `alone` one at a time: beside other tests, the serial glove's
+# emulator missed its deadlines, and two browsers at once once made a mirror session trip
+# `oscillation` (docs/performance.md). PYTEST_WORKERS=0: one process. `--dist loadgroup`:
+# the tests of one `xdist_group` share a worker, and so their module's costly fixtures.
 PYTEST_WORKERS ?= $(shell echo $$(( $$(nproc) + 1 )))
-E2E_WORKERS ?= 2
 
 .PHONY: run test test-fast lint format lock bench reproduce clean frontend frontend-check frontend-dev chromium screenshots
 
@@ -80,8 +79,7 @@ test: $(VENV)/.installed-dev $(FRONTEND)/dist/index.html chromium
 	$(BIN)/mypy
 	$(MAKE) --no-print-directory frontend-check
 	$(BIN)/pytest -n $(PYTEST_WORKERS) --dist loadgroup -m "not alone"
-	$(BIN)/pytest -n $(E2E_WORKERS) -m e2e
-	$(BIN)/pytest -m "alone and not e2e"
+	$(BIN)/pytest -m alone
 
 # The edit loop: every test but the browser suite (e2e) and the slow ones, in a few minutes
 # (README); `make test` runs them all, with the linters and the frontend's checks.

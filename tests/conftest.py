@@ -88,9 +88,7 @@ def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
             item.add_marker(pytest.mark.postgres)
         if "e2e" in item.path.relative_to(Path(__file__).parent).parts:
             item.add_marker(pytest.mark.e2e)
-            # Not beside the rest of the suite: Chromium draws the 3D hand in software here.
-            # `make test` runs the browser suite on two workers of its own (E2E_WORKERS).
-            item.add_marker(pytest.mark.alone)
+            item.add_marker(pytest.mark.alone)  # Chromium draws the 3D hand in software here
 
 
 def pytest_sessionfinish() -> None:
