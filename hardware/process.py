@@ -135,17 +135,16 @@ def _child_body(
     emg: LslEmgSource | None = None
     try:
         clock = loop_clock(spec.driver)
-        live = spec.mirror is not None or (spec.active is not None and spec.active.intent == "emg")
-        if live and not in_real_time(spec.driver):
+        emg_spec = None if spec.active is None or spec.active.intent != "emg" else spec.active.emg
+        if (spec.mirror is not None or emg_spec is not None) and not realtime:
             raise HardwareError(
                 "a simulated glove faster than real time cannot follow a live stream "
                 "(a mirror source, EMG): set its speed to 1"
             )
         if spec.mirror is not None:
             source = open_source(spec.mirror.source)
-        if spec.active is not None and spec.active.intent == "emg":
-            assert spec.active.emg is not None  # ActiveSpec checks it
-            emg = LslEmgSource(spec.active.emg)
+        if emg_spec is not None:
+            emg = LslEmgSource(emg_spec)
         driver = make_driver(spec.driver, clock)
         driver.connect()
     except (HardwareError, PamcoreError) as exc:
@@ -156,6 +155,7 @@ def _child_body(
         return
     supervisor = SafetySupervisor(driver, spec.limits, clock, spec.period_s)
     loop = _build_loop(spec, driver, supervisor, clock, source, emg, events)
+    signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
     # Built and warmed up at normal priority: compiling (seconds on a cold cache) at
     # real-time priority could take a core from another station's running loop.
     loop.warm_up()
@@ -169,7 +169,6 @@ def _child_body(
         threading.Thread(
             target=_stop_on_signal, args=(supervisor,), name="stop-signal", daemon=True
         ).start()
-        signal.signal(signal.SIGTERM, lambda *_: loop.request_stop())
         stop = threading.Event()
         forwarders = [
             threading.Thread(

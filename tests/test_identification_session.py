@@ -9,10 +9,12 @@ the same loop process, recorder and export as a session in real time.
 
 from __future__ import annotations
 
+import io
 import json
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from backend.app import create_app
@@ -77,6 +79,10 @@ def test_an_identification_session_records_what_twin_fit_recovers(tmp_path: Path
             f"/api/v1/sessions/{run['id']}/samples", headers=server.auth, params={"format": "csv"}
         )
         assert csv.status_code == 200
+        # Every period of the protocol was recorded, none dropped at this speed.
+        t_s = np.loadtxt(io.StringIO(csv.text), delimiter=",", skiprows=1, usecols=0)
+        assert len(t_s) >= round(identification_commands().duration_s / 0.01)
+        np.testing.assert_allclose(np.diff(t_s), 0.01, atol=1e-6)
         recording = tmp_path / "identification.csv"
         recording.write_bytes(csv.content)
         server.http.close()

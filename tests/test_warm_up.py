@@ -6,7 +6,8 @@ seconds on a new install's cold cache, ~15 ms on a warm one, in whichever period
 calls it. The oscillation detector's, first called after the warm-up, took 1.3 s of the
 first period of a fresh clone's first session, and its garbage brought a 125 ms full
 collection into the running session, past the watchdog's 50 ms.
-Each case runs in a fresh interpreter, where nothing is compiled yet."""
+Each case runs in a new fork of the loop processes' fork server, where nothing is compiled
+yet."""
 
 from __future__ import annotations
 
